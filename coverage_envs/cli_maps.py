@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -16,7 +17,7 @@ def run(args: argparse.Namespace) -> int:
 
     from coverage_envs.map_io import bundled_map_names, load_map
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in bundled_map_names():
         grid = load_map(name)
         rows.append(
