@@ -40,6 +40,9 @@ def path_array(path: Sequence[Sequence[int]] | np.ndarray, robot: int = 0) -> np
     """A trajectory as an ``(L, 2)`` int array, checking that every step is a 4-neighbour move
     or a wait.
 
+    Step ``k`` of a path is the move from cell ``k - 1`` to cell ``k`` (step 0 is the start
+    cell), as in the environment and in :func:`compute_metrics`' error messages.
+
     Raises:
         ValueError: naming the robot and step when the path is empty, malformed or jumps.
     """
@@ -54,7 +57,7 @@ def path_array(path: Sequence[Sequence[int]] | np.ndarray, robot: int = 0) -> np
     if bad.size:
         i = int(bad[0])
         raise ValueError(
-            f"robot {robot}: step {i} jumps from {tuple(array[i].tolist())} to "
+            f"robot {robot}: step {i + 1} jumps from {tuple(array[i].tolist())} to "
             f"{tuple(array[i + 1].tolist())}, not a 4-neighbour move"
         )
     return array

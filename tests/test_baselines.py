@@ -4,6 +4,7 @@ env-measured score equals its plan, evaluation is reproducible, the CLI writes g
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 
 import gymnasium as gym
@@ -128,7 +129,7 @@ def test_path_actions_and_sweep_path():
     path = sweep_path(territory, (0, 0))
     cells = set(map(tuple, path))
     assert cells == set(map(tuple, np.argwhere(territory)))
-    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(path, path[1:]))
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in itertools.pairwise(path))
 
 
 def test_evaluate_is_reproducible_and_rows_are_complete():
