@@ -124,8 +124,10 @@ class GridMap:
         for robot, start in enumerate(starts):
             try:
                 row, col = (int(v) for v in start)
+                if len(start) != 2 or any(int(v) != v for v in start):
+                    raise ValueError
             except (TypeError, ValueError):
-                raise ValueError(f"robot {robot}: start {start!r} is not a (row, col) pair") from None
+                raise ValueError(f"robot {robot}: start {start!r} is not a (row, col) pair of integers") from None
             if not self.in_bounds((row, col)):
                 raise ValueError(
                     f"robot {robot}: start (row={row}, col={col}) is off the map "

@@ -51,6 +51,9 @@ def path_array(path: Sequence[Sequence[int]] | np.ndarray, robot: int = 0) -> np
         raise ValueError(f"robot {robot}: the path is empty (it must start at the robot's start)")
     if array.ndim != 2 or array.shape[1] != 2:
         raise ValueError(f"robot {robot}: a path is a list of (row, col) cells, got shape {array.shape}")
+    if not np.issubdtype(array.dtype, np.integer):
+        if not np.issubdtype(array.dtype, np.number) or not np.array_equal(array, np.round(array)):
+            raise ValueError(f"robot {robot}: path cells must be integer (row, col) pairs")
     array = array.astype(np.int64)
     steps = np.abs(np.diff(array, axis=0)).sum(axis=1)
     bad = np.flatnonzero(steps > 1)
