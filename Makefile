@@ -19,8 +19,14 @@ $(STAMP): $(BIN)/python pyproject.toml
 
 install: $(STAMP)
 
+# The main job: score the expert (and the paper's baseline, greedy and random) by full env
+# episodes on a paper map and two real benchmark maps, then draw one plan.
+DEMO_MAPS ?= paper-a,room-32-32-4,warehouse-10-20-10-2-1
 demo: $(STAMP)
-	$(BIN)/python -m coverage_envs.demo --out $(OUT)
+	$(BIN)/coverage-envs evaluate --policies expert,darp-stc,greedy,random --maps $(DEMO_MAPS) \
+		--robots 4 --seeds 0-2 --workers 2 --out $(OUT)
+	$(BIN)/coverage-envs plan --map paper-a --robots 4 --out $(OUT)/plan
+	@echo "table: $(OUT)/summary.md  episodes: $(OUT)/episodes.csv  pictures: $(OUT)/summary.png $(OUT)/plan/plan.png"
 
 lint: $(STAMP)
 	$(BIN)/ruff check coverage_envs planners baselines train tests benchmarks
