@@ -1,0 +1,450 @@
+"""The multi-robot coverage planner: A*-DARP division, spanning-tree coverage, UF compensation.
+
+Huang, Li and Zhao, "A Multi-robot Coverage Path Planning Algorithm Based on Improved DARP
+Algorithm" (Sections 2-3), on top of DARP (Kapoutsis, Chatzichristofis, Kosmatopoulos, J.
+Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The pipeline:
+
+1. *Reachable space and mega cells.* Only free cells connected to some start are planned.
+   Mega cells (2 x 2) holding two or more starts are not divided (their cells are treated as
+   small cells).
+2. *Seeds.* A robot whose start lies in a free mega cell seeds DARP there. A robot starting in
+   a small cell walks (breadth-first, through small cells only) to the nearest free mega cell
+   that is nobody's seed; that chain of small cells is reserved for it. A robot with no such
+   mega cell takes part only in step 5.
+3. *Cell weights.* Every small cell (and every cell of a mega-cell group without a seed) is
+   attached to its geodesically nearest divided mega cell, whose weight grows by its cost
+   (2 per small cell: in and out of a UF spike; 1 per cell of an extra STC loop), so DARP
+   balances the time of the walks, not only the mega cells.
+4. *DARP* (:mod:`planners.darp`) on each mega-cell component with the robots seeded in it.
+5. *Territories.* The fine cells of each robot's mega cells, its chain and its start; every
+   other reachable cell joins the geodesically nearest territory (which keeps territories
+   connected). Territories are disjoint, 4-connected and contain their robot's start.
+6. *Walks* (:mod:`planners.uf_compensation`): STC cycle(s) plus UF spikes, inside the
+   territory only, so robots never share a cell and run collision-free.
+7. *Rebalancing* (``rebalance`` passes): the fair shares are rescaled by each robot's measured
+   walk time and DARP runs again (warm-started); the plan with the lowest makespan is kept.
+
+A robot whose territory is just its start (boxed in by other robots' starts) gets the path
+``[start]`` and time 0.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from coverage_envs.grid_map import Cell, GridMap
+from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_lower_bound, path_timing
+from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
+from planners.distances import NEIGHBOURS, distance_to_set
+from planners.mega_grid import MegaGrid, to_fine
+from planners.regions import grow, repair, territories_valid
+from planners.spanning_tree import TREES
+from planners.uf_compensation import territory_walk
+
+COMPENSATIONS = ("uf", None)
+
+#: Named option sets. ``expert`` is the default.
+PRESETS: dict[str, dict[str, Any]] = {
+    "darp-stc": {"division": "euclidean", "tree": "kruskal", "compensation": None, "rebalance": 0},
+    "astar-darp-uf-stc": {"division": "geodesic", "tree": "kruskal", "compensation": "uf", "rebalance": 0},
+    "expert": {"division": "geodesic", "tree": "turn-aware", "compensation": "uf", "rebalance": 4},
+}
+DEFAULT_METHOD = "expert"
+
+# Approximate walk cost of a cell that is not on a main STC loop.
+SMALL_CELL_COST = 2.0
+LOOP_CELL_COST = 1.0
+
+
+@dataclass(frozen=True)
+class RobotPlan:
+    """One robot's part of a plan.
+
+    Attributes:
+        start: ``(row, col)`` start cell.
+        path: Cells from the start; consecutive cells are 4-neighbours.
+        time: Turn-weighted time ``T_i`` of the path (the shared metric).
+        moves: Number of moves.
+        turns: Number of 90-degree turns.
+        territory_cells: Number of fine cells in the robot's territory.
+    """
+
+    start: Cell
+    path: list[Cell]
+    time: float
+    moves: int
+    turns: int
+    territory_cells: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "start": [int(self.start[0]), int(self.start[1])],
+            "path": [[int(r), int(c)] for r, c in self.path],
+            "time": float(self.time),
+            "moves": int(self.moves),
+            "turns": int(self.turns),
+            "territory_cells": int(self.territory_cells),
+        }
+
+
+def _json_safe(value: Any) -> Any:
+    """Convert numpy scalars / arrays to Python, ``inf`` / ``nan`` to ``None``."""
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _json_safe(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A multi-robot coverage plan.
+
+    Attributes:
+        robots: One :class:`RobotPlan` per robot, in start order.
+        assignment: ``(rows, cols)`` int array: robot index per fine cell (its territory),
+            ``-1`` for obstacles and unreachable cells.
+        small_cells: ``(rows, cols)`` bool: reachable free cells in no free mega cell.
+        metrics: :func:`coverage_envs.metrics.compute_metrics` of the paths, plus
+            ``lower_bound`` and ``optimality_gap`` (makespan / lower bound).
+        diagnostics: Division and planning details (see :func:`plan`).
+        planning_time: Wall-clock seconds spent in :func:`plan`.
+        options: The resolved options.
+    """
+
+    robots: list[RobotPlan]
+    assignment: np.ndarray
+    small_cells: np.ndarray
+    metrics: dict[str, Any]
+    diagnostics: dict[str, Any]
+    planning_time: float
+    options: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def paths(self) -> list[list[Cell]]:
+        return [r.path for r in self.robots]
+
+    @property
+    def makespan(self) -> float:
+        return float(self.metrics["makespan"])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe dict: ``robots``, ``metrics``, ``diagnostics``, ``options``, ``planning_time``."""
+        return _json_safe(
+            {
+                "robots": [r.to_dict() for r in self.robots],
+                "metrics": self.metrics,
+                "diagnostics": self.diagnostics,
+                "options": self.options,
+                "planning_time": self.planning_time,
+            }
+        )
+
+    def to_json(self, **kwargs: Any) -> str:
+        return json.dumps(self.to_dict(), **kwargs)
+
+
+def resolve_options(method: str | None, overrides: dict[str, Any]) -> dict[str, Any]:
+    """Merge a preset with explicitly given options and validate them."""
+    name = DEFAULT_METHOD if method is None else method
+    if name not in PRESETS:
+        raise ValueError(f"unknown method {name!r}; presets: {', '.join(PRESETS)}")
+    options = dict(PRESETS[name])
+    options["method"] = name
+    options.update(overrides)
+    if options["division"] not in DIVISIONS:
+        raise ValueError(f"unknown division {options['division']!r}; use one of {DIVISIONS}")
+    if options["tree"] not in TREES:
+        raise ValueError(f"unknown tree {options['tree']!r}; use one of {TREES}")
+    if options["compensation"] not in COMPENSATIONS:
+        raise ValueError(f"unknown compensation {options['compensation']!r}; use 'uf' or None")
+    if int(options["rebalance"]) < 0:
+        raise ValueError(f"rebalance must be >= 0, got {options['rebalance']}")
+    return options
+
+
+def plan(
+    grid_map: GridMap,
+    starts: Sequence[Sequence[int]],
+    *,
+    method: str | None = None,
+    division: str | None = None,
+    tree: str | None = None,
+    compensation: str | None = "default",
+    seed: int = 0,
+    return_to_start: bool = False,
+    t_s: float = T_STRAIGHT,
+    t_t: float = T_TURN,
+    capacities: Sequence[float] | None = None,
+    rebalance: int | None = None,
+    darp_options: DarpOptions | None = None,
+) -> Plan:
+    """Plan collision-free coverage paths for robots starting at ``starts``.
+
+    Args:
+        grid_map: The map.
+        starts: One ``(row, col)`` start per robot.
+        method: Preset name (:data:`PRESETS`: ``"darp-stc"``, ``"astar-darp-uf-stc"``,
+            ``"expert"``); its values fill the options not given explicitly. Default
+            ``"expert"``.
+        division: ``"geodesic"`` (A*-DARP) or ``"euclidean"`` (DARP) initial evaluation.
+        tree: ``"kruskal"`` or ``"turn-aware"``.
+        compensation: ``"uf"`` (cover every reachable cell) or ``None`` (plain STC); the
+            default takes the preset's value.
+        seed: Seed of the one random generator used.
+        return_to_start: Make every path end back at its start.
+        t_s: Time of a straight move.
+        t_t: Time of a 90-degree turn and move.
+        capacities: Relative share of each robot (defaults to equal).
+        rebalance: Number of time-based rebalancing passes.
+        darp_options: DARP loop tuning.
+
+    Returns:
+        A :class:`Plan`. Its ``diagnostics`` hold ``converged``, ``iterations``, ``fallback``,
+        ``shares`` (territory cells per robot), ``darp_shares`` / ``darp_targets`` (weights),
+        ``max_share_discrepancy``, ``unreachable_cells``, ``seedless_robots``, ``passes``,
+        ``valid_territories``.
+
+    Raises:
+        ValueError: for bad starts (off the map, on an obstacle, duplicated), a map without
+            free cells, more robots than reachable cells, or unknown option values.
+    """
+    began = time.perf_counter()
+    overrides: dict[str, Any] = {
+        k: v for k, v in (("division", division), ("tree", tree), ("rebalance", rebalance)) if v is not None
+    }
+    if compensation != "default":
+        overrides["compensation"] = compensation
+    options = resolve_options(method, overrides)
+    if grid_map.n_free == 0:
+        raise ValueError("the map has no free cell")
+    cells = grid_map.validate_starts(starts)
+    n = len(cells)
+    reachable = grid_map.reachable_mask(cells)
+    if n > int(reachable.sum()):
+        raise ValueError(f"{n} robots but only {int(reachable.sum())} cells are reachable")
+    caps = np.ones(n) if capacities is None else np.asarray(capacities, dtype=float)
+    if caps.shape != (n,) or not np.all(caps > 0):
+        raise ValueError(f"capacities must be {n} positive numbers, got {capacities!r}")
+    if t_s <= 0 or t_t < t_s:
+        raise ValueError(f"need 0 < t_s <= t_t, got t_s={t_s}, t_t={t_t}")
+    rng = np.random.default_rng(seed)
+    division_setup = _prepare_division(reachable, cells)
+    best: tuple[float, list[RobotPlan], np.ndarray, DarpResult] | None = None
+    passes = 0
+    targets_scale = caps.copy()
+    correction: np.ndarray | None = None
+    for _ in range(int(options["rebalance"]) + 1):
+        passes += 1
+        result = darp(
+            division_setup["divided"],
+            division_setup["seeds"],
+            weights=division_setup["weights"],
+            capacities=targets_scale,
+            division=options["division"],
+            rng=rng,
+            options=darp_options,
+            initial_correction=correction,
+        )
+        correction = result.correction
+        labels = _territories(result.assignment, division_setup, reachable, cells)
+        robots = _walks(labels, cells, rng, options, return_to_start, t_s, t_t)
+        makespan = max(r.time for r in robots)
+        if best is None or makespan < best[0] - 1e-9:
+            best = (makespan, robots, labels, result)
+        times = np.array([max(r.time, 1.0) for r in robots])
+        if times.max() - times.min() <= t_t:
+            break
+        # Shrink slow robots' fair shares, grow fast ones' (a damped proportional step).
+        targets_scale = targets_scale * (times.mean() / times) ** 0.7
+    assert best is not None
+    _, robots, labels, result = best
+    paths = [r.path for r in robots]
+    metrics = compute_metrics(paths, grid_map, t_s=t_s, t_t=t_t)
+    lower = makespan_lower_bound(int(reachable.sum()), n, t_s)
+    metrics["lower_bound"] = lower
+    span = max(r.time for r in robots)
+    metrics["optimality_gap"] = span / lower if lower > 0 else (1.0 if span == 0 else math.inf)
+    shares = np.bincount(labels[labels >= 0], minlength=n)[:n]
+    diagnostics = {
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "fallback": result.fallback,
+        "fallback_used": bool(result.fallback),
+        "shares": shares.tolist(),
+        "darp_shares": result.shares.tolist(),
+        "darp_targets": result.targets.tolist(),
+        "max_share_discrepancy": result.max_discrepancy,
+        "unreachable_cells": int(grid_map.n_free - int(reachable.sum())),
+        "small_cells": int(division_setup["small"].sum()),
+        "seedless_robots": [i for i, s in enumerate(division_setup["seeds"]) if s is None],
+        "passes": passes,
+        "valid_territories": territories_valid(labels, cells),
+    }
+    return Plan(
+        robots=robots,
+        assignment=labels,
+        small_cells=division_setup["small"],
+        metrics=metrics,
+        diagnostics=diagnostics,
+        planning_time=time.perf_counter() - began,
+        options={**options, "seed": seed, "return_to_start": return_to_start, "t_s": t_s, "t_t": t_t},
+    )
+
+
+def _prepare_division(reachable: np.ndarray, starts: list[Cell]) -> dict[str, Any]:
+    """Steps 1-3: mega cells to divide, DARP seeds, reserved chains, cell weights."""
+    from scipy import ndimage
+
+    from coverage_envs.grid_map import FOUR_CONNECTED
+
+    mega = MegaGrid.from_free(reachable)
+    usable = mega.mega_free.copy()
+    counts = np.zeros(mega.shape, dtype=np.int64)
+    for r, c in starts:
+        counts[r // 2, c // 2] += 1
+    usable &= counts <= 1
+    n = len(starts)
+    seeds: list[Cell | None] = [None] * n
+    for i, (r, c) in enumerate(starts):
+        if usable[r // 2, c // 2]:
+            seeds[i] = (r // 2, c // 2)
+    fine_usable = to_fine(usable, reachable.shape) & reachable
+    chains: list[list[Cell]] = [[] for _ in range(n)]
+    reserved = np.full(reachable.shape, -1, dtype=np.int64)
+    for i, s in enumerate(starts):
+        reserved[s] = i
+    taken = {s for s in seeds if s is not None}
+    for i, s in enumerate(starts):
+        if seeds[i] is not None:
+            continue
+        found = _walk_to_free_mega(reachable, fine_usable, reserved, taken, s, i)
+        if found is not None:
+            seed, chain = found
+            seeds[i] = seed
+            taken.add(seed)
+            chains[i] = chain
+            for cell in chain:
+                reserved[cell] = i
+    labels, _count = ndimage.label(usable, structure=FOUR_CONNECTED)
+    seeded_ids = sorted({int(labels[s]) for s in seeds if s is not None})
+    divided = np.isin(labels, seeded_ids) & usable if seeded_ids else np.zeros_like(usable)
+    weights = np.where(divided, 4.0, 0.0)
+    fine_divided = to_fine(divided, reachable.shape) & reachable
+    rest = reachable & ~fine_divided
+    if rest.any() and fine_divided.any():
+        _, source = distance_to_set(reachable, fine_divided)
+        attached = rest & (source >= 0)
+        cost = np.where(fine_usable, LOOP_CELL_COST, SMALL_CELL_COST)[attached]
+        src_r, src_c = np.divmod(source[attached], reachable.shape[1])
+        np.add.at(weights, (src_r // 2, src_c // 2), cost)
+    return {
+        "divided": divided,
+        "seeds": seeds,
+        "chains": chains,
+        "weights": weights,
+        "small": mega.small_cells,
+    }
+
+
+def _walk_to_free_mega(
+    reachable: np.ndarray,
+    fine_usable: np.ndarray,
+    reserved: np.ndarray,
+    taken: set[Cell],
+    start: Cell,
+    robot: int,
+) -> tuple[Cell, list[Cell]] | None:
+    """Breadth-first through unreserved small cells to the nearest mega cell nobody seeds."""
+    rows, cols = reachable.shape
+    parent: dict[Cell, Cell | None] = {start: None}
+    queue = deque([start])
+    while queue:
+        cell = queue.popleft()
+        for dr, dc in NEIGHBOURS:
+            nb = (cell[0] + dr, cell[1] + dc)
+            if not (0 <= nb[0] < rows and 0 <= nb[1] < cols) or not reachable[nb] or nb in parent:
+                continue
+            if fine_usable[nb]:
+                mega_cell = (nb[0] // 2, nb[1] // 2)
+                if mega_cell in taken:
+                    continue
+                chain: list[Cell] = []
+                node: Cell | None = cell
+                while node is not None:
+                    chain.append(node)
+                    node = parent[node]
+                return mega_cell, chain[::-1]
+            if reserved[nb] >= 0 and reserved[nb] != robot:
+                continue
+            parent[nb] = cell
+            queue.append(nb)
+    return None
+
+
+def _territories(
+    mega_assignment: np.ndarray, setup: dict[str, Any], reachable: np.ndarray, starts: list[Cell]
+) -> np.ndarray:
+    """Step 5: fine territories, disjoint, connected, each containing its start."""
+    labels = np.where(reachable, to_fine(mega_assignment, reachable.shape), -1).astype(np.int64)
+    for i, chain in enumerate(setup["chains"]):
+        for cell in chain:
+            labels[cell] = i
+    for i, s in enumerate(starts):
+        labels[s] = i
+    labels = grow(labels, reachable)
+    if not territories_valid(labels, starts):
+        labels = repair(labels, reachable, starts)
+    labels[~reachable] = -1
+    return labels
+
+
+def _walks(
+    labels: np.ndarray,
+    starts: list[Cell],
+    rng: np.random.Generator,
+    options: dict[str, Any],
+    return_to_start: bool,
+    t_s: float,
+    t_t: float,
+) -> list[RobotPlan]:
+    """Step 6: each robot's walk inside its territory."""
+    robots = []
+    for i, s in enumerate(starts):
+        territory = labels == i
+        walk = territory_walk(
+            territory,
+            s,
+            rng,
+            tree=options["tree"],
+            compensation=options["compensation"],
+            return_to_start=return_to_start,
+            t_s=t_s,
+            t_t=t_t,
+        )
+        timing = path_timing(walk.path, t_s, t_t, robot=i)
+        robots.append(
+            RobotPlan(
+                start=s,
+                path=walk.path,
+                time=timing.time,
+                moves=timing.moves,
+                turns=timing.turns,
+                territory_cells=int(territory.sum()),
+            )
+        )
+    return robots

@@ -1,0 +1,213 @@
+"""UF (Up-First) compensation: one robot's full-coverage walk of its territory.
+
+Huang, Li and Zhao, Section 3.2 and Table 2: while following its STC path the robot checks the
+neighbouring cells in the priority order up, left, down, right; when one is an uncovered small
+cell it branches out into it, keeps branching in that priority order until all four directions
+are blocked, then returns, branching again into small cells met on the way back, and rejoins
+the tree path. The result is the STC loop with "spikes".
+
+Generalised here so that the walk covers every cell of any 4-connected territory:
+
+* the territory's *loop units* are the 4-connected groups of mega cells lying wholly inside
+  it; each gets its own spanning tree and STC cycle (:mod:`planners.stc_path`);
+* the robot starts with the unit holding its start (or, from a small-cell start, with the
+  UF branching itself); whenever a branch steps into a cell of a unit not yet entered, the
+  robot runs that unit's whole cycle (with its own spikes) and comes back to the branch;
+* small cells reachable only through other small cells, corridors one cell wide and
+  territories without any mega cell are thus all covered by the same depth-first branching.
+
+All searches are iterative (an explicit stack); the walk ends at the last newly covered cell
+unless asked to return to the start.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from coverage_envs.grid_map import FOUR_CONNECTED, Cell
+from coverage_envs.metrics import path_timing
+from planners.distances import NEIGHBOURS
+from planners.mega_grid import full_mega_cells
+from planners.spanning_tree import spanning_tree
+from planners.stc_path import circumnavigation
+
+
+@dataclass(frozen=True)
+class Walk:
+    """A robot's coverage walk.
+
+    Attributes:
+        path: ``(row, col)`` cells from the start; consecutive cells are 4-neighbours.
+        n_units: Number of loop units (mega-cell groups) covered by STC cycles.
+    """
+
+    path: list[Cell]
+    n_units: int
+
+
+def _cycle_turns(cycle: np.ndarray) -> int:
+    """90-degree turns of a closed cycle (including the closing step)."""
+    closed = np.vstack([cycle, cycle[:1], cycle[1:2]])
+    delta = np.diff(closed, axis=0)
+    return int(np.count_nonzero((delta[1:] != delta[:-1]).any(axis=1)))
+
+
+def unit_cycle(
+    unit: np.ndarray, entry: Cell, rng: np.random.Generator, tree: str, t_s: float, t_t: float
+) -> np.ndarray:
+    """STC cycle of one unit (mega mask) from fine cell ``entry``; turn-aware tries both axes."""
+    if tree == "kruskal":
+        return circumnavigation(unit, spanning_tree(unit, rng, mode="kruskal"), entry)
+    best: tuple[float, np.ndarray] | None = None
+    for axis in (1, 0):
+        cycle = circumnavigation(unit, spanning_tree(unit, rng, mode="turn-aware", axis=axis), entry)
+        cost = len(cycle) * t_s + _cycle_turns(cycle) * (t_t - t_s)
+        if best is None or cost < best[0]:
+            best = (cost, cycle)
+    assert best is not None
+    return best[1]
+
+
+def territory_walk(
+    territory: np.ndarray,
+    start: Cell,
+    rng: np.random.Generator,
+    *,
+    tree: str = "kruskal",
+    compensation: str | None = "uf",
+    return_to_start: bool = False,
+    t_s: float = 1.0,
+    t_t: float = 1.5,
+) -> Walk:
+    """Plan one robot's walk over its territory.
+
+    Args:
+        territory: ``(rows, cols)`` boolean fine mask, 4-connected, containing ``start``.
+        start: The robot's start cell.
+        rng: Random generator (tree tie-breaking).
+        tree: ``"kruskal"`` or ``"turn-aware"``.
+        compensation: ``"uf"`` covers the whole territory; ``None`` is plain STC: only the
+            unit holding the start (or the nearest one, reached by a shortest path) is covered.
+        return_to_start: Keep the walk back to the start instead of cutting it after the last
+            newly covered cell.
+        t_s: Straight move time (used to pick the cheaper turn-aware tree).
+        t_t: Turn-and-move time.
+
+    Returns:
+        A :class:`Walk`.
+    """
+    territory = np.asarray(territory, dtype=bool)
+    rows, cols = territory.shape
+    mega = full_mega_cells(territory)
+    unit_labels, _n_units = ndimage.label(mega, structure=FOUR_CONNECTED)
+    fine_units = np.repeat(np.repeat(unit_labels, 2, axis=0), 2, axis=1)[:rows, :cols] - 1
+    if compensation is None:
+        return _plain_stc(territory, start, unit_labels, fine_units, rng, tree, return_to_start, t_s, t_t)
+    claimed = np.zeros((rows, cols), dtype=bool)
+    path: list[Cell] = [start]
+    last_new = 0
+    entered = 0
+    # Frames: [kind, cell-or-cycle, position, return_to]; kind 0 = branch cell, 1 = unit cycle.
+    stack: list[list] = []
+
+    def enter(cell: Cell, return_to: Cell | None) -> None:
+        nonlocal entered
+        unit = int(fine_units[cell])
+        if unit < 0:
+            claimed[cell] = True
+            stack.append([0, cell, 0, return_to])
+            return
+        unit_mask = unit_labels == unit + 1
+        cycle = unit_cycle(unit_mask, cell, rng, tree, t_s, t_t)
+        claimed[cycle[:, 0], cycle[:, 1]] = True
+        entered += 1
+        stack.append([1, cycle, 0, return_to])
+
+    enter(start, None)
+    while stack:
+        frame = stack[-1]
+        if frame[0] == 0:
+            cell = frame[1]
+        else:
+            r, c = frame[1][frame[2]]
+            cell = (int(r), int(c))
+        branch = None
+        for dr, dc in NEIGHBOURS:
+            nb = (cell[0] + dr, cell[1] + dc)
+            if 0 <= nb[0] < rows and 0 <= nb[1] < cols and territory[nb] and not claimed[nb]:
+                branch = nb
+                break
+        if branch is not None:
+            path.append(branch)
+            last_new = len(path) - 1
+            enter(branch, cell)
+            continue
+        if frame[0] == 1:
+            cycle = frame[1]
+            frame[2] += 1
+            if frame[2] < len(cycle):
+                path.append((int(cycle[frame[2], 0]), int(cycle[frame[2], 1])))
+                last_new = len(path) - 1
+                continue
+            if len(cycle) > 1:
+                path.append((int(cycle[0, 0]), int(cycle[0, 1])))
+        stack.pop()
+        if frame[3] is not None:
+            path.append(frame[3])
+    if not return_to_start:
+        path = path[: last_new + 1]
+    return Walk(path=path, n_units=entered)
+
+
+def _plain_stc(
+    territory: np.ndarray,
+    start: Cell,
+    unit_labels: np.ndarray,
+    fine_units: np.ndarray,
+    rng: np.random.Generator,
+    tree: str,
+    return_to_start: bool,
+    t_s: float,
+    t_t: float,
+) -> Walk:
+    """Plain STC: the cycle of the start's unit (from a small-cell start, of the nearest unit)."""
+    from collections import deque
+
+    rows, cols = territory.shape
+    lead: list[Cell] = [start]
+    if fine_units[start] < 0:
+        parent: dict[Cell, Cell | None] = {start: None}
+        queue = deque([start])
+        goal = None
+        while queue:
+            cell = queue.popleft()
+            if fine_units[cell] >= 0:
+                goal = cell
+                break
+            for dr, dc in NEIGHBOURS:
+                nb = (cell[0] + dr, cell[1] + dc)
+                if 0 <= nb[0] < rows and 0 <= nb[1] < cols and territory[nb] and nb not in parent:
+                    parent[nb] = cell
+                    queue.append(nb)
+        if goal is None:
+            return Walk(path=[start], n_units=0)
+        lead = []
+        node: Cell | None = goal
+        while node is not None:
+            lead.append(node)
+            node = parent[node]
+        lead.reverse()
+    entry = lead[-1]
+    cycle = unit_cycle(unit_labels == fine_units[entry] + 1, entry, rng, tree, t_s, t_t)
+    path = lead[:-1] + [(int(r), int(c)) for r, c in cycle]
+    if return_to_start:
+        path = [*path, entry, *lead[-2::-1]]
+    return Walk(path=path, n_units=1)
+
+
+def walk_time(path: list[Cell], t_s: float, t_t: float) -> float:
+    """Turn-weighted time of a walk (the shared metric)."""
+    return path_timing(path, t_s, t_t).time
