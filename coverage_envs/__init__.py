@@ -7,7 +7,11 @@ Maps (:class:`GridMap`, :func:`load_map`, generators), the shared score
 
 from __future__ import annotations
 
+import gymnasium
+import pettingzoo
+
 from coverage_envs.actions import Action
+from coverage_envs.env_config import EnvConfig
 from coverage_envs.grid_map import GridMap
 from coverage_envs.map_generators import generator_from_spec, paper_map
 from coverage_envs.map_io import MapFormatError, bundled_map_names, load_map, save_map
@@ -16,8 +20,30 @@ from coverage_envs.starts import resolve_starts
 
 __version__ = "0.1.0"
 
+#: Gymnasium id of the single-env (centralised) version, registered on import.
+GYM_ENV_ID = "GridCoverage-v0"
+#: PettingZoo registry id of the multi-agent version (``pettingzoo.make("parallel", ...)``).
+PETTINGZOO_ENV_ID = "coverage_envs/grid_coverage_v0"
+
+
+def _register() -> None:
+    """Register the environments with Gymnasium and PettingZoo (once per process)."""
+    if GYM_ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=GYM_ENV_ID, entry_point="coverage_envs.gym_env:GridCoverageGymEnv")
+    normalised = PETTINGZOO_ENV_ID.replace("_v0", "-v0")
+    if normalised not in pettingzoo.parallel_registry:
+        pettingzoo.register("parallel", PETTINGZOO_ENV_ID, entry_point="coverage_envs.grid_coverage_v0:parallel_env")
+    if normalised not in pettingzoo.aec_registry:
+        pettingzoo.register("aec", PETTINGZOO_ENV_ID, entry_point="coverage_envs.grid_coverage_v0:env")
+
+
+_register()
+
 __all__ = [
+    "GYM_ENV_ID",
+    "PETTINGZOO_ENV_ID",
     "Action",
+    "EnvConfig",
     "GridMap",
     "MapFormatError",
     "bundled_map_names",

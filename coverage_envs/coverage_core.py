@@ -1,0 +1,607 @@
+"""The coverage engine: robots, time, collisions, coverage and observations, vectorised with numpy.
+
+:class:`CoverageCore` knows nothing of PettingZoo or Gymnasium; the parallel env
+(:mod:`coverage_envs.grid_coverage`) and the Gym env (:mod:`coverage_envs.gym_env`) are thin
+adapters around it, and a vectorised adapter (an SB3 ``VecEnv``) can drive several cores
+directly::
+
+    core = CoverageCore(EnvConfig(map="room-32-32-4", n_robots=4))
+    source = EpisodeSource(core.config)
+    core.reset(*source.draw(np.random.default_rng(0)))
+    result = core.step(np.array([4, 4, 1, 0]))   # StepResult
+    obs = core.observations()                     # (4, C, H, W) float32
+
+Rules (Huang, Li and Zhao, Section 4.1; the same accounting as :mod:`coverage_envs.metrics`):
+
+* Actions ``0 stay, 1 up, 2 left, 3 down, 4 right`` (up is ``row - 1``).
+* **Collisions.** A move is *blocked* (the robot stays) when its target is an obstacle or off
+  the map, when a robot stands on the target at the start of the step, or when another robot
+  targets the same cell in the same step. The rule is applied once, to all robots at the same
+  time, so it is deterministic and symmetric (robot indices never matter): two robots heading
+  for one cell are both blocked; a swap is blocked (each target is held); a robot following
+  another into the cell it leaves is blocked too (the cell is held at the start of the step).
+  No two robots ever share a cell.
+* **Time.** A robot's heading is its last move's direction (none at the start). A move costs
+  ``t_s`` when it keeps the heading or is the first move, ``t_t`` after a 90-degree change and
+  ``t_s + 2 (t_t - t_s)`` after a reversal; a wait or a blocked move costs ``t_s`` and keeps
+  the heading. ``T_i`` (in :meth:`CoverageCore.metrics`) is the clock at the last move.
+* **Coverage.** A cell is covered once a robot stands on it (starts included). The goal is
+  every free cell 4-connected to at least one start ("reachable"); other free cells are
+  reported as unreachable and not counted.
+* **Episode end.** ``terminated`` when every reachable cell is covered; otherwise
+  ``truncated`` once ``steps == max_cycles``. Stepping a finished episode raises.
+
+Layout: the map is padded by the view radius once per episode (``r`` cells of obstacle
+around it), positions are flat indices into the padded map, so a move is one addition,
+obstacle and wall checks are one gather and each observation window is a fancy-index gather.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import gymnasium
+import numpy as np
+
+from coverage_envs.actions import ACTION_DELTAS, turn_quarters
+from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig, MapGenerator
+from coverage_envs.grid_map import Cell, GridMap
+from coverage_envs.map_io import load_map
+from coverage_envs.metrics import compute_metrics
+from coverage_envs.rendering import Renderer
+from coverage_envs.starts import resolve_starts
+
+#: Channels of an observation window, in order (see :meth:`CoverageCore.observations`).
+LOCAL_CHANNELS: tuple[str, ...] = ("obstacle", "covered", "other_robots")
+HEADING_CHANNELS: tuple[str, ...] = ("heading_up", "heading_left", "heading_down", "heading_right")
+GLOBAL_CHANNELS: tuple[str, ...] = (
+    "global_uncovered",
+    "global_obstacle",
+    "global_other_robots",
+    "global_self",
+)
+#: Channels of :meth:`CoverageCore.state`, each ``(rows, cols)``.
+STATE_CHANNELS: tuple[str, ...] = ("obstacle", "covered", "robots")
+
+_N_LOCAL = len(LOCAL_CHANNELS)
+_HEADING_ONE_HOT = np.vstack([np.zeros((1, 4)), np.eye(4)]).astype(np.float32)  # (5, 4), row 0 = none
+
+
+def observation_channels(config: EnvConfig) -> tuple[str, ...]:
+    """Names of the observation channels for ``config``, in order."""
+    return LOCAL_CHANNELS + HEADING_CHANNELS + (GLOBAL_CHANNELS if config.global_context else ())
+
+
+class StepResult(NamedTuple):
+    """What one :meth:`CoverageCore.step` did; every array is new (safe to keep)."""
+
+    rewards: np.ndarray  # (n,) float64: weighted reward per robot (the team reward when team_reward)
+    components: np.ndarray  # (n, 4) float64: unweighted terms per robot, REWARD_COMPONENTS order
+    team_components: np.ndarray  # (4,) float64: the team's terms (sums; completion counted once)
+    blocked: np.ndarray  # (n,) bool: the robot tried to move and stayed
+    newly_covered: np.ndarray  # (n,) bool: the robot covered a new cell
+    terminated: bool  # every reachable free cell is covered
+    truncated: bool  # max_cycles reached before that
+
+
+class EpisodeSource:
+    """Draws the map and the starts of each episode from an RNG, as ``config`` asks.
+
+    A fixed map is loaded once, here; a generator is called once per :meth:`draw`.
+    """
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self.fixed_map: GridMap | None = load_map(config.map) if config.map is not None else None
+        self.generator: MapGenerator | None = config.map_generator()
+
+    def draw(self, rng: np.random.Generator) -> tuple[GridMap, list[Cell]]:
+        """A map (fixed or generated from ``rng``) and validated starts (drawn from ``rng``)."""
+        if self.fixed_map is not None:
+            grid_map = self.fixed_map
+        else:
+            assert self.generator is not None
+            grid_map = self.generator(rng)
+            if not isinstance(grid_map, GridMap):
+                raise ValueError(f"the map generator returned {type(grid_map).__name__}, not a GridMap")
+        starts = resolve_starts(grid_map, self.config.starts, self.config.num_robots, rng)
+        return grid_map, starts
+
+    def probe_shape(self) -> tuple[int, int]:
+        """The ``(rows, cols)`` of this source's maps (a generator is run once with seed 0)."""
+        if self.fixed_map is not None:
+            return self.fixed_map.shape
+        assert self.generator is not None
+        return self.generator(np.random.default_rng(0)).shape
+
+
+class _MapLayout:
+    """Per-map arrays that do not change during an episode (cached while the map is reused)."""
+
+    def __init__(self, grid_map: GridMap, radius: int, window: int) -> None:
+        rows, cols = grid_map.shape
+        self.grid_map = grid_map
+        self.padded_cols = cols + 2 * radius
+        padded = np.ones((rows + 2 * radius, self.padded_cols), dtype=bool)
+        padded[radius : radius + rows, radius : radius + cols] = grid_map.obstacles
+        #: (Hp * Wp,) bool: obstacle or outside the map.
+        self.wall = padded.ravel()
+        #: (5,) flat index offset of each action.
+        self.deltas = ACTION_DELTAS[:, 0] * self.padded_cols + ACTION_DELTAS[:, 1]
+        #: (Hp * Wp, 5) action mask of a robot on each cell (moves into walls are 0); int8, the
+        #: dtype gymnasium's ``Discrete.sample(mask)`` requires.
+        masks = np.ones((self.wall.size, 5), dtype=np.int8)
+        for action in range(1, 5):
+            masks[:, action] = ~np.roll(self.wall, -int(self.deltas[action]))
+        self.masks = masks
+        # Global context: the map pooled to window x window blocks of block_rows x block_cols.
+        self.block_rows = -(-rows // window)
+        self.block_cols = -(-cols // window)
+        self.block_area = float(self.block_rows * self.block_cols)
+        grid_r, grid_c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
+        block = (grid_r // self.block_rows) * window + grid_c // self.block_cols
+        block_of = np.zeros(padded.shape, dtype=np.intp)
+        block_of[radius : radius + rows, radius : radius + cols] = block
+        #: (Hp * Wp,) block index of each padded cell (0 for padding, never read).
+        self.block_of = block_of.ravel()
+        outside = np.ones((window * self.block_rows, window * self.block_cols), dtype=np.float32)
+        outside[:rows, :cols] = grid_map.obstacles
+        #: (window * window,) float32 share of obstacle/outside cells per block.
+        self.obstacle_density = self._pool(outside, window) / self.block_area
+
+    def _pool(self, array: np.ndarray, window: int) -> np.ndarray:
+        return array.reshape(window, self.block_rows, window, self.block_cols).sum(axis=(1, 3)).ravel()
+
+    def pool_counts(self, mask: np.ndarray, window: int) -> np.ndarray:
+        """``(window * window,)`` float32 count of ``mask`` cells per block."""
+        canvas = np.zeros((window * self.block_rows, window * self.block_cols), dtype=np.float32)
+        canvas[: mask.shape[0], : mask.shape[1]] = mask
+        return self._pool(canvas, window).astype(np.float32)
+
+
+class CoverageCore:
+    """The vectorised engine of one multi-robot coverage episode at a time.
+
+    Args:
+        config: The options (map source, reward weights, radius, ...); ``reset`` takes the
+            episode's map and starts explicitly, so the caller owns the RNG.
+
+    Attributes:
+        config: The :class:`EnvConfig` (``max_cycles`` may be overridden per episode through
+            :attr:`max_cycles`).
+        n_robots: Number of robots.
+        window: Observation side ``2 * view_radius + 1``.
+        n_channels: Observation channels (:func:`observation_channels`).
+        max_cycles: Truncation step of the current episode.
+        started: True once ``reset`` has run.
+        steps: Steps taken in the current episode.
+        n_reachable: Free cells reachable from the starts (the coverage denominator).
+        n_covered: Reachable cells covered so far.
+    """
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self.n_robots = config.num_robots
+        self.radius = config.view_radius
+        self.window = config.window
+        self.channels = observation_channels(config)
+        self.n_channels = len(self.channels)
+        self.max_cycles = config.max_cycles or 1
+        self.steps = 0
+        self.n_reachable = 0
+        self.n_covered = 0
+        self._layout: _MapLayout | None = None
+        self._done = True
+        self.started = False
+        self._ids = np.arange(self.n_robots, dtype=np.intp)
+        self._weights = config.reward_weights
+        self._team = config.team_reward
+        # (heading 0..4, effective action 0..4) -> time of the step and 90-degree turns.
+        heading, action = np.meshgrid(np.arange(5), np.arange(5), indexing="ij")
+        quarters = np.where((heading == 0) | (action == 0), 0, turn_quarters(heading, action))
+        self._time_table = config.t_s + quarters * (config.t_t - config.t_s)
+        w = self.window
+        self._offsets = np.zeros(w * w, dtype=np.intp)
+        self._center = self.radius * w + self.radius
+
+    # -- episode ---------------------------------------------------------------------------
+    def reset(self, grid_map: GridMap, starts: Sequence[Sequence[int]]) -> None:
+        """Start an episode on ``grid_map`` with robots at ``starts`` (validated here)."""
+        cells = grid_map.validate_starts(starts)
+        if len(cells) != self.n_robots:
+            raise ValueError(f"the core has {self.n_robots} robots but {len(cells)} starts were given")
+        r, w = self.radius, self.window
+        layout = self._layout
+        if layout is None or layout.grid_map is not grid_map:
+            layout = self._layout = _MapLayout(grid_map, r, w)
+            cols = layout.padded_cols
+            self._offsets = (np.arange(w)[:, None] * cols + np.arange(w)[None, :]).ravel().astype(np.intp)
+            self._corner = r * cols + r
+        self._wall = layout.wall
+        self._deltas = layout.deltas
+        start = np.asarray(cells, dtype=np.intp)
+        self._pos = (start[:, 0] + r) * layout.padded_cols + start[:, 1] + r  # (n,) padded flat
+        # (3, Hp * Wp) float32 local layers: obstacle/outside, covered, robots.
+        layers = np.zeros((3, layout.wall.size), dtype=np.float32)
+        layers[0] = layout.wall
+        layers[1, self._pos] = 1.0
+        layers[2, self._pos] = 1.0
+        self._layers = layers
+        self._covered = layers[1]
+        self._robots = layers[2]
+        self._owner = np.full(layout.wall.size, -1, dtype=np.int16)  # robot that covered each cell
+        self._owner[self._pos] = self._ids
+        self._claim = np.zeros(layout.wall.size, dtype=np.intp)  # scratch for contested targets
+        self._heading = np.zeros(self.n_robots, dtype=np.intp)
+        reachable = grid_map.reachable_mask(cells)
+        self.n_reachable = int(reachable.sum())
+        self.n_covered = len(cells)
+        uncovered = reachable.copy()
+        uncovered[start[:, 0], start[:, 1]] = False
+        self._uncovered_counts = layout.pool_counts(uncovered, w)
+        self._global_static = np.empty((2, w * w), dtype=np.float32)
+        self._global_static[1] = layout.obstacle_density
+        self._global_dirty = True
+        self.max_cycles = self.config.episode_max_cycles(self.n_reachable)
+        self.steps = 0
+        self._history = np.empty((min(self.max_cycles, 4096) + 1, self.n_robots), dtype=np.intp)
+        self._history[0] = self._pos
+        self._actions = np.empty((self._history.shape[0], self.n_robots), dtype=np.intp)
+        self._done = False
+        self.started = True
+        self.grid_map = grid_map
+        self.starts: list[Cell] = cells
+
+    # -- step pipeline ---------------------------------------------------------------------
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance every robot by one action.
+
+        Args:
+            actions: ``(n_robots,)`` integer array of actions ``0..4``.
+
+        Raises:
+            ValueError: when the shape, the dtype or a value is wrong.
+            RuntimeError: when the episode has ended (call ``reset``).
+        """
+        acts = self._validate(actions)
+        moved = self._move(acts)
+        newly = self._mark(moved)
+        return self._finish(acts, moved, newly)
+
+    def _validate(self, actions: np.ndarray) -> np.ndarray:
+        """Check the action array and return it as intp."""
+        if self._done:
+            raise RuntimeError("the episode has ended (or never started): call reset() first")
+        acts = np.asarray(actions)
+        if acts.shape != (self.n_robots,):
+            raise ValueError(f"expected {self.n_robots} actions (shape ({self.n_robots},)), got shape {acts.shape}")
+        if acts.dtype.kind not in "iu":
+            raise ValueError(f"actions must be integers 0..4, got dtype {acts.dtype}")
+        if (acts.astype(np.uint64) > 4).any():
+            bad = int(np.flatnonzero((acts < 0) | (acts > 4))[0])
+            raise ValueError(f"robot_{bad}: action {int(acts[bad])} is outside 0..4 (Discrete(5))")
+        return acts.astype(np.intp, copy=False)
+
+    def _move(self, acts: np.ndarray) -> np.ndarray:
+        """Resolve collisions (see the module docstring) and move the robots that may."""
+        pos = self._pos
+        target = pos + self._deltas[acts]
+        # A move needs a target that is no wall and holds no robot at the start of the step;
+        # staying robots "target" their own cell, which is held, so they drop out here too.
+        free = ~self._wall[target] & (self._robots[target] == 0.0)
+        # Contested targets: claim each free target in index order, then in reverse; a target
+        # claimed by one robot only keeps the same owner both ways. Other robots claim their own
+        # cell (held, so never a free target of anyone).
+        claim = self._claim
+        ids = self._ids
+        wanted = np.where(free, target, pos)
+        claim[wanted] = ids
+        last = claim[wanted]
+        claim[wanted[::-1]] = ids[::-1]
+        moved = free & (claim[wanted] == last)
+        new_pos = np.where(moved, target, pos)
+        self._robots[pos] = 0.0
+        self._robots[new_pos] = 1.0
+        self._step_time = self._time_table[self._heading, acts * moved]
+        self._heading = np.where(moved, acts, self._heading)
+        self._pos = new_pos
+        return moved
+
+    def _mark(self, moved: np.ndarray) -> np.ndarray:
+        """Cover the robots' cells; return which robots covered a new one."""
+        pos = self._pos
+        newly = self._covered[pos] == 0.0
+        count = int(np.count_nonzero(newly))
+        if count:
+            cells = pos[newly]
+            self._covered[cells] = 1.0
+            self._owner[cells] = self._ids[newly]
+            np.subtract.at(self._uncovered_counts, self._layout.block_of[cells], 1.0)  # type: ignore[union-attr]
+            self.n_covered += count
+            self._global_dirty = True
+        return newly
+
+    def _finish(self, acts: np.ndarray, moved: np.ndarray, newly: np.ndarray) -> StepResult:
+        """Record the step, compute the reward terms and the episode flags."""
+        self.steps += 1
+        steps = self.steps
+        if steps >= self._history.shape[0]:
+            self._grow_history()
+        self._history[steps] = self._pos
+        self._actions[steps - 1] = acts
+        blocked = (acts != 0) & ~moved
+        terminated = self.n_covered >= self.n_reachable
+        truncated = not terminated and steps >= self.max_cycles
+        self._done = terminated or truncated
+        components = np.empty((self.n_robots, 4), dtype=np.float64)
+        components[:, 0] = newly
+        components[:, 1] = self._step_time
+        components[:, 2] = blocked
+        components[:, 3] = terminated
+        team = components.sum(axis=0)
+        team[3] = terminated
+        if self._team:
+            rewards = np.full(self.n_robots, float(team @ self._weights))
+        else:
+            rewards = components @ self._weights
+        return StepResult(rewards, components, team, blocked, newly, terminated, truncated)
+
+    def _grow_history(self) -> None:
+        size = self._history.shape[0]
+        self._history = np.concatenate([self._history, np.empty_like(self._history[:size])])
+        self._actions = np.concatenate([self._actions, np.empty_like(self._actions[:size])])
+
+    # -- views -----------------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        """True once the episode terminated or truncated (and before the first reset)."""
+        return self._done
+
+    def observations(self) -> np.ndarray:
+        """A new ``(n_robots, C, window, window)`` float32 array, one egocentric view per robot.
+
+        Channels (``observation_channels(config)``), each a ``window x window`` plane, row 0 the
+        top (``row - view_radius``) and the robot at the centre:
+
+        * 0 ``obstacle``: obstacle or outside the map; 1 ``covered``; 2 ``other_robots``
+          (the robot itself is not marked). These equal a crop of :meth:`state` padded by the
+          radius (obstacle padding 1, others 0).
+        * 3-6 ``heading_up/left/down/right``: constant planes, one-hot heading (all 0 before
+          the first move).
+        * with ``global_context``, the whole map pooled to ``window x window`` blocks of
+          ``ceil(rows / window) x ceil(cols / window)`` cells (blocks past the map's edge count
+          as obstacle): 7 ``global_uncovered`` (share of the block's cells that are reachable and
+          uncovered), 8 ``global_obstacle`` (share blocked or outside), 9 ``global_other_robots``
+          (share holding another robot), 10 ``global_self`` (1 on the robot's own block).
+        """
+        n, w = self.n_robots, self.window
+        ww = w * w
+        out = np.empty((n, self.n_channels, ww), dtype=np.float32)
+        pos = self._pos
+        index = (pos - self._corner)[:, None] + self._offsets
+        np.take(self._layers, index, axis=1, out=out.transpose(1, 0, 2)[:_N_LOCAL], mode="clip")
+        out[:, 2, self._center] = 0.0
+        out[:, _N_LOCAL : _N_LOCAL + 4, :] = _HEADING_ONE_HOT[self._heading][:, :, None]
+        if self.config.global_context:
+            layout = self._layout
+            assert layout is not None
+            g = _N_LOCAL + 4
+            if self._global_dirty:
+                np.multiply(self._uncovered_counts, 1.0 / layout.block_area, out=self._global_static[0])
+                self._global_dirty = False
+            out[:, g : g + 2, :] = self._global_static
+            own = layout.block_of[pos]
+            robots = np.bincount(own, minlength=ww).astype(np.float32) / layout.block_area
+            out[:, g + 2, :] = robots
+            out[:, g + 3, :] = 0.0
+            out[self._ids, g + 2, own] -= 1.0 / layout.block_area
+            out[self._ids, g + 3, own] = 1.0
+        return out.reshape(n, self.n_channels, w, w)
+
+    def action_masks(self) -> np.ndarray:
+        """A new ``(n_robots, 5)`` int8 array: 1 for stay and for moves not into an obstacle or wall."""
+        return self._masks_table()[self._pos]
+
+    def _masks_table(self) -> np.ndarray:
+        assert self._layout is not None
+        return self._layout.masks
+
+    def state(self) -> np.ndarray:
+        """A new ``(3, rows, cols)`` float32 array: obstacles, covered cells, robots."""
+        assert self._layout is not None
+        rows, cols = self.grid_map.shape
+        r = self.radius
+        layers = self._layers.reshape(3, -1, self._layout.padded_cols)
+        return layers[:, r : r + rows, r : r + cols].copy()
+
+    # -- episode accessors -----------------------------------------------------------------
+    def _unpad(self, flat: np.ndarray) -> np.ndarray:
+        assert self._layout is not None
+        cols = self._layout.padded_cols
+        return np.stack([flat // cols - self.radius, flat % cols - self.radius], axis=-1)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """``(n_robots, 2)`` int64 ``(row, col)`` of each robot (a copy)."""
+        return self._unpad(self._pos).astype(np.int64)
+
+    @property
+    def headings(self) -> np.ndarray:
+        """``(n_robots,)`` int64 heading: 0 none, else the last move's action (1 up .. 4 right)."""
+        return self._heading.astype(np.int64)
+
+    @property
+    def covered(self) -> np.ndarray:
+        """``(rows, cols)`` bool mask of covered cells (a copy)."""
+        return self.state()[1].astype(bool)
+
+    @property
+    def covered_by(self) -> np.ndarray:
+        """``(rows, cols)`` int16: the robot that covered each cell first, -1 if none."""
+        assert self._layout is not None
+        rows, cols = self.grid_map.shape
+        r = self.radius
+        return self._owner.reshape(-1, self._layout.padded_cols)[r : r + rows, r : r + cols].copy()
+
+    @property
+    def coverage_rate(self) -> float:
+        """Covered share of the reachable free cells."""
+        return self.n_covered / self.n_reachable if self.n_reachable else 1.0
+
+    @property
+    def history(self) -> np.ndarray:
+        """``(steps + 1, n_robots, 2)`` int64 ``(row, col)`` of every robot after each step."""
+        return self._unpad(self._history[: self.steps + 1]).astype(np.int64)
+
+    @property
+    def trajectories(self) -> list[list[Cell]]:
+        """Per robot, the ``(row, col)`` after every step, starting with the start."""
+        hist = self.history
+        return [list(zip(hist[:, i, 0].tolist(), hist[:, i, 1].tolist())) for i in range(self.n_robots)]
+
+    @property
+    def collisions(self) -> int:
+        """Blocked moves so far (all robots)."""
+        acts = self._actions[: self.steps]
+        stayed = self._history[1 : self.steps + 1] == self._history[: self.steps]
+        return int(np.count_nonzero((acts != 0) & stayed))
+
+    def metrics(self) -> dict[str, object]:
+        """:func:`~coverage_envs.metrics.compute_metrics` of the episode so far."""
+        return compute_metrics(
+            self.trajectories,
+            self.grid_map,
+            t_s=self.config.t_s,
+            t_t=self.config.t_t,
+            steps=self.steps,
+            collisions=self.collisions,
+        )
+
+
+
+class CoreEnvMixin:
+    """Episode accessors shared by the PettingZoo and the Gym adapters (valid after ``reset``).
+
+    The adapter sets ``core`` (the engine, for vectorised adapters), ``_source`` (its
+    :class:`EpisodeSource`) and ``render_mode``.
+    """
+
+    core: CoverageCore
+    _source: EpisodeSource
+    render_mode: str | None
+    _renderer: Any = None
+    _state_shape: tuple[int, int] | None = None
+
+    def _setup_core(self, config: EnvConfig) -> None:
+        self.core = CoverageCore(config)
+        self._source = EpisodeSource(config)
+        self.render_mode = config.render_mode
+        self._state_shape = self._source.fixed_map.shape if self._source.fixed_map is not None else None
+
+    def _reset_core(self, rng: np.random.Generator) -> None:
+        grid_map, starts = self._source.draw(rng)
+        expected = self._state_shape
+        if expected is not None and grid_map.shape != expected:
+            raise ValueError(
+                f"the generator made a {grid_map.shape[0]} x {grid_map.shape[1]} map but the state space "
+                f"is {expected[0]} x {expected[1]}: a generator must always make maps of one shape"
+            )
+        self._state_shape = grid_map.shape
+        self.core.reset(grid_map, starts)
+
+    def _require_episode(self) -> CoverageCore:
+        if not self.core.started:
+            raise RuntimeError("no episode yet: call reset() first")
+        return self.core
+
+    @property
+    def config(self) -> EnvConfig:
+        """The :class:`EnvConfig` of this environment."""
+        return self.core.config
+
+    @property
+    def max_cycles(self) -> int | None:
+        """Truncation step: the configured value, or this episode's default when ``None``."""
+        if self.core.config.max_cycles is None and self.core.started:
+            return self.core.max_cycles
+        return self.core.config.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int | None) -> None:
+        self.core.config = dataclasses.replace(self.core.config, max_cycles=value)
+        self._source.config = self.core.config
+        if self.core.started:
+            self.core.max_cycles = self.core.config.episode_max_cycles(self.core.n_reachable)
+
+    @property
+    def grid_map(self) -> GridMap:
+        """The :class:`GridMap` of this episode."""
+        return self._require_episode().grid_map
+
+    @property
+    def starts(self) -> list[Cell]:
+        """The robots' ``(row, col)`` starts in this episode."""
+        return list(self._require_episode().starts)
+
+    @property
+    def positions(self) -> np.ndarray:
+        """``(n_robots, 2)`` int64 ``(row, col)`` of each robot (a copy)."""
+        return self._require_episode().positions
+
+    @property
+    def covered(self) -> np.ndarray:
+        """``(rows, cols)`` bool mask of covered cells (a copy)."""
+        return self._require_episode().covered
+
+    @property
+    def trajectories(self) -> list[list[Cell]]:
+        """Per robot the ``(row, col)`` after each step, starting with the start (a blocked move or a
+        wait repeats the cell)."""
+        return self._require_episode().trajectories
+
+    def episode_metrics(self) -> dict[str, object]:
+        """``compute_metrics(trajectories, grid_map, t_s, t_t, steps=..., collisions=...)`` so far;
+        what ``info[agent]["metrics"]`` holds at the end of an episode."""
+        return self._require_episode().metrics()
+
+    def _state_space_shape(self) -> tuple[int, int, int]:
+        if self._state_shape is None:
+            self._state_shape = self._source.probe_shape()
+        return (len(STATE_CHANNELS), *self._state_shape)
+
+    def _render_frame(self) -> np.ndarray | str | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() was called without a render_mode; pass render_mode='rgb_array', 'ansi' or 'human'"
+            )
+            return None
+        core = self._require_episode()
+        if self._renderer is None:
+            self._renderer = Renderer(core.n_robots, core.config.render_tile_size)
+        if self.render_mode == "rgb_array":
+            return self._renderer.rgb_array(core)
+        if self.render_mode == "ansi":
+            return self._renderer.ansi(core)
+        self._renderer.human(core)
+        return None
+
+    def _close_renderer(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+__all__ = [
+    "GLOBAL_CHANNELS",
+    "HEADING_CHANNELS",
+    "LOCAL_CHANNELS",
+    "REWARD_COMPONENTS",
+    "STATE_CHANNELS",
+    "CoreEnvMixin",
+    "CoverageCore",
+    "EpisodeSource",
+    "StepResult",
+    "observation_channels",
+]

@@ -1,0 +1,210 @@
+"""The configuration shared by the coverage environments and their engine.
+
+:class:`EnvConfig` is a frozen dataclass checked in ``__post_init__``: every keyword argument of
+``grid_coverage_v0.parallel_env(...)`` and ``gym.make("GridCoverage-v0", ...)`` is one of its
+fields, so a bad value fails when the environment is built, with a message naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
+
+import numpy as np
+
+from coverage_envs.grid_map import GridMap
+from coverage_envs.map_generators import generator_from_spec
+from coverage_envs.starts import START_MODES
+
+MapGenerator = Callable[[np.random.Generator], GridMap]
+RenderMode = Literal["human", "rgb_array", "ansi"]
+
+#: Render modes of every environment in this package.
+RENDER_MODES: tuple[str, ...] = ("human", "rgb_array", "ansi")
+
+#: Generator used when neither ``map`` nor ``generator`` is given (a new map every episode).
+DEFAULT_GENERATOR = "random-16-16-10"
+
+#: Robots when neither ``n_robots`` nor an explicit ``starts`` list is given (the paper uses 3-5).
+DEFAULT_N_ROBOTS = 3
+
+#: With ``max_cycles=None`` an episode truncates after
+#: ``ceil(MAX_CYCLES_FACTOR * reachable_cells / n_robots)`` steps.
+MAX_CYCLES_FACTOR = 4.0
+
+#: Names of the reward terms, in the column order of ``StepResult.components``; each term is
+#: multiplied by the :class:`EnvConfig` field of the same name (HighwayEnv style).
+REWARD_COMPONENTS: tuple[str, ...] = ("coverage_reward", "time_reward", "collision_reward", "completion_reward")
+
+
+def _check_finite(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return number
+
+
+def _check_int(name: str, value: object, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if int(value) < minimum:
+        raise ValueError(f"{name} must be at least {minimum}, got {value}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Every option of the coverage environments (all keyword arguments of the env constructors).
+
+    Attributes:
+        map: A fixed map for every episode: a bundled map name (``"room-32-32-4"``), a file
+            path (MovingAI ``.map``, ASCII, ``.npy``) or a :class:`GridMap`. Exclusive with
+            ``generator``.
+        generator: A new map each episode, drawn from the env's ``np_random``: a callable
+            ``rng -> GridMap`` or a spec string for
+            :func:`~coverage_envs.map_generators.generator_from_spec` (``"random-16-16-10"``).
+            Every map it makes must have the same shape (the state space depends on it). When
+            neither ``map`` nor ``generator`` is given, ``DEFAULT_GENERATOR`` is used.
+        n_robots: Number of robots, agents ``robot_0 .. robot_{n-1}``. Defaults to the length
+            of an explicit ``starts`` list, else ``DEFAULT_N_ROBOTS``.
+        starts: ``"spread"`` (spread over the largest free component, the paper's set-up),
+            ``"random"`` (distinct uniform cells), or an explicit list of ``(row, col)`` cells.
+            The named modes draw new starts every episode from the env's ``np_random``.
+        max_cycles: Steps after which every agent truncates. ``None`` scales with the map:
+            ``ceil(MAX_CYCLES_FACTOR * reachable_cells / n_robots)``, i.e. four times the
+            steps a perfectly balanced team without turns would need.
+        render_mode: ``None``, ``"human"`` (pygame window), ``"rgb_array"`` or ``"ansi"``.
+        t_s: Time of a straight move, of a robot's first move and of a wait or blocked move.
+        t_t: Time of a 90-degree turn and a move; a reversal costs ``t_s + 2 (t_t - t_s)``.
+            Must be at least ``t_s``.
+        view_radius: Radius ``r`` of the egocentric window; observations are
+            ``(2r + 1) x (2r + 1)`` per channel.
+        global_context: Add four channels with the whole map pooled to the window size
+            (uncovered cells, obstacles, other robots, own position), so a policy can find
+            uncovered cells beyond the window.
+        team_reward: Give every agent the team reward (the weighted sum of the team's terms:
+            cells covered by anyone, time spent by everyone, all blocked moves, completion once)
+            instead of its own.
+        coverage_reward: Weight of ``coverage_reward``: 1 per cell this robot newly covers.
+        time_reward: Weight of ``time_reward``: the time this robot spent this step (``t_s``,
+            ``t_t`` or the reversal cost), so turns cost more than straight moves.
+        collision_reward: Weight of ``collision_reward``: 1 when this robot's move was blocked.
+        completion_reward: Weight of ``completion_reward``: 1 for every robot at the step when
+            every reachable free cell is covered.
+        render_tile_size: Pixels per cell side in ``rgb_array`` and ``human`` rendering.
+    """
+
+    map: str | os.PathLike[str] | GridMap | None = None
+    generator: MapGenerator | str | None = None
+    n_robots: int | None = None
+    starts: str | Sequence[Sequence[int]] = "spread"
+    max_cycles: int | None = None
+    render_mode: RenderMode | None = None
+    t_s: float = 1.0
+    t_t: float = 1.5
+    view_radius: int = 5
+    global_context: bool = True
+    team_reward: bool = False
+    coverage_reward: float = 1.0
+    time_reward: float = -0.1
+    collision_reward: float = -0.5
+    completion_reward: float = 10.0
+    render_tile_size: int = field(default=16)
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if self.map is not None and self.generator is not None:
+            raise ValueError("give either map or generator, not both")
+        if self.map is not None and not isinstance(self.map, (str, os.PathLike, GridMap)):
+            raise ValueError(f"map must be a bundled name, a path or a GridMap, got {type(self.map).__name__}")
+        if isinstance(self.generator, str):
+            generator_from_spec(self.generator)  # raises ValueError on a bad spec
+        elif self.generator is not None and not callable(self.generator):
+            raise ValueError(f"generator must be a callable rng -> GridMap or a spec string, got {self.generator!r}")
+        if isinstance(self.starts, str):
+            if self.starts not in START_MODES:
+                raise ValueError(
+                    f"unknown starts mode {self.starts!r}; use one of {START_MODES} or a list of (row, col)"
+                )
+        else:
+            try:
+                cells = tuple((int(r), int(c)) for r, c in self.starts)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"starts must be a mode name or a list of (row, col) pairs, got {self.starts!r}"
+                ) from None
+            if not cells:
+                raise ValueError("starts is an empty list; give at least one (row, col)")
+            set_(self, "starts", cells)
+        if self.n_robots is None:
+            set_(self, "n_robots", DEFAULT_N_ROBOTS if isinstance(self.starts, str) else len(self.starts))
+        n_robots = _check_int("n_robots", self.n_robots, 1)
+        set_(self, "n_robots", n_robots)
+        if not isinstance(self.starts, str) and len(self.starts) != n_robots:
+            raise ValueError(f"n_robots={n_robots} but {len(self.starts)} starts were given")
+        if self.max_cycles is not None:
+            set_(self, "max_cycles", _check_int("max_cycles", self.max_cycles, 1))
+        if self.render_mode is not None and self.render_mode not in RENDER_MODES:
+            raise ValueError(f"unknown render_mode {self.render_mode!r}; use one of {RENDER_MODES} or None")
+        t_s = _check_finite("t_s", self.t_s)
+        t_t = _check_finite("t_t", self.t_t)
+        if t_s <= 0:
+            raise ValueError(f"t_s must be positive, got {t_s}")
+        if t_t < t_s:
+            raise ValueError(f"t_t must be at least t_s (a turn cannot be faster), got t_t={t_t} < t_s={t_s}")
+        set_(self, "t_s", t_s)
+        set_(self, "t_t", t_t)
+        set_(self, "view_radius", _check_int("view_radius", self.view_radius, 1))
+        set_(self, "render_tile_size", _check_int("render_tile_size", self.render_tile_size, 4))
+        for name in ("global_context", "team_reward"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+            set_(self, name, bool(getattr(self, name)))
+        for name in REWARD_COMPONENTS:
+            set_(self, name, _check_finite(name, getattr(self, name)))
+
+    # -- derived values --------------------------------------------------------------------
+    @property
+    def num_robots(self) -> int:
+        """``n_robots`` as a plain int (always set after validation)."""
+        assert self.n_robots is not None
+        return self.n_robots
+
+    @property
+    def window(self) -> int:
+        """Side of the egocentric window, ``2 * view_radius + 1``."""
+        return 2 * self.view_radius + 1
+
+    @property
+    def reward_weights(self) -> np.ndarray:
+        """``(len(REWARD_COMPONENTS),)`` float64 weights in component order."""
+        return np.array([getattr(self, name) for name in REWARD_COMPONENTS], dtype=np.float64)
+
+    def map_generator(self) -> MapGenerator | None:
+        """The generator as a callable (``None`` for a fixed map)."""
+        if self.map is not None:
+            return None
+        source = self.generator if self.generator is not None else DEFAULT_GENERATOR
+        return generator_from_spec(source) if isinstance(source, str) else source
+
+    def episode_max_cycles(self, reachable_cells: int) -> int:
+        """``max_cycles``, or its default for an episode with ``reachable_cells``."""
+        if self.max_cycles is not None:
+            return self.max_cycles
+        return max(1, math.ceil(MAX_CYCLES_FACTOR * reachable_cells / self.num_robots))
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
+        """Build a config from env keyword arguments, naming any unknown one."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(kwargs) - known)
+        if unknown:
+            raise TypeError(
+                f"unknown keyword argument(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
+            )
+        return cls(**kwargs)

@@ -1,0 +1,258 @@
+"""Multi-robot grid coverage as a PettingZoo parallel environment.
+
+| Import             | ``from coverage_envs import grid_coverage_v0``                       |
+|--------------------|----------------------------------------------------------------------|
+| Actions            | Discrete(5): 0 stay, 1 up, 2 left, 3 down, 4 right                   |
+| Parallel API       | Yes                                                                  |
+| Agents             | ``robot_0 .. robot_{n-1}`` (``n_robots``, default 3)                 |
+| Action Shape       | ``()`` per agent                                                     |
+| Observation Shape  | ``(C, 2r+1, 2r+1)`` float32 in [0, 1], C = 11 (7 without global)    |
+| State Shape        | ``(3, rows, cols)`` float32 in [0, 1]                                |
+
+Description:
+    ``n`` robots cover every free cell of a grid map reachable from their starts, each
+    robot-sized cell covered once a robot stands on it. Time is the paper's measure
+    (Huang, Li and Zhao, "Improved DARP ...", Section 4.1, ``T_ci = n_i t_s + m_i t_t``): a
+    straight move costs ``t_s``, a 90-degree turn ``t_t``, a reversal ``t_s + 2 (t_t - t_s)``,
+    a wait or a blocked move ``t_s``. ``info[agent]["metrics"]`` at the end of an episode is
+    :func:`coverage_envs.metrics.compute_metrics` of the robots' trajectories, the same score
+    the planners are judged by. The engine is :class:`coverage_envs.coverage_core.CoverageCore`
+    (its module docstring states the collision rule: a move into an obstacle, off the map, into
+    a cell a robot holds at the start of the step, into a cell another robot also targets, or a
+    swap, is blocked).
+
+Actions (absolute map directions, the paper's UF priority order):
+
+    | Num | Action | Move (row, col) |
+    |-----|--------|-----------------|
+    | 0   | stay   | (0, 0)          |
+    | 1   | up     | (-1, 0)         |
+    | 2   | left   | (0, -1)         |
+    | 3   | down   | (+1, 0)         |
+    | 4   | right  | (0, +1)         |
+
+    ``info[agent]["action_mask"]`` (int8, 5: the dtype ``Discrete.sample(mask)`` requires) is
+    0 for moves into obstacles or off the map; stay is always 1. Missing agents in the action
+    dict stay; unknown agents or actions outside 0..4 raise ``ValueError``.
+
+Observation Shape:
+    One channels-first float32 ``Box(0, 1, (C, 2r + 1, 2r + 1))`` per agent (the same for
+    every agent), ``r = view_radius``, the robot at the centre, row 0 the top:
+    0 obstacle or outside, 1 covered, 2 other robots (a crop of the padded state),
+    3-6 heading one-hot (up, left, down, right; all zero before the first move),
+    and with ``global_context`` the whole map pooled to the window size:
+    7 share of reachable uncovered cells, 8 share of obstacles/outside, 9 share of other
+    robots, 10 the robot's own block. See ``CoverageCore.observations``.
+
+State Shape:
+    ``Box(0, 1, (3, rows, cols))`` float32: obstacles, covered cells, robots.
+
+Rewards:
+    Per agent, the weighted sum of ``info[agent]["reward_components"]``, each term weighted
+    by the keyword argument of the same name: ``coverage_reward`` (1 per newly covered cell,
+    weight 1.0), ``time_reward`` (time spent this step, weight -0.1), ``collision_reward``
+    (1 per blocked move, weight -0.5), ``completion_reward`` (1 when coverage completes,
+    weight 10.0). With ``team_reward`` every agent gets the team's reward (terms summed over
+    robots, completion counted once).
+
+Termination and truncation:
+    All agents terminate together when every reachable free cell is covered; otherwise all
+    truncate at ``max_cycles`` (default ``ceil(4 * reachable_cells / n_robots)``), with
+    ``info[agent]["TimeLimit.truncated"] = True``. Then ``env.agents`` is empty.
+
+Arguments:
+    ``map`` (bundled name, path or GridMap) or ``generator`` (``rng -> GridMap`` or a spec
+    such as ``"random-16-16-10"``, the default), ``n_robots``, ``starts`` (``"spread"``,
+    ``"random"`` or a list of ``(row, col)``), ``max_cycles``, ``render_mode`` (``"human"``,
+    ``"rgb_array"``, ``"ansi"``), ``t_s``, ``t_t``, ``view_radius`` (5), ``global_context``
+    (True), ``team_reward`` (False), the four reward weights, ``render_tile_size`` (16).
+    All are fields of :class:`coverage_envs.env_config.EnvConfig`, documented there.
+
+Accessors (after ``reset``):
+    ``grid_map``, ``starts``, ``positions``, ``covered``, ``trajectories``, ``config``,
+    ``core`` and ``episode_metrics()``.
+
+Version History:
+    * v0: initial release.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from coverage_envs.coverage_core import STATE_CHANNELS, CoreEnvMixin
+from coverage_envs.env_config import RENDER_MODES, REWARD_COMPONENTS, EnvConfig
+
+AgentID = str
+
+
+class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
+    """The PettingZoo parallel adapter around :class:`~coverage_envs.coverage_core.CoverageCore`.
+
+    Args:
+        config: A ready :class:`EnvConfig`; keyword arguments override its fields.
+        **kwargs: :class:`EnvConfig` fields (``map``, ``generator``, ``n_robots``, ...).
+
+    Observations returned by ``reset``/``step`` are views into one new array per call (safe
+    to keep); info dicts, masks and metrics are new objects every step.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "grid_coverage_v0",
+        "render_modes": list(RENDER_MODES),
+        "render_fps": 8,
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
+        if config is None:
+            config = EnvConfig.from_kwargs(**kwargs)
+        elif kwargs:
+            config = dataclasses.replace(config, **kwargs)
+        self._setup_core(config)
+        n = config.num_robots
+        self.possible_agents: list[AgentID] = [f"robot_{i}" for i in range(n)]
+        self.agents: list[AgentID] = []
+        self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        box = spaces.Box(0.0, 1.0, (self.core.n_channels, config.window, config.window), np.float32)
+        self.observation_spaces = {a: spaces.Box(box.low, box.high, dtype=np.float32) for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}
+        self._state_space: spaces.Box | None = None
+        self._np_random: np.random.Generator | None = None
+        self.np_random_seed: int | None = None
+
+    # -- spaces ----------------------------------------------------------------------------
+    def _agent(self, agent: AgentID) -> int:
+        index = self._index.get(agent)
+        if index is None:
+            raise ValueError(f"unknown agent {agent!r}; agents are robot_0 .. robot_{len(self._index) - 1}")
+        return index
+
+    def observation_space(self, agent: AgentID) -> spaces.Box:
+        """The (cached) observation space of ``agent``."""
+        self._agent(agent)
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: AgentID) -> spaces.Discrete:
+        """The (cached) ``Discrete(5)`` action space of ``agent``."""
+        self._agent(agent)
+        return self.action_spaces[agent]
+
+    @property
+    def state_space(self) -> spaces.Box:
+        """``Box(0, 1, (3, rows, cols), float32)``: obstacles, covered, robots."""
+        if self._state_space is None:
+            self._state_space = spaces.Box(0.0, 1.0, self._state_space_shape(), np.float32)
+        return self._state_space
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The env's RNG (maps and starts are drawn from it only), seeded by ``reset(seed=...)``."""
+        if self._np_random is None:
+            self._np_random, self.np_random_seed = seeding.np_random()
+        return self._np_random
+
+    # -- API -------------------------------------------------------------------------------
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[AgentID, np.ndarray], dict[AgentID, dict[str, Any]]]:
+        """Start an episode: a new map (generator) and starts (named modes) from ``np_random``."""
+        if seed is not None:
+            self._np_random, self.np_random_seed = seeding.np_random(seed)
+        self._reset_core(self.np_random)
+        self.agents = self.possible_agents[:]
+        observations = dict(zip(self.agents, self.core.observations()))
+        infos = {agent: {"action_mask": mask} for agent, mask in zip(self.agents, self.core.action_masks())}
+        if self.render_mode == "human":
+            self._render_frame()
+        return observations, infos
+
+    def _action_array(self, actions: dict[AgentID, Any]) -> np.ndarray:
+        """The action dict as an ``(n,)`` int array (missing agents stay)."""
+        try:
+            if len(actions) == len(self.possible_agents):
+                array = np.array(list(map(actions.__getitem__, self.possible_agents)))
+                if array.dtype.kind in "iu" and array.shape == (len(self.possible_agents),):
+                    return array
+        except KeyError:
+            pass
+        values = np.zeros(len(self.possible_agents), dtype=np.intp)
+        for agent, action in actions.items():
+            index = self._agent(agent)
+            try:
+                value = np.asarray(action)
+                if value.shape != () or value.dtype.kind not in "iu":
+                    raise TypeError
+            except (TypeError, ValueError):
+                raise ValueError(f"{agent}: action {action!r} is not an integer 0..4 (Discrete(5))") from None
+            if not 0 <= int(value) <= 4:
+                raise ValueError(f"{agent}: action {int(value)} is outside 0..4 (Discrete(5))")
+            values[index] = int(value)
+        return values
+
+    def step(
+        self, actions: dict[AgentID, Any]
+    ) -> tuple[
+        dict[AgentID, np.ndarray],
+        dict[AgentID, float],
+        dict[AgentID, bool],
+        dict[AgentID, bool],
+        dict[AgentID, dict[str, Any]],
+    ]:
+        """Move every robot at once; see the module docstring for rewards and episode end."""
+        if not self.agents:
+            raise RuntimeError("the episode has ended (or never started): call reset() first")
+        core = self.core
+        result = core.step(self._action_array(actions))
+        agents = self.agents
+        observations = dict(zip(agents, core.observations()))
+        rewards = dict(zip(agents, result.rewards.tolist()))
+        terminations = dict.fromkeys(agents, result.terminated)
+        truncations = dict.fromkeys(agents, result.truncated)
+        masks = core.action_masks()
+        if core.config.team_reward:
+            team = result.team_components.tolist()
+            infos = {
+                agent: {"action_mask": mask, "reward_components": dict(zip(REWARD_COMPONENTS, team))}
+                for agent, mask in zip(agents, masks)
+            }
+        else:
+            infos = {
+                agent: {"action_mask": mask, "reward_components": dict(zip(REWARD_COMPONENTS, terms))}
+                for agent, mask, terms in zip(agents, masks, result.components.tolist())
+            }
+        if result.terminated or result.truncated:
+            self._add_final_info(infos, result.truncated)
+            self.agents = []
+        if self.render_mode == "human":
+            self._render_frame()
+        return observations, rewards, terminations, truncations, infos
+
+    def _add_final_info(self, infos: dict[AgentID, dict[str, Any]], truncated: bool) -> None:
+        """Put a copy of the episode metrics (and the truncation flag) in every agent's info."""
+        metrics = self.core.metrics()
+        for info in infos.values():
+            info["metrics"] = {k: list(v) if isinstance(v, list) else v for k, v in metrics.items()}
+            if truncated:
+                info["TimeLimit.truncated"] = True
+
+    def state(self) -> np.ndarray:
+        """A new ``(3, rows, cols)`` float32 array: obstacles, covered cells, robots."""
+        return self._require_episode().state()
+
+    def render(self) -> np.ndarray | str | None:
+        """``rgb_array``: ``(rows * tile, cols * tile, 3)`` uint8; ``ansi``: a string; ``human``: a window."""
+        return self._render_frame()
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        self._close_renderer()
+
+
+__all__ = ["STATE_CHANNELS", "GridCoverageEnv"]
