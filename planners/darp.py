@@ -55,12 +55,12 @@ class DarpOptions:
         relax_factor: Factor applied to the threshold at each relaxation.
     """
 
-    max_iter: int = 1500
+    max_iter: int = 400
     step: float = 0.05
     connectivity: float = 0.02
     perturbation: float = 1e-4
     tolerance: float = 0.005
-    relax_every: int = 60
+    relax_every: int = 25
     relax_factor: float = 1.25
 
     def __post_init__(self) -> None:
@@ -264,7 +264,8 @@ def _divide_component(
                 return out, True, it, "", m
             if best is None or discrepancy < best[0]:
                 best = (discrepancy, grid2.copy())
-        m = m * np.exp(np.clip(options.step * (shares - targets) / targets, -0.5, 0.5))
+        log_m = np.log(m) + np.clip(options.step * (shares - targets) / np.maximum(targets, 1e-9), -0.5, 0.5)
+        m = np.exp(np.clip(log_m - log_m.mean(), -7.0, 7.0))
     out = np.full(comp.shape, -1, dtype=np.int64)
     # Fallback: additively weighted geodesic Voronoi (E_i = d_i + b_i), balanced by the same
     # gradient rule on b_i. With geodesic d_i and ties to the lower index every such region is

@@ -35,7 +35,7 @@ import math
 import time
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -45,7 +45,7 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
 from planners.mega_grid import MegaGrid, to_fine
-from planners.regions import grow, repair, territories_valid
+from planners.regions import grow, grow_balanced, repair, territories_valid
 from planners.spanning_tree import TREES
 from planners.uf_compensation import territory_walk
 
@@ -261,6 +261,10 @@ def plan(
             initial_correction=correction,
         )
         correction = result.correction
+        if not result.converged:
+            # Later passes only re-balance: a short DARP run, then its connected fallback.
+            base = darp_options or DarpOptions()
+            darp_options = replace(base, max_iter=min(base.max_iter, 40))
         labels = _territories(result.assignment, division_setup, reachable, cells)
         robots = _walks(labels, cells, rng, options, return_to_start, t_s, t_t)
         makespan = max(r.time for r in robots)
@@ -406,6 +410,8 @@ def _territories(
             labels[cell] = i
     for i, s in enumerate(starts):
         labels[s] = i
+    cost = np.where(to_fine(setup["divided"], reachable.shape), LOOP_CELL_COST, SMALL_CELL_COST)
+    labels = grow_balanced(labels, reachable, cost)
     labels = grow(labels, reachable)
     if not territories_valid(labels, starts):
         labels = repair(labels, reachable, starts)

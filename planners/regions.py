@@ -75,3 +75,48 @@ def territories_valid(labels: np.ndarray, seeds: Sequence[Cell]) -> bool:
     return all(
         labels[seed] == robot and is_connected(labels == robot) for robot, seed in enumerate(seeds)
     )
+
+
+def grow_balanced(labels: np.ndarray, allowed: np.ndarray, cost: np.ndarray) -> np.ndarray:
+    """Assign unassigned ``allowed`` cells one at a time to the least-loaded adjacent territory.
+
+    Each territory's load starts at the ``cost`` of its cells; the territory with the lowest
+    load takes the oldest unassigned cell on its frontier (breadth-first within a territory),
+    so territories stay 4-connected while their estimated walk times stay level. Cells no
+    territory can reach stay ``-1``.
+    """
+    import heapq
+    from collections import deque
+
+    labels = np.array(labels, dtype=np.int64, copy=True)
+    allowed = np.asarray(allowed, dtype=bool)
+    rows, cols = labels.shape
+    n = int(labels.max()) + 1 if (labels >= 0).any() else 0
+    loads = np.bincount(labels[labels >= 0], weights=cost[labels >= 0], minlength=n)
+    open_cells = allowed & (labels < 0)
+    frontiers: list[deque[tuple[int, int]]] = [deque() for _ in range(n)]
+    # Seed each frontier with the unassigned neighbours of the territory, in row-major order.
+    for dr, dc in ((-1, 0), (0, -1), (1, 0), (0, 1)):
+        shifted = np.full_like(labels, -1)
+        src = labels[max(0, dr) : rows + min(0, dr), max(0, dc) : cols + min(0, dc)]
+        shifted[max(0, -dr) : rows + min(0, -dr), max(0, -dc) : cols + min(0, -dc)] = src
+        for r, c in np.argwhere(open_cells & (shifted >= 0)):
+            frontiers[int(shifted[r, c])].append((int(r), int(c)))
+    heap = [(float(loads[i]), i) for i in range(n) if frontiers[i]]
+    heapq.heapify(heap)
+    while heap:
+        load, robot = heapq.heappop(heap)
+        frontier = frontiers[robot]
+        while frontier and labels[frontier[0]] >= 0:
+            frontier.popleft()
+        if not frontier:
+            continue
+        cell = frontier.popleft()
+        labels[cell] = robot
+        load += float(cost[cell])
+        r, c = cell
+        for nb in ((r - 1, c), (r, c - 1), (r + 1, c), (r, c + 1)):
+            if 0 <= nb[0] < rows and 0 <= nb[1] < cols and allowed[nb] and labels[nb] < 0:
+                frontier.append(nb)
+        heapq.heappush(heap, (load, robot))
+    return labels

@@ -82,7 +82,7 @@ def spanning_tree(
     b = np.maximum(forest.row, forest.col)
     right = np.zeros((rows, cols), dtype=bool)
     down = np.zeros((rows, cols), dtype=bool)
-    is_right = b - a == 1
+    is_right = (b - a == 1) & (a // cols == b // cols)
     ar, ac = np.divmod(a, cols)
     right[ar[is_right], ac[is_right]] = True
     down[ar[~is_right], ac[~is_right]] = True

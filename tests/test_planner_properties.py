@@ -1,0 +1,119 @@
+"""Property tests of the coverage planner on random maps (hypothesis)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
+
+from coverage_envs.grid_map import FOUR_CONNECTED, GridMap
+from coverage_envs.map_generators import maze, rooms
+from coverage_envs.metrics import compute_metrics
+from planners import PRESETS, astar, geodesic_distance_maps, plan
+
+SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@st.composite
+def maps_and_starts(draw: st.DrawFn) -> tuple[GridMap, list[tuple[int, int]]]:
+    kind = draw(st.sampled_from(["random", "random", "maze", "rooms"]))
+    seed = draw(st.integers(0, 10_000))
+    rng = np.random.default_rng(seed)
+    rows = draw(st.integers(2, 18))
+    cols = draw(st.integers(2, 18))
+    if kind == "maze" and rows >= 5 and cols >= 5:
+        grid = maze(rng, rows, cols, corridor=draw(st.integers(1, 2)))
+    elif kind == "rooms" and rows >= 8 and cols >= 8:
+        grid = rooms(rng, rows, cols, room_size=draw(st.integers(3, 5)))
+    else:
+        ratio = draw(st.floats(0.0, 0.5))
+        grid = GridMap(rng.random((rows, cols)) < ratio)
+    free = np.argwhere(grid.free)
+    if len(free) == 0:
+        grid = GridMap(np.zeros((rows, cols), dtype=bool))
+        free = np.argwhere(grid.free)
+    n = draw(st.integers(1, min(8, len(free))))
+    chosen = rng.choice(len(free), size=n, replace=False)
+    return grid, [(int(free[i, 0]), int(free[i, 1])) for i in chosen]
+
+
+def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str) -> None:
+    result = plan(grid, starts, method=method, seed=3)
+    reachable = grid.reachable_mask(starts)
+    assignment = result.assignment
+    assert assignment.shape == grid.shape
+    assert np.array_equal(assignment >= 0, reachable)
+    for i, (robot, start) in enumerate(zip(result.robots, starts)):
+        path = np.asarray(robot.path)
+        assert tuple(path[0]) == start
+        assert (np.abs(np.diff(path, axis=0)).sum(axis=1) == 1).all(), "4-neighbour moves only"
+        assert not grid.obstacles[path[:, 0], path[:, 1]].any()
+        territory = assignment == i
+        assert territory[path[:, 0], path[:, 1]].all(), "path leaves its territory"
+        _, parts = ndimage.label(territory, structure=FOUR_CONNECTED)
+        assert parts == 1, "territory is not 4-connected"
+    recomputed = compute_metrics(result.paths, grid, t_s=1.0, t_t=1.5)
+    for key, value in recomputed.items():
+        assert result.metrics[key] == value, key
+    if PRESETS[method]["compensation"] == "uf":
+        assert result.metrics["coverage_rate"] == 1.0
+        # The path ends at the last newly covered cell.
+        for robot in result.robots:
+            if len(robot.path) > 1:
+                assert robot.path[-1] not in robot.path[:-1]
+    assert result.diagnostics["valid_territories"]
+
+
+@SETTINGS
+@given(maps_and_starts())
+def test_expert_plan_is_valid_and_complete(case: tuple[GridMap, list[tuple[int, int]]]) -> None:
+    check_plan(*case, method="expert")
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps_and_starts(), st.sampled_from(["darp-stc", "astar-darp-uf-stc"]))
+def test_paper_presets_are_valid(case: tuple[GridMap, list[tuple[int, int]]], method: str) -> None:
+    check_plan(*case, method=method)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps_and_starts())
+def test_plan_is_deterministic_for_a_seed(case: tuple[GridMap, list[tuple[int, int]]]) -> None:
+    grid, starts = case
+    a = plan(grid, starts, seed=11)
+    b = plan(grid, starts, seed=11)
+    assert a.paths == b.paths
+    assert np.array_equal(a.assignment, b.assignment)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 10_000), st.integers(3, 25), st.integers(3, 25), st.floats(0.0, 0.45))
+def test_geodesic_distances_equal_astar_lengths(seed: int, rows: int, cols: int, ratio: float) -> None:
+    rng = np.random.default_rng(seed)
+    obstacles = rng.random((rows, cols)) < ratio
+    free = np.argwhere(~obstacles)
+    if len(free) < 2:
+        return
+    source = tuple(int(v) for v in free[rng.integers(len(free))])
+    dist = geodesic_distance_maps(~obstacles, [source])[0]
+    for k in rng.choice(len(free), size=min(8, len(free)), replace=False):
+        goal = tuple(int(v) for v in free[k])
+        path = astar(obstacles, source, goal)
+        if np.isinf(dist[goal]):
+            assert path is None
+        else:
+            assert path is not None and len(path) - 1 == dist[goal]
+            assert path[0] == source and path[-1] == goal
+            assert not obstacles[tuple(np.asarray(path).T)].any()
+
+
+@pytest.mark.parametrize("name", ["warehouse-10-20-10-2-1", "room-32-32-4", "maze-32-32-2"])
+def test_full_coverage_on_corridor_maps(name: str) -> None:
+    from coverage_envs.map_io import load_map
+    from coverage_envs.starts import resolve_starts
+
+    grid = load_map(name)
+    starts = resolve_starts(grid, "spread", 3, np.random.default_rng(0))
+    check_plan(grid, starts, "astar-darp-uf-stc")
