@@ -1,0 +1,361 @@
+"""Behaviour cloning of a scripted teacher, on the same shared network PPO trains.
+
+The dataset is generated in the PettingZoo env itself: each step records every live robot's
+observation (exactly what the policy will see), the teacher's action for it, the action mask
+and the reward, so a value target (the discounted return) is available too. The teacher is
+the expert planner (:class:`baselines.expert.ExpertPolicy`) or the greedy frontier walker. With
+``dagger_rounds > 0`` (greedy teacher only: the expert follows a fixed plan and has no answer
+off it) further episodes are driven by the student while the teacher labels them (DAgger,
+Ross et al. 2011), so the student also learns to recover from its own mistakes.
+
+Training minimises the cross-entropy of the teacher's actions under the policy (with the action
+mask for a ``MaskablePPO`` network) plus a small value-regression term, so PPO fine-tuning from
+these weights (:func:`train_bc` with ``finetune_timesteps``) starts with a sensible critic.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from train.ppo import PPOConfig, final_evaluation, make_model, make_venv, train_ppo, write_report
+from train.sb3_policy import SB3Policy
+from train.vec_env import MapSource
+
+#: Teachers :func:`make_teacher` knows.
+TEACHERS = ("expert", "greedy")
+
+#: Seeds of dataset episodes start here (disjoint from PPO's evaluation seeds).
+DATA_SEED_OFFSET = 100_000
+
+
+@dataclass
+class Dataset:
+    """Robot-steps of teacher-labelled episodes.
+
+    Attributes:
+        observations: ``(N, C, H, W)`` float16 observations (the values are multiples of small
+            fractions, exact enough in half precision).
+        actions: ``(N,)`` int64 teacher actions.
+        masks: ``(N, 5)`` bool action masks (the teacher's action always allowed).
+        returns: ``(N,)`` float32 discounted returns of the robot from that step.
+        episodes: Number of episodes.
+        coverage: Mean final coverage of those episodes.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    masks: np.ndarray
+    returns: np.ndarray
+    episodes: int = 0
+    coverage: float = 0.0
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+    @staticmethod
+    def concatenate(parts: list[Dataset]) -> Dataset:
+        """All parts in one dataset."""
+        episodes = sum(p.episodes for p in parts)
+        return Dataset(
+            np.concatenate([p.observations for p in parts]),
+            np.concatenate([p.actions for p in parts]),
+            np.concatenate([p.masks for p in parts]),
+            np.concatenate([p.returns for p in parts]),
+            episodes,
+            sum(p.coverage * p.episodes for p in parts) / max(1, episodes),
+        )
+
+
+def make_teacher(name: str) -> Any:
+    """A fresh teacher policy: ``"expert"`` (needs the planner) or ``"greedy"``."""
+    if name == "expert":
+        from baselines.expert import ExpertPolicy
+
+        return ExpertPolicy()
+    if name == "greedy":
+        from baselines.greedy import GreedyPolicy
+
+        return GreedyPolicy()
+    raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
+
+
+def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    out = np.empty_like(rewards)
+    running = 0.0
+    for t in range(len(rewards) - 1, -1, -1):
+        running = float(rewards[t]) + gamma * running
+        out[t] = running
+    return out
+
+
+def collect(
+    teacher: str,
+    source: MapSource,
+    n_robots: int,
+    seeds: list[int],
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    student: Any | None = None,
+    gamma: float = 0.99,
+) -> Dataset:
+    """Play one episode per seed in the env and record the teacher's labels.
+
+    Args:
+        teacher: ``"expert"`` or ``"greedy"``.
+        source: Map source of the episodes.
+        n_robots: Robots per episode.
+        seeds: Episode seeds.
+        env_kwargs: Further env options (must match training: the observation depends on them).
+        student: If given, a policy of the baselines protocol that chooses the executed actions
+            (DAgger); the teacher only labels.
+        gamma: Discount of the recorded returns.
+    """
+    from coverage_envs.grid_coverage_v0 import parallel_env
+
+    kwargs = {"starts": "spread", **(env_kwargs or {}), **source.env_kwargs(), "n_robots": n_robots}
+    env = parallel_env(**kwargs)
+    labeller = make_teacher(teacher)
+    obs_parts: list[np.ndarray] = []
+    act_parts: list[np.ndarray] = []
+    mask_parts: list[np.ndarray] = []
+    ret_parts: list[np.ndarray] = []
+    coverage: list[float] = []
+    agents = list(env.possible_agents)
+    for seed in seeds:
+        observations, infos = env.reset(seed=seed)
+        labeller.reset(env, seed=seed)
+        if student is not None:
+            student.reset(env, seed=seed)
+        episode_obs: list[np.ndarray] = []
+        episode_act: list[np.ndarray] = []
+        episode_mask: list[np.ndarray] = []
+        episode_rew: list[np.ndarray] = []
+        while env.agents:
+            live = [a for a in agents if a in observations]
+            labels = labeller.act(observations, infos)
+            episode_obs.append(np.stack([observations[a] for a in live]).astype(np.float16))
+            label_array = np.array([int(labels[a]) for a in live], dtype=np.int64)
+            episode_act.append(label_array)
+            masks = np.stack([np.asarray(infos[a]["action_mask"], dtype=bool) for a in live])
+            masks[np.arange(len(live)), label_array] = True
+            episode_mask.append(masks)
+            executed = student.act(observations, infos) if student is not None else labels
+            observations, rewards, _, _, infos = env.step(executed)
+            episode_rew.append(np.array([float(rewards[a]) for a in live], dtype=np.float32))
+        metrics = next(info["metrics"] for info in infos.values() if "metrics" in info)
+        coverage.append(float(metrics["coverage_rate"]))
+        # Every robot lives for the whole episode, so each step's arrays are robot-aligned.
+        rew = np.stack(episode_rew)  # (T, n)
+        returns = np.stack([_discounted(rew[:, i], gamma) for i in range(rew.shape[1])], axis=1)
+        obs_parts.append(np.stack(episode_obs, axis=1).reshape(-1, *episode_obs[0].shape[1:]))
+        act_parts.append(np.stack(episode_act, axis=1).reshape(-1))
+        mask_parts.append(np.stack(episode_mask, axis=1).reshape(-1, 5))
+        ret_parts.append(returns.T.reshape(-1))
+    env.close()
+    return Dataset(
+        np.concatenate(obs_parts),
+        np.concatenate(act_parts),
+        np.concatenate(mask_parts),
+        np.concatenate(ret_parts).astype(np.float32),
+        len(seeds),
+        float(np.mean(coverage)),
+    )
+
+
+def fit(
+    model: Any,
+    data: Dataset,
+    *,
+    epochs: int = 10,
+    batch_size: int = 256,
+    learning_rate: float = 1e-3,
+    value_coef: float = 0.5,
+    seed: int = 0,
+    log: Any | None = None,
+) -> list[dict[str, float]]:
+    """Cross-entropy (plus value regression) training of ``model.policy`` on ``data``.
+
+    Returns:
+        Per epoch: mean ``loss``, ``policy_loss``, ``value_loss`` (relative to the variance of
+        the returns) and teacher-action ``accuracy``.
+    """
+    import torch
+
+    policy = model.policy
+    maskable = type(model).__module__.startswith("sb3_contrib")
+    policy.set_training_mode(True)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    rng = np.random.default_rng(seed)
+    # The critic learns raw returns (as PPO will use them); its loss is divided by their
+    # variance so that it does not swamp the cross-entropy (and the shared gradient clipping).
+    returns = torch.as_tensor(data.returns, dtype=torch.float32)
+    value_scale = 1.0 / max(float(returns.var()), 1e-6) if len(returns) > 1 else 1.0
+    history: list[dict[str, float]] = []
+    n = len(data)
+    for epoch in range(epochs):
+        order = rng.permutation(n)
+        totals = {"loss": 0.0, "policy_loss": 0.0, "value_loss": 0.0, "accuracy": 0.0}
+        batches = 0
+        for start in range(0, n, batch_size):
+            idx = order[start : start + batch_size]
+            obs = torch.as_tensor(data.observations[idx].astype(np.float32))
+            actions = torch.as_tensor(data.actions[idx])
+            if maskable:
+                values, log_prob, _ = policy.evaluate_actions(obs, actions, action_masks=data.masks[idx])
+                dist = policy.get_distribution(obs, action_masks=data.masks[idx])
+            else:
+                values, log_prob, _ = policy.evaluate_actions(obs, actions)
+                dist = None
+            policy_loss = -log_prob.mean()
+            value_loss = torch.nn.functional.mse_loss(values.flatten(), returns[idx]) * value_scale
+            loss = policy_loss + value_coef * value_loss
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+            optimizer.step()
+            with torch.no_grad():
+                if dist is None:
+                    dist = policy.get_distribution(obs)
+                predicted = dist.distribution.probs.argmax(dim=1)
+                totals["accuracy"] += float((predicted == actions).float().mean())
+            totals["loss"] += loss.item()
+            totals["policy_loss"] += policy_loss.item()
+            totals["value_loss"] += value_loss.item()
+            batches += 1
+        entry = {key: value / max(1, batches) for key, value in totals.items()}
+        entry["epoch"] = float(epoch + 1)
+        history.append(entry)
+        if log is not None:
+            log(entry)
+    policy.set_training_mode(False)
+    return history
+
+
+@dataclass
+class BCConfig:
+    """Options of :func:`train_bc` (the ``coverage-envs train bc`` flags).
+
+    Attributes:
+        ppo: Network, env and evaluation options (and PPO options for fine-tuning); its
+            ``timesteps`` is ignored, see ``finetune_timesteps``.
+        teacher: ``"expert"`` or ``"greedy"``.
+        episodes: Teacher episodes in the dataset.
+        dagger_rounds: Extra rounds of student-driven, teacher-labelled episodes (greedy only).
+        dagger_episodes: Episodes per DAgger round.
+        epochs: Passes over the dataset (per round).
+        batch_size: Minibatch size.
+        learning_rate: Adam learning rate.
+        value_coef: Weight of the value-regression loss.
+        finetune_timesteps: PPO timesteps from the BC weights (0: none).
+        finetune: Overrides of PPO options for fine-tuning (``learning_rate``, ``ent_coef``, ...).
+    """
+
+    ppo: PPOConfig
+    teacher: str = "expert"
+    episodes: int = 200
+    dagger_rounds: int = 0
+    dagger_episodes: int = 100
+    epochs: int = 10
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    value_coef: float = 0.5
+    finetune_timesteps: int = 0
+    finetune: dict[str, Any] = field(default_factory=dict)
+
+
+def train_bc(config: BCConfig) -> dict[str, Any]:
+    """Collect the dataset, fit the network, evaluate, report; optionally fine-tune with PPO.
+
+    Writes ``OUT/model.zip`` and ``OUT/report.md`` (the BC model). With fine-tuning, the
+    fine-tuned run goes to ``OUT/finetune/`` (its own ``model.zip`` and ``report.md``).
+
+    Returns:
+        ``model``, ``final`` (held-out scores beside the references), ``history`` (BC epochs),
+        ``dataset`` size and ``seconds``; with fine-tuning also ``finetune`` (the
+        :func:`train_ppo` result).
+    """
+    import torch
+
+    if config.teacher not in TEACHERS:
+        raise ValueError(f"unknown teacher {config.teacher!r}; choose from {', '.join(TEACHERS)}")
+    if config.dagger_rounds and config.teacher != "greedy":
+        raise ValueError("DAgger needs a teacher that can label any state: use --teacher greedy")
+    ppo = config.ppo
+    if ppo.threads > 0:
+        torch.set_num_threads(ppo.threads)
+    out = ppo.out
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    venv = make_venv(ppo)
+    model = make_model(ppo, venv)
+    seeds = list(range(DATA_SEED_OFFSET + 1000 * ppo.seed, DATA_SEED_OFFSET + 1000 * ppo.seed + config.episodes))
+    data = collect(config.teacher, ppo.source, ppo.n_robots, seeds, ppo.env_kwargs, gamma=ppo.gamma)
+    collect_seconds = time.perf_counter() - started
+    print(
+        f"dataset: {len(data):,} robot-steps from {data.episodes} {config.teacher} episodes "
+        f"(coverage {100 * data.coverage:.1f} %) in {collect_seconds:.0f} s"
+    )
+
+    def log(entry: dict[str, float]) -> None:
+        print(
+            f"epoch {int(entry['epoch'])}: loss {entry['loss']:.3f} (policy {entry['policy_loss']:.3f}, "
+            f"value {entry['value_loss']:.3f}), accuracy {100 * entry['accuracy']:.1f} %"
+        )
+
+    def fit_round(dataset: Dataset, round_index: int) -> list[dict[str, float]]:
+        return fit(
+            model,
+            dataset,
+            epochs=config.epochs,
+            batch_size=config.batch_size,
+            learning_rate=config.learning_rate,
+            value_coef=config.value_coef,
+            seed=ppo.seed + round_index,
+            log=log,
+        )
+
+    history = fit_round(data, 0)
+    next_seed = seeds[-1] + 1 if seeds else DATA_SEED_OFFSET
+    for round_index in range(config.dagger_rounds):
+        student = SB3Policy(model, name="student", deterministic=False)
+        round_seeds = list(range(next_seed, next_seed + config.dagger_episodes))
+        next_seed += config.dagger_episodes
+        extra = collect(
+            config.teacher, ppo.source, ppo.n_robots, round_seeds, ppo.env_kwargs, student=student, gamma=ppo.gamma
+        )
+        data = Dataset.concatenate([data, extra])
+        print(
+            f"DAgger round {round_index + 1}: student coverage {100 * extra.coverage:.1f} %, "
+            f"dataset {len(data):,} robot-steps"
+        )
+        history += fit_round(data, round_index + 1)
+    seconds = time.perf_counter() - started
+    model.save(out / "model.zip")
+    venv.close()
+    final = final_evaluation(model, ppo)
+    last = history[-1] if history else {"accuracy": math.nan}
+    extra_lines = [
+        f"- behaviour cloning of the {config.teacher} teacher: {data.episodes} episodes, {len(data):,} robot-steps, "
+        f"{config.epochs} epochs per round, {config.dagger_rounds} DAgger rounds; "
+        f"final teacher-action accuracy {100 * last['accuracy']:.1f} %; {seconds / 60:.1f} min",
+    ]
+    bc_config = replace(ppo, timesteps=0)
+    report = write_report(bc_config, [], final, seconds=seconds, fps=math.nan, kind="bc", extra=extra_lines)
+    result: dict[str, Any] = {
+        "model": model,
+        "final": final["scores"],
+        "rows": final["rows"],
+        "history": history,
+        "dataset": len(data),
+        "seconds": seconds,
+        "report": report,
+    }
+    if config.finetune_timesteps > 0:
+        finetune_config = replace(ppo, timesteps=config.finetune_timesteps, out=out / "finetune", **config.finetune)
+        result["finetune"] = train_ppo(finetune_config, init_model=model)
+    return result

@@ -1,0 +1,243 @@
+"""An SB3 ``VecEnv`` in which every robot of every env copy is one sub-env (parameter sharing).
+
+:class:`CoverageVecEnv` drives ``n_envs`` :class:`~coverage_envs.coverage_core.CoverageCore`
+engines directly (no PettingZoo dict round trip), so one ``step`` advances every copy; sub-env
+``k * n_robots + i`` is robot ``i`` of copy ``k``. It replaces SuperSuit's
+``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1`` and avoids their four defects with
+current SB3 / PettingZoo versions:
+
+1. ``seed``: :meth:`VecEnv.seed` (called by ``PPO(seed=...)``) stores per-sub-env seeds that the
+   next :meth:`reset` uses; copy ``k`` draws all its maps and starts from
+   ``np.random.default_rng(seeds[k * n_robots])``, so rollouts are reproducible.
+2. Truncation: when a copy reaches ``max_cycles`` its robots are ``done`` with
+   ``info["TimeLimit.truncated"] = True`` (``False`` when the team covered everything) and
+   ``info["terminal_observation"]``, so SB3 bootstraps from the value of the last state instead
+   of treating the time limit as a terminal state.
+3. ``action_masks()`` (and ``env_method("action_masks")``, ``has_attr("action_masks")``) for
+   sb3-contrib's ``MaskablePPO``: ``(num_envs, 5)`` booleans, 0 for moves into obstacles/walls.
+4. Reset infos: :attr:`reset_infos` is always a list of ``num_envs`` dicts (each with the
+   sub-env's ``action_mask``), after :meth:`reset` and after every automatic reset.
+
+Finished copies are reset automatically inside :meth:`step_wait`, as SB3 expects.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from coverage_envs.coverage_core import CoverageCore, EpisodeSource
+from coverage_envs.env_config import EnvConfig
+from coverage_envs.map_generators import generator_from_spec
+
+
+@dataclass(frozen=True)
+class MapSource:
+    """Where the maps of training episodes come from: a fixed map or a generator spec.
+
+    Attributes:
+        kind: ``"map"`` (a bundled name or a file path) or ``"generator"`` (a spec for
+            :func:`~coverage_envs.map_generators.generator_from_spec`).
+        value: The map name/path or the generator spec.
+    """
+
+    kind: Literal["map", "generator"]
+    value: str
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("map", "generator"):
+            raise ValueError(f"map source kind must be 'map' or 'generator', got {self.kind!r}")
+        if self.kind == "generator":
+            generator_from_spec(self.value)  # raises ValueError on a bad spec
+
+    @classmethod
+    def parse(cls, text: str) -> MapSource:
+        """``"map:NAME"`` / ``"gen:SPEC"``; a bare string is a generator spec."""
+        if text.startswith("map:"):
+            return cls("map", text[len("map:") :])
+        if text.startswith("gen:"):
+            return cls("generator", text[len("gen:") :])
+        return cls("generator", text)
+
+    @property
+    def label(self) -> str:
+        """``gen:SPEC`` or the map name (as in evaluation tables)."""
+        return self.eval_spec
+
+    @property
+    def eval_spec(self) -> str:
+        """The map entry for :func:`baselines.evaluate` (``"gen:SPEC"`` for a generator)."""
+        return f"gen:{self.value}" if self.kind == "generator" else self.value
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """``{"map": ...}`` or ``{"generator": ...}`` for the env constructors."""
+        return {"map": self.value} if self.kind == "map" else {"generator": self.value}
+
+
+class CoverageVecEnv(VecEnv):
+    """``n_envs`` coverage episodes stepped together, one SB3 sub-env per robot.
+
+    Args:
+        n_envs: Env copies.
+        n_robots: Robots per copy (``num_envs = n_envs * n_robots``).
+        source: The map source (default: ``DEFAULT_GENERATOR``, ``random-16-16-10``).
+        seed: If given, :meth:`seed` is called with it (applied at the first :meth:`reset`).
+        **env_kwargs: Further :class:`~coverage_envs.env_config.EnvConfig` options
+            (``starts``, ``max_cycles``, ``view_radius``, reward weights, ...).
+
+    Attributes:
+        config: The :class:`EnvConfig` shared by every copy.
+        cores: The copies' engines.
+    """
+
+    def __init__(
+        self,
+        n_envs: int = 4,
+        n_robots: int = 2,
+        source: MapSource | None = None,
+        seed: int | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        if n_envs < 1:
+            raise ValueError(f"n_envs must be at least 1, got {n_envs}")
+        for key in ("map", "generator", "n_robots", "render_mode"):
+            if key in env_kwargs:
+                raise ValueError(f"pass {key!r} through the CoverageVecEnv arguments, not env_kwargs")
+        self.source = source or MapSource("generator", "random-16-16-10")
+        self.config = EnvConfig.from_kwargs(**self.source.env_kwargs(), n_robots=n_robots, **env_kwargs)
+        self.n_envs = n_envs
+        self.n_robots = self.config.num_robots
+        self.cores = [CoverageCore(self.config) for _ in range(n_envs)]
+        self._episodes = EpisodeSource(self.config)
+        self._rngs: list[np.random.Generator | None] = [None] * n_envs
+        self.render_mode = None
+        core = self.cores[0]
+        shape = (core.n_channels, core.window, core.window)
+        observation_space = spaces.Box(0.0, 1.0, shape=shape, dtype=np.float32)
+        super().__init__(n_envs * self.n_robots, observation_space, spaces.Discrete(5))
+        self._obs = np.zeros((self.num_envs, *shape), dtype=np.float32)
+        self._actions = np.zeros((n_envs, self.n_robots), dtype=np.int64)
+        self._started = False
+        if seed is not None:
+            self.seed(seed)
+
+    # -- map source ------------------------------------------------------------------------
+    def set_source(self, source: MapSource) -> None:
+        """Draw the maps of the following episodes from ``source`` (running episodes go on)."""
+        config = dataclasses.replace(self.config, **{"map": None, "generator": None, **source.env_kwargs()})
+        self._episodes = EpisodeSource(config)
+        self.source = source
+
+    # -- VecEnv API ------------------------------------------------------------------------
+    def _reset_copy(self, k: int) -> None:
+        rng = self._rngs[k]
+        if rng is None:
+            rng = self._rngs[k] = np.random.default_rng()
+        grid_map, starts = self._episodes.draw(rng)
+        core = self.cores[k]
+        core.reset(grid_map, starts)
+        n = self.n_robots
+        self._obs[k * n : (k + 1) * n] = core.observations()
+        masks = core.action_masks()
+        for i in range(n):
+            self.reset_infos[k * n + i] = {"action_mask": masks[i]}
+
+    def reset(self) -> VecEnvObs:
+        """Reset every copy (with the seeds given to :meth:`seed`, once) and return ``(num_envs, C, H, W)``."""
+        n = self.n_robots
+        for k in range(self.n_envs):
+            seed = self._seeds[k * n]
+            if seed is not None or self._rngs[k] is None:
+                self._rngs[k] = np.random.default_rng(seed)
+            self._reset_copy(k)
+        self._reset_seeds()
+        self._reset_options()
+        self._started = True
+        return self._obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        acts = np.asarray(actions).reshape(-1)
+        if acts.shape != (self.num_envs,):
+            raise ValueError(f"expected {self.num_envs} actions (one per robot of each copy), got {acts.shape}")
+        self._actions = acts.astype(np.int64).reshape(self.n_envs, self.n_robots)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        n = self.n_robots
+        rewards = np.zeros(self.num_envs, dtype=np.float32)
+        dones = np.zeros(self.num_envs, dtype=bool)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for k, core in enumerate(self.cores):
+            result = core.step(self._actions[k])
+            block = slice(k * n, (k + 1) * n)
+            rewards[block] = result.rewards
+            observations = core.observations()
+            if result.terminated or result.truncated:
+                dones[block] = True
+                metrics = core.metrics()
+                for i in range(n):
+                    infos[k * n + i] = {
+                        "terminal_observation": observations[i],
+                        "TimeLimit.truncated": bool(result.truncated),
+                        "metrics": metrics,
+                    }
+                self._reset_copy(k)
+            else:
+                self._obs[block] = observations
+        return self._obs.copy(), rewards, dones, infos
+
+    def action_masks(self) -> np.ndarray:
+        """``(num_envs, 5)`` bool: the valid moves of every robot of every copy (for MaskablePPO)."""
+        return np.concatenate([core.action_masks() for core in self.cores]).astype(bool)
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds for the next :meth:`reset`: sub-env ``j`` gets ``seed + j``; copy ``k`` uses its
+        first robot's seed for its episode stream."""
+        return super().seed(seed)
+
+    def close(self) -> None:
+        """Nothing to release (the cores hold only numpy arrays)."""
+
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        return [int(i) for i in self._get_indices(indices)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """``render_mode`` / ``action_masks`` of this adapter, else the attribute of each sub-env's core."""
+        chosen = self._indices(indices)
+        if attr_name in ("render_mode", "action_masks"):
+            return [getattr(self, attr_name)] * len(chosen)
+        return [getattr(self.cores[i // self.n_robots], attr_name) for i in chosen]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute on the cores of the chosen sub-envs."""
+        for k in sorted({i // self.n_robots for i in self._indices(indices)}):
+            setattr(self.cores[k], attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """``action_masks`` gives one ``(5,)`` mask per sub-env; other names call the sub-env's core."""
+        chosen = self._indices(indices)
+        if method_name == "action_masks":
+            masks = self.action_masks()
+            return [masks[i] for i in chosen]
+        return [
+            getattr(self.cores[i // self.n_robots], method_name)(*method_args, **method_kwargs) for i in chosen
+        ]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        """No sub-env is a Gymnasium env, so none is wrapped."""
+        return [False] * len(self._indices(indices))
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """No rendering here; render episodes with the PettingZoo env instead."""
+        return [None] * self.num_envs
+
