@@ -47,7 +47,7 @@ from planners.distances import NEIGHBOURS, distance_to_set
 from planners.mega_grid import MegaGrid, to_fine
 from planners.regions import grow, grow_balanced, repair, territories_valid
 from planners.spanning_tree import TREES
-from planners.uf_compensation import territory_walk
+from planners.uf_compensation import shorten_returns, territory_walk
 
 COMPENSATIONS = ("uf", None)
 
@@ -442,11 +442,12 @@ def _walks(
             t_s=t_s,
             t_t=t_t,
         )
-        timing = path_timing(walk.path, t_s, t_t, robot=i)
+        path = shorten_returns(walk.path, territory) if options["compensation"] else walk.path
+        timing = path_timing(path, t_s, t_t, robot=i)
         robots.append(
             RobotPlan(
                 start=s,
-                path=walk.path,
+                path=path,
                 time=timing.time,
                 moves=timing.moves,
                 turns=timing.turns,

@@ -211,3 +211,65 @@ def _plain_stc(
 def walk_time(path: list[Cell], t_s: float, t_t: float) -> float:
     """Turn-weighted time of a walk (the shared metric)."""
     return path_timing(path, t_s, t_t).time
+
+
+def shorten_returns(path: list[Cell], territory: np.ndarray) -> list[Cell]:
+    """Replace every stretch of already-covered cells by a shortest path inside the territory.
+
+    A UF spike walks back the way it came; when the next new cell is closer than that (a strip
+    of small cells running beside the STC loop ends next to the loop's next cell), the return
+    leg is cut short. Only cells of ``territory`` are used, first visits keep their order, so
+    coverage and the territory invariant are unchanged. Breadth-first searches are bounded by
+    the length of the stretch they replace.
+    """
+    from collections import deque
+
+    if len(path) < 3:
+        return path
+    rows, cols = territory.shape
+    first: dict[Cell, int] = {}
+    new_flags = []
+    for k, cell in enumerate(path):
+        new_flags.append(cell not in first)
+        first.setdefault(cell, k)
+    out: list[Cell] = [path[0]]
+    i = 0
+    n = len(path)
+    while i < n - 1:
+        # Find the next first visit after i.
+        j = i + 1
+        while j < n and not new_flags[j]:
+            j += 1
+        if j >= n:
+            out.extend(path[i + 1 :])
+            break
+        a, b = path[i], path[j]
+        limit = j - i
+        if limit > abs(a[0] - b[0]) + abs(a[1] - b[1]):
+            parent: dict[Cell, Cell | None] = {a: None}
+            depth = {a: 0}
+            queue = deque([a])
+            while queue:
+                cell = queue.popleft()
+                if cell == b or depth[cell] >= limit - 1:
+                    continue
+                for dr, dc in NEIGHBOURS:
+                    nb = (cell[0] + dr, cell[1] + dc)
+                    if 0 <= nb[0] < rows and 0 <= nb[1] < cols and territory[nb] and nb not in parent:
+                        if nb != b and first.get(nb, n) > i:
+                            continue  # only through cells covered already
+                        parent[nb] = cell
+                        depth[nb] = depth[cell] + 1
+                        queue.append(nb)
+            if b in parent and depth[b] < limit:
+                leg: list[Cell] = []
+                node: Cell | None = b
+                while node is not None and node != a:
+                    leg.append(node)
+                    node = parent[node]
+                out.extend(reversed(leg))
+                i = j
+                continue
+        out.extend(path[i + 1 : j + 1])
+        i = j
+    return out

@@ -1,0 +1,215 @@
+"""Evidence for the coverage planner: the paper's Tables 3 and 4, optimality gaps, robustness, timing.
+
+Huang, Li and Zhao, "A Multi-robot Coverage Path Planning Algorithm Based on Improved DARP
+Algorithm", Section 4. Writes one Markdown file per table to ``benchmarks/results/`` and prints
+them. Usage::
+
+    python benchmarks/planner_tables.py            # everything
+    python benchmarks/planner_tables.py --only table3 timing --seeds 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from coverage_envs.grid_map import GridMap
+from coverage_envs.map_generators import generator_from_spec
+from coverage_envs.map_io import bundled_map_names, load_map
+from coverage_envs.starts import resolve_starts
+from planners import plan
+
+RESULTS = Path(__file__).resolve().parent / "results"
+T_S, T_T = 1.0, 1.5
+
+
+def spread(grid: GridMap, n: int, seed: int) -> list[tuple[int, int]]:
+    return resolve_starts(grid, "spread", n, np.random.default_rng(seed))
+
+
+def table3(seeds: int) -> str:
+    """Paper Table 3: DARP+STC vs A*-DARP+STC on paper-a/b/c, 3-5 robots (times averaged over seeds)."""
+    variants = {
+        "DARP+STC": {"method": "darp-stc"},
+        "A*-DARP+STC": {"method": "darp-stc", "division": "geodesic"},
+        "expert": {"method": "expert"},
+    }
+    lines = [
+        f"Max / Min / Ave / Ratio of the robots' times T_i (t_s = {T_S}, t_t = {T_T}), mean over "
+        f"{seeds} spread-start seeds; paths are plain STC (no UF) for the two paper columns, "
+        "`expert` adds UF and the turn-aware tree. `conv` = share of runs where DARP met its threshold.",
+        "",
+        "| map | robots | " + " | ".join(f"{v} Max | Min | Ave | Ratio | conv" for v in variants) + " |",
+        "|---|---|" + "---|---|---|---|---|" * len(variants),
+    ]
+    for name in ("paper-a", "paper-b", "paper-c"):
+        grid = load_map(name)
+        for n in (3, 4, 5):
+            cells = [name, str(n)]
+            for kwargs in variants.values():
+                rows = []
+                for seed in range(seeds):
+                    result = plan(grid, spread(grid, n, seed), seed=seed, **kwargs)  # type: ignore[arg-type]
+                    m = result.metrics
+                    rows.append(
+                        (m["makespan"], m["min_time"], m["mean_time"], m["time_ratio"],
+                         float(result.diagnostics["converged"]))
+                    )
+                mean = np.mean(np.array(rows, dtype=float), axis=0)
+                cells += [f"{mean[0]:.1f}", f"{mean[1]:.1f}", f"{mean[2]:.1f}", f"{mean[3]:.2f}", f"{mean[4]:.0%}"]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def table4(seeds: int) -> str:
+    """Paper Table 4: coverage of STC vs UF-STC with 3 robots."""
+    lines = [
+        f"Coverage rate of the reachable free cells, 3 robots, mean (min) over {seeds} spread-start seeds. "
+        "STC = `darp-stc`; UF-STC = `astar-darp-uf-stc`.",
+        "",
+        "| map | small cells | STC coverage | UF-STC coverage (min) | UF-STC makespan |",
+        "|---|---|---|---|---|",
+    ]
+    for name in ("paper-d", "paper-e", "random-32-32-20", "room-32-32-4", "warehouse-10-20-10-2-1"):
+        grid = load_map(name)
+        stc, uf, spans = [], [], []
+        small = 0
+        for seed in range(seeds):
+            starts = spread(grid, 3, seed)
+            stc.append(plan(grid, starts, method="darp-stc", seed=seed).metrics["coverage_rate"])
+            result = plan(grid, starts, method="astar-darp-uf-stc", seed=seed)
+            uf.append(result.metrics["coverage_rate"])
+            spans.append(result.metrics["makespan"])
+            small = int(result.small_cells.sum())
+        lines.append(
+            f"| {name} | {small} | {np.mean(stc) * 100:.1f}% | {np.mean(uf) * 100:.1f}% ({min(uf) * 100:.1f}%) "
+            f"| {np.mean(spans):.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def gaps(seeds: int) -> str:
+    """Expert preset on every bundled map: makespan over the lower bound ceil(free / n) - 1."""
+    lines = [
+        f"`expert` preset, spread starts, mean (worst) over {seeds} seeds. Gap = makespan / "
+        "(ceil(reachable / n) - 1). Goals: <= 1.10 at ~10 % obstacles, <= 1.25 at >= 40 %.",
+        "",
+        "| map | obstacles | small cells | robots | gap mean | gap worst | Ratio | coverage | plan s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in bundled_map_names():
+        grid = load_map(name)
+        for n in (4, 8):
+            g, ratio, cov, secs = [], [], [], []
+            small = 0
+            for seed in range(seeds):
+                result = plan(grid, spread(grid, n, seed), method="expert", seed=seed)
+                g.append(result.metrics["optimality_gap"])
+                ratio.append(result.metrics["time_ratio"])
+                cov.append(result.metrics["coverage_rate"])
+                secs.append(result.planning_time)
+                small = int(result.small_cells.sum())
+            lines.append(
+                f"| {name} | {grid.obstacle_ratio * 100:.1f}% | {small} | {n} | {np.mean(g):.3f} | {max(g):.3f} "
+                f"| {np.mean(ratio):.2f} | {min(cov) * 100:.1f}% | {np.mean(secs):.2f} |"
+            )
+    return "\n".join(lines)
+
+
+def robustness(seeds: int) -> str:
+    """Generated maps: share of valid connected balanced divisions and the largest discrepancy."""
+    lines = [
+        f"Generated maps (`random-S-S-P`, single-cell obstacles, one free component), robots 3-5, "
+        f"{seeds} map seeds each (start seed = map seed). valid = every territory 4-connected, holds its "
+        "start, all reachable cells covered. conv = DARP met its threshold (else the connected fallback "
+        "was used). Discrepancy = max_i |k_i - f_i| / f_i of the DARP mega-cell weights; time spread = "
+        "makespan / mean time.",
+        "",
+        "| maps | method | runs | valid | DARP conv | discrepancy mean | discrepancy max | time spread max "
+        "| gap mean | plan s max |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for size in (32, 64):
+        for ratio in (10, 30, 43):
+            spec = f"random-{size}-{size}-{ratio}"
+            make = generator_from_spec(spec)
+            for method in ("astar-darp-uf-stc", "expert"):
+                valid, conv, disc, spread_t, gap, secs = [], [], [], [], [], []
+                for seed in range(seeds):
+                    grid = make(np.random.default_rng(seed))
+                    for n in (3, 4, 5):
+                        result = plan(grid, spread(grid, n, seed), method=method, seed=seed)
+                        d, m = result.diagnostics, result.metrics
+                        valid.append(d["valid_territories"] and m["coverage_rate"] == 1.0)
+                        conv.append(d["converged"])
+                        disc.append(d["max_share_discrepancy"])
+                        spread_t.append(m["makespan"] / max(m["mean_time"], 1e-9))
+                        gap.append(m["optimality_gap"])
+                        secs.append(result.planning_time)
+                lines.append(
+                    f"| {spec} | {method} | {len(valid)} | {np.mean(valid):.0%} | {np.mean(conv):.0%} "
+                    f"| {np.mean(disc):.3f} | {max(disc):.3f} | {max(spread_t):.2f} | {np.mean(gap):.3f} "
+                    f"| {max(secs):.2f} |"
+                )
+    return "\n".join(lines)
+
+
+def timing(seeds: int) -> str:
+    """Planning time vs map size (expert preset)."""
+    lines = [
+        f"`expert` preset planning time in seconds on this machine, mean / worst over {seeds} seeds "
+        "x maps `random-S-S-10`, `random-S-S-30`, `blobs-S-S-30`. Targets: 64 x 64 with 5 robots < 1 s "
+        "worst case; 256 x 256 with 8 robots < 30 s.",
+        "",
+        "| size | robots | mean s | worst s | gap mean |",
+        "|---|---|---|---|---|",
+    ]
+    for size in (32, 64, 128, 256):
+        specs = [f"random-{size}-{size}-10", f"random-{size}-{size}-30", f"blobs-{size}-{size}-30"]
+        for n in (4, 5, 8):
+            if n == 5 and size != 64:
+                continue
+            secs, gap = [], []
+            for spec in specs:
+                make = generator_from_spec(spec)
+                for seed in range(seeds):
+                    grid = make(np.random.default_rng(seed))
+                    starts = spread(grid, n, seed)
+                    began = time.perf_counter()
+                    result = plan(grid, starts, method="expert", seed=seed)
+                    secs.append(time.perf_counter() - began)
+                    gap.append(result.metrics["optimality_gap"])
+            lines.append(f"| {size} x {size} | {n} | {np.mean(secs):.2f} | {max(secs):.2f} | {np.mean(gap):.3f} |")
+    return "\n".join(lines)
+
+
+TABLES: dict[str, tuple[str, Callable[[int], str]]] = {
+    "table3": ("Paper Table 3: DARP+STC vs A*-DARP+STC", table3),
+    "table4": ("Paper Table 4: coverage of STC vs UF-STC", table4),
+    "gaps": ("Expert makespan over the lower bound, every bundled map", gaps),
+    "robustness": ("Robustness of the division on generated maps", robustness),
+    "timing": ("Planning time vs map size", timing),
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="*", choices=sorted(TABLES), help="tables to build (default all)")
+    parser.add_argument("--seeds", type=int, default=5, help="start / map seeds per cell")
+    args = parser.parse_args()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    for key in args.only or list(TABLES):
+        title, build = TABLES[key]
+        began = time.perf_counter()
+        body = build(args.seeds)
+        text = f"### {title}\n\n{body}\n\n_({time.perf_counter() - began:.0f} s to build)_\n"
+        (RESULTS / f"planner_{key}.md").write_text(text)
+        print(text, flush=True)
+
+
+if __name__ == "__main__":
+    main()
