@@ -71,6 +71,24 @@ def unit_cycle(
     return best[1]
 
 
+def _unit_cycle_cropped(
+    unit_labels: np.ndarray,
+    boxes: list,
+    unit: int,
+    entry: Cell,
+    rng: np.random.Generator,
+    tree: str,
+    t_s: float,
+    t_t: float,
+) -> np.ndarray:
+    """:func:`unit_cycle` on the bounding box of unit ``unit`` (0-based), in map coordinates."""
+    rs, cs = boxes[unit]
+    mask = unit_labels[rs, cs] == unit + 1
+    offset = np.array([2 * rs.start, 2 * cs.start])
+    local = (entry[0] - int(offset[0]), entry[1] - int(offset[1]))
+    return unit_cycle(mask, local, rng, tree, t_s, t_t) + offset
+
+
 def territory_walk(
     territory: np.ndarray,
     start: Cell,
@@ -104,8 +122,9 @@ def territory_walk(
     mega = full_mega_cells(territory)
     unit_labels, _n_units = ndimage.label(mega, structure=FOUR_CONNECTED)
     fine_units = np.repeat(np.repeat(unit_labels, 2, axis=0), 2, axis=1)[:rows, :cols] - 1
+    boxes = ndimage.find_objects(unit_labels)
     if compensation is None:
-        return _plain_stc(territory, start, unit_labels, fine_units, rng, tree, return_to_start, t_s, t_t)
+        return _plain_stc(territory, start, unit_labels, boxes, fine_units, rng, tree, return_to_start, t_s, t_t)
     claimed = np.zeros((rows, cols), dtype=bool)
     path: list[Cell] = [start]
     last_new = 0
@@ -120,8 +139,7 @@ def territory_walk(
             claimed[cell] = True
             stack.append([0, cell, 0, return_to])
             return
-        unit_mask = unit_labels == unit + 1
-        cycle = unit_cycle(unit_mask, cell, rng, tree, t_s, t_t)
+        cycle = _unit_cycle_cropped(unit_labels, boxes, unit, cell, rng, tree, t_s, t_t)
         claimed[cycle[:, 0], cycle[:, 1]] = True
         entered += 1
         stack.append([1, cycle, 0, return_to])
@@ -166,6 +184,7 @@ def _plain_stc(
     territory: np.ndarray,
     start: Cell,
     unit_labels: np.ndarray,
+    boxes: list,
     fine_units: np.ndarray,
     rng: np.random.Generator,
     tree: str,
@@ -201,7 +220,7 @@ def _plain_stc(
             node = parent[node]
         lead.reverse()
     entry = lead[-1]
-    cycle = unit_cycle(unit_labels == fine_units[entry] + 1, entry, rng, tree, t_s, t_t)
+    cycle = _unit_cycle_cropped(unit_labels, boxes, int(fine_units[entry]), entry, rng, tree, t_s, t_t)
     path = lead[:-1] + [(int(r), int(c)) for r, c in cycle]
     if return_to_start:
         path = [*path, entry, *lead[-2::-1]]
