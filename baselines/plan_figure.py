@@ -19,8 +19,9 @@ if TYPE_CHECKING:
 def draw_plan(grid_map: GridMap, result: Plan, out: str | Path, title: str | None = None) -> Path:
     """Write a PNG of ``result`` on ``grid_map``.
 
-    Obstacles are black, each robot's territory is tinted in its colour, its path is drawn on
-    top (start marked with a circle, end with a cross), and small cells carry a dot.
+    Obstacles are black, each robot's territory is tinted in its colour (small cells in a
+    darker shade, with a dot), its path is drawn on top (start marked with a circle, end with
+    a cross).
 
     Args:
         grid_map: The planned map.
@@ -46,13 +47,15 @@ def draw_plan(grid_map: GridMap, result: Plan, out: str | Path, title: str | Non
     image = np.ones((rows, cols, 3))
     owned = result.assignment >= 0
     image[owned] = 0.55 + 0.45 * colours[result.assignment[owned]]
+    tinted = owned & result.small_cells
+    image[tinted] = 0.3 + 0.45 * colours[result.assignment[tinted]]  # small cells: a darker shade
     image[grid_map.obstacles] = 0.0
     scale = max(4.0, min(12.0, 64.0 / max(rows, cols) * 6.0))
     fig, ax = plt.subplots(figsize=(scale * cols / max(rows, cols) + 0.5, scale * rows / max(rows, cols) + 0.8))
     ax.imshow(image, interpolation="nearest", extent=(-0.5, cols - 0.5, rows - 0.5, -0.5))
     small = np.argwhere(result.small_cells)
     if small.size:
-        ax.scatter(small[:, 1], small[:, 0], s=max(1.0, 300.0 / max(rows, cols)), c="0.25", marker=".", lw=0)
+        ax.scatter(small[:, 1], small[:, 0], s=max(2.0, 600.0 / max(rows, cols)), c="0.15", marker=".", lw=0)
     width = max(0.6, 2.5 * 32.0 / max(rows, cols))
     for i, robot in enumerate(result.robots):
         path = np.asarray(robot.path)
