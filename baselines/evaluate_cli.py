@@ -107,11 +107,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
 
 def run_replay(args: argparse.Namespace) -> int:
     import numpy as np
-    from coverage_envs.grid_coverage_v0 import parallel_env
     from PIL import Image
 
     from baselines.evaluation import _map_kwargs
     from baselines.registry import make_policy
+    from coverage_envs.grid_coverage_v0 import parallel_env
 
     if args.max_frames < 2:
         raise ValueError("--max-frames must be at least 2")

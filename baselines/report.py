@@ -77,11 +77,15 @@ def write_summary_png(summary: Sequence[dict[str, Any]], path: str | Path) -> Pa
         spread = [e["makespan_std"] if e else 0.0 for e in entries]
         coverage = [100 * e["coverage_rate"] if e else 0.0 for e in entries]
         offset = (k - (len(policies) - 1) / 2) * width
-        axes[0].bar(x + offset, makespan, width, yerr=spread, label=policy, capsize=2)
+        bars = axes[0].bar(x + offset, makespan, width, yerr=spread, label=policy, capsize=2)
+        for bar, entry in zip(bars, entries):
+            if entry and entry["complete"] < 1.0:  # a makespan of an unfinished coverage
+                bar.set_hatch("//")
+                bar.set_alpha(0.55)
         axes[1].bar(x + offset, coverage, width, label=policy)
     labels = [f"{m}\n{r} robots" for m, r in groups]
     for ax, title, ylabel in (
-        (axes[0], "Makespan (lower is better)", "max_i T_i"),
+        (axes[0], "Makespan (lower is better; hatched: coverage < 100 %)", "max_i T_i"),
         (axes[1], "Coverage of reachable cells", "%"),
     ):
         ax.set_xticks(x, labels, fontsize=8)
