@@ -10,7 +10,6 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
-from coverage_envs.grid_coverage_v0 import parallel_env
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -29,6 +28,7 @@ from baselines.evaluation import ROW_KEYS, run_episode
 from baselines.path_follower import path_actions
 from coverage_envs import GridMap, compute_metrics
 from coverage_envs.cli import main as cli_main
+from coverage_envs.grid_coverage_v0 import parallel_env
 from coverage_envs.map_generators import generator_from_spec
 
 # A non-square map with a 1-cell corridor, small cells and a pocket.
