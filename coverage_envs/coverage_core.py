@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -59,7 +59,7 @@ HEADING_CHANNELS: tuple[str, ...] = ("heading_up", "heading_left", "heading_down
 GLOBAL_CHANNELS: tuple[str, ...] = (
     "global_uncovered",
     "global_obstacle",
-    "global_other_robots",
+    "global_robots",
     "global_self",
 )
 #: Channels of :meth:`CoverageCore.state`, each ``(rows, cols)``.
@@ -74,16 +74,60 @@ def observation_channels(config: EnvConfig) -> tuple[str, ...]:
     return LOCAL_CHANNELS + HEADING_CHANNELS + (GLOBAL_CHANNELS if config.global_context else ())
 
 
-class StepResult(NamedTuple):
-    """What one :meth:`CoverageCore.step` did; every array is new (safe to keep)."""
+class StepResult:
+    """What one :meth:`CoverageCore.step` did; every array is new (safe to keep).
 
-    rewards: np.ndarray  # (n,) float64: weighted reward per robot (the team reward when team_reward)
-    components: np.ndarray  # (n, 4) float64: unweighted terms per robot, REWARD_COMPONENTS order
-    team_components: np.ndarray  # (4,) float64: the team's terms (sums; completion counted once)
-    blocked: np.ndarray  # (n,) bool: the robot tried to move and stayed
-    newly_covered: np.ndarray  # (n,) bool: the robot covered a new cell
-    terminated: bool  # every reachable free cell is covered
-    truncated: bool  # max_cycles reached before that
+    Attributes:
+        rewards: ``(n,)`` float64 weighted reward per robot (the team reward when ``team_reward``).
+        newly_covered: ``(n,)`` bool, the robot covered a new cell.
+        step_time: ``(n,)`` float64 time the robot spent (``t_s``, ``t_t`` or a reversal).
+        blocked: ``(n,)`` bool, the robot tried to move and stayed.
+        terminated: Every reachable free cell is covered.
+        truncated: ``max_cycles`` was reached before that.
+    """
+
+    __slots__ = ("blocked", "newly_covered", "rewards", "step_time", "terminated", "truncated")
+
+    def __init__(
+        self,
+        rewards: np.ndarray,
+        newly_covered: np.ndarray,
+        step_time: np.ndarray,
+        blocked: np.ndarray,
+        terminated: bool,
+        truncated: bool,
+    ) -> None:
+        self.rewards = rewards
+        self.newly_covered = newly_covered
+        self.step_time = step_time
+        self.blocked = blocked
+        self.terminated = terminated
+        self.truncated = truncated
+
+    @property
+    def components(self) -> np.ndarray:
+        """``(n, 4)`` float64 unweighted reward terms per robot, in ``REWARD_COMPONENTS`` order."""
+        completion = np.full(len(self.rewards), float(self.terminated))
+        return np.column_stack([self.newly_covered, self.step_time, self.blocked, completion]).astype(np.float64)
+
+    @property
+    def team_components(self) -> np.ndarray:
+        """``(4,)`` float64 team terms: sums over robots, completion counted once."""
+        return np.array(
+            [
+                np.count_nonzero(self.newly_covered),
+                float(self.step_time.sum()),
+                np.count_nonzero(self.blocked),
+                float(self.terminated),
+            ]
+        )
+
+    def __repr__(self) -> str:
+        return (
+            f"StepResult(rewards={self.rewards!r}, newly_covered={self.newly_covered!r}, "
+            f"step_time={self.step_time!r}, blocked={self.blocked!r}, terminated={self.terminated}, "
+            f"truncated={self.truncated})"
+        )
 
 
 class EpisodeSource:
@@ -196,14 +240,15 @@ class CoverageCore:
         self._done = True
         self.started = False
         self._ids = np.arange(self.n_robots, dtype=np.intp)
-        self._weights = config.reward_weights
+        self._weight_list = [float(w) for w in config.reward_weights]
         self._team = config.team_reward
-        # (heading 0..4, effective action 0..4) -> time of the step and 90-degree turns.
+        # 5 * heading (0 none, 1..4) + effective action (0 stay or blocked) -> time of the step.
         heading, action = np.meshgrid(np.arange(5), np.arange(5), indexing="ij")
         quarters = np.where((heading == 0) | (action == 0), 0, turn_quarters(heading, action))
-        self._time_table = config.t_s + quarters * (config.t_t - config.t_s)
+        self._time_table = (config.t_s + quarters * (config.t_t - config.t_s)).ravel()
         w = self.window
         self._offsets = np.zeros(w * w, dtype=np.intp)
+        self._window_offsets = self._offsets
         self._center = self.radius * w + self.radius
 
     # -- episode ---------------------------------------------------------------------------
@@ -218,7 +263,8 @@ class CoverageCore:
             layout = self._layout = _MapLayout(grid_map, r, w)
             cols = layout.padded_cols
             self._offsets = (np.arange(w)[:, None] * cols + np.arange(w)[None, :]).ravel().astype(np.intp)
-            self._corner = r * cols + r
+            # Flat offsets of the window cells from the robot's padded flat index.
+            self._window_offsets = self._offsets - (r * cols + r)
         self._wall = layout.wall
         self._deltas = layout.deltas
         start = np.asarray(cells, dtype=np.intp)
@@ -231,19 +277,27 @@ class CoverageCore:
         self._layers = layers
         self._covered = layers[1]
         self._robots = layers[2]
+        self._open = ~layout.wall  # (Hp * Wp,) bool: no obstacle and no robot
+        self._open[self._pos] = False
         self._owner = np.full(layout.wall.size, -1, dtype=np.int16)  # robot that covered each cell
         self._owner[self._pos] = self._ids
         self._claim = np.zeros(layout.wall.size, dtype=np.intp)  # scratch for contested targets
-        self._heading = np.zeros(self.n_robots, dtype=np.intp)
+        self._heading5 = np.zeros(self.n_robots, dtype=np.intp)  # 5 * heading (0 none, 1..4)
         reachable = grid_map.reachable_mask(cells)
         self.n_reachable = int(reachable.sum())
         self.n_covered = len(cells)
         uncovered = reachable.copy()
         uncovered[start[:, 0], start[:, 1]] = False
         self._uncovered_counts = layout.pool_counts(uncovered, w)
-        self._global_static = np.empty((2, w * w), dtype=np.float32)
-        self._global_static[1] = layout.obstacle_density
+        # (21, 8, w * w) float32 template of channels 3..10 per heading (row 5 h):
+        # heading planes, then the global channels refreshed each observation.
+        self._tail = np.zeros((21, 8, w * w), dtype=np.float32)
+        for h in range(1, 5):
+            self._tail[5 * h, h - 1] = 1.0
+        self._tail[:, 5] = layout.obstacle_density
         self._global_dirty = True
+        self._block_of = layout.block_of
+        self._inv_area = 1.0 / layout.block_area
         self.max_cycles = self.config.episode_max_cycles(self.n_reachable)
         self.steps = 0
         self._history = np.empty((min(self.max_cycles, 4096) + 1, self.n_robots), dtype=np.intp)
@@ -266,9 +320,10 @@ class CoverageCore:
             RuntimeError: when the episode has ended (call ``reset``).
         """
         acts = self._validate(actions)
-        moved = self._move(acts)
-        newly = self._mark(moved)
-        return self._finish(acts, moved, newly)
+        moved, new_pos = self._move(acts)
+        step_time = self._turn(acts, moved)
+        newly = self._mark(new_pos)
+        return self._finish(acts, moved, newly, step_time)
 
     def _validate(self, actions: np.ndarray) -> np.ndarray:
         """Check the action array and return it as intp."""
@@ -279,74 +334,96 @@ class CoverageCore:
             raise ValueError(f"expected {self.n_robots} actions (shape ({self.n_robots},)), got shape {acts.shape}")
         if acts.dtype.kind not in "iu":
             raise ValueError(f"actions must be integers 0..4, got dtype {acts.dtype}")
-        if (acts.astype(np.uint64) > 4).any():
+        acts = acts.astype(np.intp, copy=False)
+        try:
+            in_range = len(np.bincount(acts, minlength=5)) == 5  # raises on negatives
+        except ValueError:
+            in_range = False
+        if not in_range:
             bad = int(np.flatnonzero((acts < 0) | (acts > 4))[0])
             raise ValueError(f"robot_{bad}: action {int(acts[bad])} is outside 0..4 (Discrete(5))")
-        return acts.astype(np.intp, copy=False)
+        return acts
 
-    def _move(self, acts: np.ndarray) -> np.ndarray:
+    def _move(self, acts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Resolve collisions (see the module docstring) and move the robots that may."""
         pos = self._pos
         target = pos + self._deltas[acts]
-        # A move needs a target that is no wall and holds no robot at the start of the step;
-        # staying robots "target" their own cell, which is held, so they drop out here too.
-        free = ~self._wall[target] & (self._robots[target] == 0.0)
-        # Contested targets: claim each free target in index order, then in reverse; a target
-        # claimed by one robot only keeps the same owner both ways. Other robots claim their own
-        # cell (held, so never a free target of anyone).
+        # A move needs a target with no obstacle and no robot at the start of the step; a
+        # staying robot "targets" its own cell, which it holds, so it drops out here too.
+        free = self._open[target]
+        # Contested targets: every robot writes its index on the cell it wants (a free target,
+        # else its own cell, which nobody else can want); where a write was overwritten, the cell
+        # is contested and all its claimants are blocked.
         claim = self._claim
-        ids = self._ids
         wanted = np.where(free, target, pos)
-        claim[wanted] = ids
-        last = claim[wanted]
-        claim[wanted[::-1]] = ids[::-1]
-        moved = free & (claim[wanted] == last)
+        claim[wanted] = self._ids
+        won = claim[wanted] == self._ids
+        moved = free & won
+        if not won.all():
+            moved[np.isin(wanted, wanted[~won])] = False
         new_pos = np.where(moved, target, pos)
+        self._open[pos] = True
+        self._open[new_pos] = False
         self._robots[pos] = 0.0
         self._robots[new_pos] = 1.0
-        self._step_time = self._time_table[self._heading, acts * moved]
-        self._heading = np.where(moved, acts, self._heading)
         self._pos = new_pos
-        return moved
+        return moved, new_pos
 
-    def _mark(self, moved: np.ndarray) -> np.ndarray:
+    def _turn(self, acts: np.ndarray, moved: np.ndarray) -> np.ndarray:
+        """Time of the step per robot; moved robots take the move's heading."""
+        effective = acts * moved
+        step_time = self._time_table[self._heading5 + effective]
+        self._heading5 = np.where(moved, 5 * acts, self._heading5)
+        return step_time
+
+    def _mark(self, pos: np.ndarray) -> np.ndarray:
         """Cover the robots' cells; return which robots covered a new one."""
-        pos = self._pos
         newly = self._covered[pos] == 0.0
         count = int(np.count_nonzero(newly))
         if count:
             cells = pos[newly]
             self._covered[cells] = 1.0
             self._owner[cells] = self._ids[newly]
-            np.subtract.at(self._uncovered_counts, self._layout.block_of[cells], 1.0)  # type: ignore[union-attr]
+            blocks = self._block_of[cells]
+            if count == 1:
+                self._uncovered_counts[blocks] -= 1.0
+            else:
+                np.subtract.at(self._uncovered_counts, blocks, 1.0)
             self.n_covered += count
             self._global_dirty = True
         return newly
 
-    def _finish(self, acts: np.ndarray, moved: np.ndarray, newly: np.ndarray) -> StepResult:
-        """Record the step, compute the reward terms and the episode flags."""
+    def _finish(self, acts: np.ndarray, moved: np.ndarray, newly: np.ndarray, step_time: np.ndarray) -> StepResult:
+        """Record the step, compute the rewards and the episode flags."""
         self.steps += 1
         steps = self.steps
         if steps >= self._history.shape[0]:
             self._grow_history()
         self._history[steps] = self._pos
         self._actions[steps - 1] = acts
-        blocked = (acts != 0) & ~moved
+        blocked = acts.astype(bool)
+        blocked ^= moved
         terminated = self.n_covered >= self.n_reachable
         truncated = not terminated and steps >= self.max_cycles
         self._done = terminated or truncated
-        components = np.empty((self.n_robots, 4), dtype=np.float64)
-        components[:, 0] = newly
-        components[:, 1] = self._step_time
-        components[:, 2] = blocked
-        components[:, 3] = terminated
-        team = components.sum(axis=0)
-        team[3] = terminated
+        w_cover, w_time, w_block, w_done = self._weight_list
         if self._team:
-            rewards = np.full(self.n_robots, float(team @ self._weights))
+            team = (
+                w_cover * np.count_nonzero(newly)
+                + w_time * float(step_time.sum())
+                + w_block * np.count_nonzero(blocked)
+                + w_done * terminated
+            )
+            rewards = np.full(self.n_robots, team)
         else:
-            rewards = components @ self._weights
-        return StepResult(rewards, components, team, blocked, newly, terminated, truncated)
+            rewards = step_time * w_time
+            if w_cover:
+                rewards += newly * w_cover
+            if w_block:
+                rewards += blocked * w_block
+            if terminated:
+                rewards += w_done
+        return StepResult(rewards, newly, step_time, blocked, terminated, truncated)
 
     def _grow_history(self) -> None:
         size = self._history.shape[0]
@@ -373,31 +450,27 @@ class CoverageCore:
         * with ``global_context``, the whole map pooled to ``window x window`` blocks of
           ``ceil(rows / window) x ceil(cols / window)`` cells (blocks past the map's edge count
           as obstacle): 7 ``global_uncovered`` (share of the block's cells that are reachable and
-          uncovered), 8 ``global_obstacle`` (share blocked or outside), 9 ``global_other_robots``
-          (share holding another robot), 10 ``global_self`` (1 on the robot's own block).
+          uncovered), 8 ``global_obstacle`` (share blocked or outside), 9 ``global_robots``
+          (share holding a robot, this one included), 10 ``global_self`` (1 on the robot's own
+          block).
         """
         n, w = self.n_robots, self.window
-        ww = w * w
-        out = np.empty((n, self.n_channels, ww), dtype=np.float32)
+        out = np.empty((n, self.n_channels, w * w), dtype=np.float32)
         pos = self._pos
-        index = (pos - self._corner)[:, None] + self._offsets
-        np.take(self._layers, index, axis=1, out=out.transpose(1, 0, 2)[:_N_LOCAL], mode="clip")
+        local = out.transpose(1, 0, 2)[:_N_LOCAL]  # (3, n, w * w) view
+        np.take(self._layers, pos[:, None] + self._window_offsets, axis=1, out=local, mode="clip")
         out[:, 2, self._center] = 0.0
-        out[:, _N_LOCAL : _N_LOCAL + 4, :] = _HEADING_ONE_HOT[self._heading][:, :, None]
+        tail = self._tail
         if self.config.global_context:
-            layout = self._layout
-            assert layout is not None
-            g = _N_LOCAL + 4
             if self._global_dirty:
-                np.multiply(self._uncovered_counts, 1.0 / layout.block_area, out=self._global_static[0])
+                tail[:, 4] = self._uncovered_counts * self._inv_area
                 self._global_dirty = False
-            out[:, g : g + 2, :] = self._global_static
-            own = layout.block_of[pos]
-            robots = np.bincount(own, minlength=ww).astype(np.float32) / layout.block_area
-            out[:, g + 2, :] = robots
-            out[:, g + 3, :] = 0.0
-            out[self._ids, g + 2, own] -= 1.0 / layout.block_area
-            out[self._ids, g + 3, own] = 1.0
+            own = self._block_of[pos]
+            out[:, _N_LOCAL:] = tail[self._heading5]
+            out[:, _N_LOCAL + 6] = np.bincount(own, minlength=w * w) * self._inv_area
+            out[self._ids, _N_LOCAL + 7, own] = 1.0
+        else:
+            out[:, _N_LOCAL:] = tail[self._heading5, :4]
         return out.reshape(n, self.n_channels, w, w)
 
     def action_masks(self) -> np.ndarray:
@@ -430,7 +503,7 @@ class CoverageCore:
     @property
     def headings(self) -> np.ndarray:
         """``(n_robots,)`` int64 heading: 0 none, else the last move's action (1 up .. 4 right)."""
-        return self._heading.astype(np.int64)
+        return (self._heading5 // 5).astype(np.int64)
 
     @property
     def covered(self) -> np.ndarray:
@@ -478,7 +551,6 @@ class CoverageCore:
             steps=self.steps,
             collisions=self.collisions,
         )
-
 
 
 class CoreEnvMixin:

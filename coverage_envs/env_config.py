@@ -85,7 +85,7 @@ class EnvConfig:
         view_radius: Radius ``r`` of the egocentric window; observations are
             ``(2r + 1) x (2r + 1)`` per channel.
         global_context: Add four channels with the whole map pooled to the window size
-            (uncovered cells, obstacles, other robots, own position), so a policy can find
+            (uncovered cells, obstacles, robots, own position), so a policy can find
             uncovered cells beyond the window.
         team_reward: Give every agent the team reward (the weighted sum of the team's terms:
             cells covered by anyone, time spent by everyone, all blocked moves, completion once)
@@ -204,7 +204,5 @@ class EnvConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(kwargs) - known)
         if unknown:
-            raise TypeError(
-                f"unknown keyword argument(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}"
-            )
+            raise TypeError(f"unknown keyword argument(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         return cls(**kwargs)

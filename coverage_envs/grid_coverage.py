@@ -41,8 +41,8 @@ Observation Shape:
     0 obstacle or outside, 1 covered, 2 other robots (a crop of the padded state),
     3-6 heading one-hot (up, left, down, right; all zero before the first move),
     and with ``global_context`` the whole map pooled to the window size:
-    7 share of reachable uncovered cells, 8 share of obstacles/outside, 9 share of other
-    robots, 10 the robot's own block. See ``CoverageCore.observations``.
+    7 share of reachable uncovered cells, 8 share of obstacles/outside, 9 share of robots
+    (this one included), 10 the robot's own block. See ``CoverageCore.observations``.
 
 State Shape:
     ``Box(0, 1, (3, rows, cols))`` float32: obstacles, covered cells, robots.
@@ -87,7 +87,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from coverage_envs.coverage_core import STATE_CHANNELS, CoreEnvMixin
-from coverage_envs.env_config import RENDER_MODES, REWARD_COMPONENTS, EnvConfig
+from coverage_envs.env_config import RENDER_MODES, EnvConfig
 
 AgentID = str
 
@@ -124,6 +124,7 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         self.observation_spaces = {a: spaces.Box(box.low, box.high, dtype=np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}
         self._state_space: spaces.Box | None = None
+        self._team_reward = config.team_reward
         self._np_random: np.random.Generator | None = None
         self.np_random_seed: int | None = None
 
@@ -211,21 +212,45 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         core = self.core
         result = core.step(self._action_array(actions))
         agents = self.agents
+        terminated, truncated = result.terminated, result.truncated
         observations = dict(zip(agents, core.observations()))
         rewards = dict(zip(agents, result.rewards.tolist()))
-        terminations = dict.fromkeys(agents, result.terminated)
-        truncations = dict.fromkeys(agents, result.truncated)
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
         masks = core.action_masks()
-        if core.config.team_reward:
-            team = result.team_components.tolist()
+        if self._team_reward:
+            cover, spent, bumps, done = result.team_components.tolist()
             infos = {
-                agent: {"action_mask": mask, "reward_components": dict(zip(REWARD_COMPONENTS, team))}
+                agent: {
+                    "action_mask": mask,
+                    "reward_components": {
+                        "coverage_reward": cover,
+                        "time_reward": spent,
+                        "collision_reward": bumps,
+                        "completion_reward": done,
+                    },
+                }
                 for agent, mask in zip(agents, masks)
             }
         else:
+            done = float(terminated)
             infos = {
-                agent: {"action_mask": mask, "reward_components": dict(zip(REWARD_COMPONENTS, terms))}
-                for agent, mask, terms in zip(agents, masks, result.components.tolist())
+                agent: {
+                    "action_mask": mask,
+                    "reward_components": {
+                        "coverage_reward": cover,
+                        "time_reward": spent,
+                        "collision_reward": bump,
+                        "completion_reward": done,
+                    },
+                }
+                for agent, mask, cover, spent, bump in zip(
+                    agents,
+                    masks,
+                    result.newly_covered.astype(np.float64).tolist(),
+                    result.step_time.tolist(),
+                    result.blocked.astype(np.float64).tolist(),
+                )
             }
         if result.terminated or result.truncated:
             self._add_final_info(infos, result.truncated)

@@ -39,11 +39,17 @@ def spread_starts(grid_map: GridMap, n_robots: int, rng: np.random.Generator) ->
         index = int(rng.choice(len(cells), p=closest / total)) if total > 0 else int(rng.integers(len(cells)))
         centres[k] = cells[index]
         closest = np.minimum(closest, ((cells - centres[k]) ** 2).sum(axis=1))
+    rows, cols = np.ascontiguousarray(cells[:, 0]), np.ascontiguousarray(cells[:, 1])
     for _ in range(30):
-        _, owner = cKDTree(centres).query(cells)
+        # Nearest centre of each cell (a dense (cells, robots) distance table: faster than a
+        # k-d tree for these sizes, and exact).
+        distance = np.subtract.outer(rows, centres[:, 0]) ** 2
+        distance += np.subtract.outer(cols, centres[:, 1]) ** 2
+        owner = distance.argmin(axis=1)
         counts = np.bincount(owner, minlength=n_robots)
-        sums = np.zeros_like(centres)
-        np.add.at(sums, owner, cells)
+        sums = np.stack(
+            [np.bincount(owner, rows, n_robots), np.bincount(owner, cols, n_robots)], axis=1
+        )
         moved = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], centres)
         if np.allclose(moved, centres):
             break
