@@ -6,7 +6,7 @@ agent's ``info["action_mask"]``, observations built every step, resets included)
 Minigrid ``MiniGrid-Empty-16x16-v0`` through ``gym.make`` (random actions) and PettingZoo's
 ``pursuit_v5`` (random actions), then prints the ratios against Minigrid.
 
-Usage: ``python benchmarks/env_throughput.py [--seconds 5] [--json out.json]``
+Usage: ``python benchmarks/env_throughput.py [--seconds 6] [--cpu-time] [--json out.json]``
 (``make bench``; Minigrid and pursuit come with the ``bench`` extra).
 """
 
@@ -24,6 +24,11 @@ import numpy as np
 TARGETS = {"coverage_4": 25_000.0, "coverage_32": 11_000.0, "minigrid_ratio": 2.5}
 
 
+#: The clock rates are measured with: wall time, or this process's CPU time (``--cpu-time``,
+#: which a busy machine disturbs less; both figures come from the same kind of run).
+CLOCK: list[Callable[[], float]] = [time.perf_counter]
+
+
 def _timed(step: Callable[[], int], seconds: float, block: int = 256, repeats: int = 3) -> tuple[float, float]:
     """Best of ``repeats`` runs of ``seconds / repeats`` each (as ``timeit`` does, so that other
     processes on the machine disturb the figures less); return env-steps/s and agent-steps/s."""
@@ -35,15 +40,15 @@ def _run(step: Callable[[], int], seconds: float, block: int) -> tuple[float, fl
     """Call ``step`` (which returns the agents it stepped) for about ``seconds``, checking the
     clock every ``block`` calls."""
     steps = agent_steps = 0
-    start = time.perf_counter()
-    deadline = start + seconds
+    deadline = time.perf_counter() + seconds
+    start = CLOCK[0]()
     while True:
         for _ in range(block):
             agent_steps += step()
         steps += block
-        now = time.perf_counter()
-        if now >= deadline:
-            return steps / (now - start), agent_steps / (now - start)
+        if time.perf_counter() >= deadline:
+            elapsed = CLOCK[0]() - start
+            return steps / elapsed, agent_steps / elapsed
 
 
 def bench_coverage(n_robots: int, seconds: float, map_name: str = "random-64-64-10") -> tuple[float, float]:
@@ -114,7 +119,11 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=6.0, help="time per environment (best of 3 thirds)")
     parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    parser.add_argument(
+        "--cpu-time", action="store_true", help="rates per second of this process's CPU time, not wall time"
+    )
     args = parser.parse_args(argv)
+    CLOCK[0] = time.process_time if args.cpu_time else time.perf_counter
     results: dict[str, float] = {}
     for n in (4, 32):
         rate, agent_rate = bench_coverage(n, args.seconds)
@@ -127,7 +136,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     results["pursuit_ratio"] = results["coverage_4"] / results["pursuit"]
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"{os.cpu_count()} CPUs, load average {load:.2f} (other processes slow every figure)")
+    clock = "CPU time" if args.cpu_time else "wall time"
+    print(f"{os.cpu_count()} CPUs, load average {load:.2f} (other processes slow every figure); rates per {clock}")
     print(f"{'environment':42s} {'env-steps/s':>12s} {'agent-steps/s':>14s}")
     rows = [
         ("grid_coverage_v0 random-64-64-10, 4 robots", "coverage_4", "coverage_4_agent_steps"),

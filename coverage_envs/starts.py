@@ -40,11 +40,17 @@ def spread_starts(grid_map: GridMap, n_robots: int, rng: np.random.Generator) ->
         centres[k] = cells[index]
         closest = np.minimum(closest, ((cells - centres[k]) ** 2).sum(axis=1))
     rows, cols = np.ascontiguousarray(cells[:, 0]), np.ascontiguousarray(cells[:, 1])
+    rows32, cols32 = rows.astype(np.float32), cols.astype(np.float32)
+    distance = np.empty((len(cells), n_robots), dtype=np.float32)
+    scratch = np.empty_like(distance)
     for _ in range(30):
         # Nearest centre of each cell (a dense (cells, robots) distance table: faster than a
-        # k-d tree for these sizes, and exact).
-        distance = np.subtract.outer(rows, centres[:, 0]) ** 2
-        distance += np.subtract.outer(cols, centres[:, 1]) ** 2
+        # k-d tree for these sizes; float32 is exact enough for grid coordinates).
+        np.subtract.outer(rows32, centres[:, 0].astype(np.float32), out=distance)
+        np.square(distance, out=distance)
+        np.subtract.outer(cols32, centres[:, 1].astype(np.float32), out=scratch)
+        np.square(scratch, out=scratch)
+        distance += scratch
         owner = distance.argmin(axis=1)
         counts = np.bincount(owner, minlength=n_robots)
         sums = np.stack(
