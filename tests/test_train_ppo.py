@@ -77,6 +77,14 @@ def test_ppo_smoke_trains_evaluates_reports_and_reloads(tmp_path: Path) -> None:
     again = loaded.robot_actions(obs, masks)
     np.testing.assert_array_equal(trained, again)
 
+    # Deadlock breaking: a robot whose move was blocked never repeats that move.
+    probs = loaded.probabilities(obs, masks)
+    loaded._last_actions = probs.argmax(axis=1)
+    for _ in range(5):
+        actions = loaded._choose(probs, np.ones(len(obs), dtype=bool))
+        assert (actions != probs.argmax(axis=1)).all()
+        assert masks[np.arange(len(actions)), actions].all()
+
     # ... and scores through the evaluation harness by its spec string, like the CLI does.
     spec = f"maskable-ppo:{out / 'model.zip'}"
     rows = evaluate([spec, "greedy"], ["gen:random-8-8-10"], [2], [0, 1], FAST_ENV)

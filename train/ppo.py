@@ -442,7 +442,7 @@ def write_learning_curve(history: Sequence[dict[str, float]], final: dict[str, A
     return path
 
 
-def _score_table(scores: dict[str, dict[str, float]]) -> list[str]:
+def score_table(scores: dict[str, dict[str, float]]) -> list[str]:
     lines = [
         "| policy | episodes | coverage % (mean) | coverage % (min) | complete % | makespan (mean) "
         "| makespan (complete episodes) |",
@@ -484,7 +484,7 @@ def write_report(
         "",
         "## Final evaluation (held-out seeds, scored by the env)",
         "",
-        *_score_table(final["scores"]),
+        *score_table(final["scores"]),
         "",
     ]
     if curve is not None:

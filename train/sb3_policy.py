@@ -4,6 +4,18 @@
 through :func:`baselines.make_policy`. Each robot's observation goes through the same shared
 network (parameter sharing, as in training); actions are the network's most likely ones, with
 the env's action mask applied when the model is a ``MaskablePPO`` model.
+
+Deadlock and loop breaking (``unstick``, on by default): a memoryless deterministic policy
+repeats itself forever once its observation repeats. Two such situations are detected and
+answered with a draw from the policy's own distribution (seeded by ``reset(env, seed)``):
+
+* a robot whose last move was blocked (the env blocks both robots that head for one cell, so
+  two robots of a shared deterministic policy can block each other for good) samples with the
+  blocked move removed, as the greedy baseline takes a random move when blocked;
+* a robot that sees an observation it already saw since the team last covered a cell (it is in
+  a cycle) samples its action.
+
+Every other step is the policy's most likely action. ``unstick=False`` turns this off.
 """
 
 from __future__ import annotations
@@ -51,8 +63,9 @@ class SB3Policy:
             ``observation_space``).
         name: Label in evaluation tables.
         deterministic: Take the most likely action (else sample from the policy).
-        use_masks: Pass the env's action masks to ``predict``; defaults to whether the model is
+        use_masks: Pass the env's action masks to the policy; defaults to whether the model is
             a ``MaskablePPO``.
+        unstick: Break deadlocks (see the module docstring).
     """
 
     def __init__(
@@ -61,10 +74,17 @@ class SB3Policy:
         name: str = "ppo",
         deterministic: bool = True,
         use_masks: bool | None = None,
+        unstick: bool = True,
     ) -> None:
         self.model = model
         self.name = name
         self.deterministic = deterministic
+        self.unstick = unstick
+        self.rng = np.random.default_rng()
+        self._last_positions: np.ndarray | None = None
+        self._last_actions: np.ndarray | None = None
+        self._covered_count = -1
+        self._seen: list[set[int]] = []
         if use_masks is None:
             use_masks = type(model).__module__.startswith("sb3_contrib")
         self.use_masks = use_masks
@@ -81,16 +101,67 @@ class SB3Policy:
                 f"{self.name}: the model was trained on observations of shape {self.obs_shape} but the "
                 f"env gives {tuple(space.shape)}; use the view_radius / global_context of training"
             )
-        if seed is not None and not self.deterministic:
-            import torch
+        self.rng = np.random.default_rng(seed)
+        self._last_positions = None
+        self._last_actions = None
+        self._covered_count = -1
+        self._seen = []
 
-            torch.manual_seed(seed)
+    def probabilities(self, observations: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+        """``(n, 5)`` action probabilities for a ``(n, C, H, W)`` batch (masked if maskable)."""
+        import torch
+
+        policy = self.model.policy
+        obs, _ = policy.obs_to_tensor(observations)
+        with torch.no_grad():
+            if self.use_masks and masks is not None:
+                dist = policy.get_distribution(obs, action_masks=masks)
+            else:
+                dist = policy.get_distribution(obs)
+        return np.asarray(dist.distribution.probs.cpu().numpy(), dtype=np.float64)
 
     def robot_actions(self, observations: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
-        """``(n,)`` actions for a ``(n, C, H, W)`` batch of robot observations."""
-        kwargs = {"action_masks": masks} if self.use_masks and masks is not None else {}
-        actions, _ = self.model.predict(observations, deterministic=self.deterministic, **kwargs)
-        return np.asarray(actions, dtype=np.int64).reshape(-1)
+        """``(n,)`` actions (most likely, or sampled) for a ``(n, C, H, W)`` batch, no deadlock breaking."""
+        return self._choose(self.probabilities(observations, masks), np.zeros(len(observations), dtype=bool))
+
+    def _choose(self, probs: np.ndarray, blocked: np.ndarray, looping: np.ndarray | None = None) -> np.ndarray:
+        actions = probs.argmax(axis=1) if self.deterministic else self._sample(probs)
+        if looping is not None and looping.any():
+            actions[looping] = self._sample(probs[looping])
+        if blocked.any():
+            alternative = probs[blocked].copy()
+            alternative[np.arange(len(alternative)), self._last_actions[blocked]] = 0.0  # type: ignore[index]
+            actions[blocked] = self._sample(alternative)
+        return actions.astype(np.int64)
+
+    def _sample(self, probs: np.ndarray) -> np.ndarray:
+        """One draw per row (rows of zeros, which cannot happen with softmax, give 0: stay)."""
+        totals = probs.sum(axis=1, keepdims=True)
+        cumulative = (probs / np.where(totals > 0, totals, 1.0)).cumsum(axis=1)
+        keys = self.rng.random((len(probs), 1))
+        drawn = np.minimum((cumulative < keys).sum(axis=1), probs.shape[1] - 1)
+        return np.where(totals[:, 0] > 0, drawn, 0)
+
+    def _actions_for(self, view: EnvView, batch: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+        positions = view.positions
+        n = len(batch)
+        blocked = np.zeros(n, dtype=bool)
+        looping = np.zeros(n, dtype=bool)
+        if self.unstick:
+            if self._last_positions is not None and self._last_actions is not None and len(self._last_actions) == n:
+                blocked = (self._last_actions != 0) & (positions == self._last_positions).all(axis=1)
+            covered = int(view.covered.sum())
+            if covered != self._covered_count or len(self._seen) != n:
+                self._covered_count = covered
+                self._seen = [set() for _ in range(n)]
+            for robot in range(n):
+                key = hash(batch[robot].tobytes())
+                looping[robot] = key in self._seen[robot]
+                self._seen[robot].add(key)
+        actions = self._choose(self.probabilities(batch, masks), blocked, looping & ~blocked)
+        self._last_positions = positions
+        self._last_actions = actions
+        return actions
 
     def act(self, observations: Any, infos: Any) -> Any:
         """Actions for all live robots, in the env's format."""
@@ -101,14 +172,16 @@ class SB3Policy:
             assert view.agents is not None
             agents = [agent for agent in view.agents if agent in observations]
             batch = np.stack([np.asarray(observations[agent], dtype=np.float32) for agent in agents])
+            if len(agents) != view.n_robots:
+                raise ValueError(f"{self.name}: expected observations of all {view.n_robots} robots")
             masks = None
             if self.use_masks:
                 masks = np.stack([np.asarray(infos[agent]["action_mask"]) for agent in agents]).astype(bool)
-            actions = self.robot_actions(batch, masks)
+            actions = self._actions_for(view, batch, masks)
             return {agent: int(a) for agent, a in zip(agents, actions)}
         batch = np.asarray(observations, dtype=np.float32).reshape(-1, *self.obs_shape)
         masks = view.action_masks().astype(bool) if self.use_masks else None
-        return view.format(self.robot_actions(batch, masks))
+        return view.format(self._actions_for(view, batch, masks))
 
 
 def load_policy(path: str | Path, kind: str = "ppo") -> SB3Policy:
