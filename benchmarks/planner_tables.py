@@ -11,6 +11,7 @@ them. Usage::
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -123,7 +124,8 @@ def gaps(seeds: int) -> str:
 def robustness(seeds: int) -> str:
     """Generated maps: share of valid connected balanced divisions and the largest discrepancy."""
     lines = [
-        f"Generated maps (`random-S-S-P`, single-cell obstacles, one free component), robots 3-5, "
+        f"Generated maps (`random-S-S-P`: single-cell obstacles, so few free mega cells at 30-43 %; "
+        f"`blobs-S-S-P`: rectangles, the case DARP has to work for), one free component, robots 3-5, "
         f"{seeds} map seeds each (start seed = map seed). valid = every territory 4-connected, holds its "
         "start, all reachable cells covered. conv = DARP met its threshold (else the connected fallback "
         "was used). Discrepancy = max_i |k_i - f_i| / f_i of the DARP mega-cell weights; time spread = "
@@ -134,8 +136,8 @@ def robustness(seeds: int) -> str:
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for size in (32, 64):
-        for ratio in (10, 30, 43):
-            spec = f"random-{size}-{size}-{ratio}"
+        for ratio, kind in itertools.product((10, 30, 43), ("random", "blobs")):
+            spec = f"{kind}-{size}-{size}-{ratio}"
             make = generator_from_spec(spec)
             for method in ("astar-darp-uf-stc", "expert"):
                 valid, conv, disc, spread_t, gap, secs = [], [], [], [], [], []

@@ -55,7 +55,7 @@ class DarpOptions:
         relax_factor: Factor applied to the threshold at each relaxation.
     """
 
-    max_iter: int = 400
+    max_iter: int = 300
     step: float = 0.05
     connectivity: float = 0.02
     perturbation: float = 1e-4

@@ -55,7 +55,7 @@ COMPENSATIONS = ("uf", None)
 PRESETS: dict[str, dict[str, Any]] = {
     "darp-stc": {"division": "euclidean", "tree": "kruskal", "compensation": None, "rebalance": 0},
     "astar-darp-uf-stc": {"division": "geodesic", "tree": "kruskal", "compensation": "uf", "rebalance": 0},
-    "expert": {"division": "geodesic", "tree": "turn-aware", "compensation": "uf", "rebalance": 4},
+    "expert": {"division": "geodesic", "tree": "turn-aware", "compensation": "uf", "rebalance": 3},
 }
 DEFAULT_METHOD = "expert"
 
