@@ -13,12 +13,12 @@ the team reward. ``import coverage_envs`` registers it, and
 | n > 1    | ``MultiDiscrete([5]*n)`` | one such action per robot, robot 0 first           |
 
 ## Observation
-``Box(0, 1, (C, 2r+1, 2r+1), float32)`` for one robot, ``(n, C, 2r+1, 2r+1)`` for ``n``
-(robot ``i``'s egocentric view in row ``i``); channels as in
-:meth:`CoverageCore.observations`. With ``flatten_obs=True`` the same numbers come as a
-1-D ``Box`` (C-order flattening): the layout Stable-Baselines3's ``check_env`` accepts
-without its "image" advice warnings (those fire for any float or smaller-than-36 x 36 3-D
-Box, and the stacked form is 4-D).
+By default a 1-D ``Box(0, 1, (C * (2r+1)**2,), float32)`` for one robot and
+``(n * C * (2r+1)**2,)`` for ``n``: the C-order flattening of the egocentric views, the layout
+Stable-Baselines3's ``check_env`` accepts without warnings (it warns about any float or
+smaller-than-36 x 36 3-D Box, and about 4-D Boxes). ``flatten_obs=False`` gives the image
+layout ``(C, 2r+1, 2r+1)`` for one robot and ``(n, C, 2r+1, 2r+1)`` for ``n`` (robot ``i``'s
+view in row ``i``) for CNN policies; channels as in :meth:`CoverageCore.observations`.
 
 ## Rewards
 The team reward: the ``reward_components`` (coverage, time, collision, completion) summed
@@ -52,15 +52,15 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[np.ndarray, Any]):
 
     Args:
         config: A ready :class:`EnvConfig`; keyword arguments override its fields.
-        flatten_obs: Return observations as a 1-D vector instead of ``(C, H, W)`` /
-            ``(n, C, H, W)``.
+        flatten_obs: Return observations as a 1-D vector (the default) instead of
+            ``(C, H, W)`` / ``(n, C, H, W)`` images.
         **kwargs: :class:`EnvConfig` fields; ``n_robots`` defaults to 1 here and
             ``team_reward`` is always on.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 8}  # noqa: RUF012 (gymnasium's declared type)
 
-    def __init__(self, config: EnvConfig | None = None, flatten_obs: bool = False, **kwargs: Any) -> None:
+    def __init__(self, config: EnvConfig | None = None, flatten_obs: bool = True, **kwargs: Any) -> None:
         if config is None:
             starts = kwargs.get("starts", "spread")
             if kwargs.get("n_robots") is None and isinstance(starts, str):

@@ -121,8 +121,8 @@ def test_two_runs_with_one_seed_are_identical(kwargs: dict[str, object]) -> None
 GYM_CASES = [
     {"map": NON_SQUARE},
     {"map": NON_SQUARE, "n_robots": 3},
-    {"map": NON_SQUARE, "flatten_obs": True},
-    {"map": NON_SQUARE, "n_robots": 3, "flatten_obs": True},
+    {"map": NON_SQUARE, "flatten_obs": False},
+    {"map": NON_SQUARE, "n_robots": 3, "flatten_obs": False},
     {},
 ]
 
@@ -135,14 +135,17 @@ def test_gymnasium_check_env_without_warnings(kwargs: dict[str, object]) -> None
 
 @pytest.mark.parametrize("n_robots", [1, 3])
 def test_sb3_check_env_without_warnings(n_robots: int) -> None:
-    env = GridCoverageGymEnv(map=NON_SQUARE, n_robots=n_robots, flatten_obs=True)
-    sb3_check_env(env)
+    """The registered env, with its default (flat) observations, gives SB3 no warning at all."""
+    env = gym.make("GridCoverage-v0", map=NON_SQUARE, n_robots=n_robots)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(env.unwrapped)
 
 
 @pytest.mark.parametrize("n_robots", [1, 3])
 def test_sb3_check_env_on_the_image_layout_only_gives_image_advice(n_robots: int) -> None:
     """SB3 advises about any float or small 3-D Box and any 4-D Box; nothing else may warn."""
-    env = GridCoverageGymEnv(map=NON_SQUARE, n_robots=n_robots)
+    env = GridCoverageGymEnv(map=NON_SQUARE, n_robots=n_robots, flatten_obs=False)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sb3_check_env(env)
@@ -152,11 +155,13 @@ def test_sb3_check_env_on_the_image_layout_only_gives_image_advice(n_robots: int
 
 
 def test_gym_spaces_and_team_reward() -> None:
-    single = gym.make("GridCoverage-v0", map=NON_SQUARE)
+    single = gym.make("GridCoverage-v0", map=NON_SQUARE, flatten_obs=False)
     assert single.action_space == gym.spaces.Discrete(5)
     obs, info = single.reset(seed=0)
     assert obs.shape == (11, 11, 11) and info["action_mask"].shape == (5,)
-    multi = GridCoverageGymEnv(map=NON_SQUARE, n_robots=3, view_radius=2)
+    flat, _ = gym.make("GridCoverage-v0", map=NON_SQUARE).reset(seed=0)
+    assert flat.shape == (11 * 11 * 11,) and np.array_equal(flat, obs.ravel())
+    multi = GridCoverageGymEnv(map=NON_SQUARE, n_robots=3, view_radius=2, flatten_obs=False)
     assert multi.action_space == gym.spaces.MultiDiscrete([5, 5, 5])
     obs, info = multi.reset(seed=0)
     assert obs.shape == (3, 11, 5, 5) and info["action_mask"].shape == (3, 5)
@@ -174,7 +179,7 @@ def test_gym_spaces_and_team_reward() -> None:
 def test_gym_make_with_module_prefix_imports_the_package() -> None:
     code = "import gymnasium as gym; e = gym.make('coverage_envs:GridCoverage-v0'); print(e.reset(seed=0)[0].shape)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
-    assert out.stdout.strip() == "(11, 11, 11)"
+    assert out.stdout.strip() == "(1331,)"
 
 
 def test_gym_bad_actions() -> None:
