@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 from baselines.path_follower import PathFollowerPolicy
 from baselines.policy import EnvView
 from coverage_envs.grid_map import Cell
+
+if TYPE_CHECKING:
+    from planners import Plan
 
 
 class ExpertPolicy(PathFollowerPolicy):
@@ -29,14 +33,14 @@ class ExpertPolicy(PathFollowerPolicy):
         self.name = method
         self.seed = seed
         self.plan_kwargs = plan_kwargs
-        self.plan = None
+        self.plan: Plan | None = None
         self.planning_seconds = 0.0
 
     def plan_paths(self, view: EnvView) -> list[list[Cell]]:
         from planners import plan
 
         started = time.perf_counter()
-        self.plan = plan(
+        result = self.plan = plan(
             view.grid_map,
             view.starts,
             method=self.method,
@@ -46,4 +50,4 @@ class ExpertPolicy(PathFollowerPolicy):
             **self.plan_kwargs,  # type: ignore[arg-type]
         )
         self.planning_seconds = time.perf_counter() - started
-        return [list(robot.path) for robot in self.plan.robots]
+        return [list(robot.path) for robot in result.robots]

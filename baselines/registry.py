@@ -8,6 +8,7 @@ Names: the planner presets (``expert``, ``astar-darp-uf-stc``, ``darp-stc``) as
 
 from __future__ import annotations
 
+import functools
 import importlib
 from collections.abc import Callable
 
@@ -28,10 +29,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from baselines.random_policy import RandomPolicy
     from planners import PRESETS
 
-    table: dict[str, Callable[[], Policy]] = {
-        name: (lambda name=name: ExpertPolicy(method=name))
-        for name in PRESETS  # type: ignore[misc]
-    }
+    table: dict[str, Callable[[], Policy]] = {name: functools.partial(ExpertPolicy, method=name) for name in PRESETS}
     table.update(greedy=GreedyPolicy, random=RandomPolicy, boustrophedon=BoustrophedonPolicy)
     return table
 
