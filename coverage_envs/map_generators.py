@@ -175,6 +175,33 @@ def blobs(
     return GridMap(obstacles, name=f"blobs-{rows}-{cols}-{round(ratio * 100)}")
 
 
+def _random_tree_edges(
+    rng: np.random.Generator, n_r: int, n_c: int
+) -> tuple[tuple[int, int], list[tuple[tuple[int, int], tuple[int, int]]]]:
+    """A random spanning tree of the ``n_r x n_c`` lattice by randomised depth-first search
+    (iterative): its root and its ``(parent, child)`` edges in discovery order."""
+    visited = np.zeros((n_r, n_c), dtype=bool)
+    root = (int(rng.integers(n_r)), int(rng.integers(n_c)))
+    visited[root] = True
+    stack = [root]
+    edges: list[tuple[tuple[int, int], tuple[int, int]]] = []
+    while stack:
+        r, c = stack[-1]
+        options = [
+            (r + dr, c + dc)
+            for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))
+            if 0 <= r + dr < n_r and 0 <= c + dc < n_c and not visited[r + dr, c + dc]
+        ]
+        if not options:
+            stack.pop()
+            continue
+        nxt = options[int(rng.integers(len(options)))]
+        visited[nxt] = True
+        edges.append(((r, c), nxt))
+        stack.append(nxt)
+    return root, edges
+
+
 def rooms(
     rng: np.random.Generator, rows: int, cols: int, room_size: int = 7, extra_door_p: float = 0.5
 ) -> GridMap:
@@ -206,26 +233,11 @@ def rooms(
             if wall < cols and hi > lo:
                 obstacles[int(rng.integers(lo, hi)), wall] = False
 
-    # Randomised spanning tree over rooms (iterative DFS), then extra doors.
-    visited = np.zeros((n_r, n_c), dtype=bool)
-    stack = [(int(rng.integers(n_r)), int(rng.integers(n_c)))]
-    visited[stack[0]] = True
-    tree: set[tuple[tuple[int, int], tuple[int, int]]] = set()
-    while stack:
-        r, c = stack[-1]
-        options = [
-            (r + dr, c + dc)
-            for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))
-            if 0 <= r + dr < n_r and 0 <= c + dc < n_c and not visited[r + dr, c + dc]
-        ]
-        if not options:
-            stack.pop()
-            continue
-        nxt = options[int(rng.integers(len(options)))]
-        visited[nxt] = True
-        tree.add(tuple(sorted(((r, c), nxt))))  # type: ignore[arg-type]
-        door((r, c), nxt)
-        stack.append(nxt)
+    # Doors along a random spanning tree over the rooms, then extra doors.
+    _, edges = _random_tree_edges(rng, n_r, n_c)
+    tree = {tuple(sorted(edge)) for edge in edges}
+    for a, b in edges:
+        door(a, b)
     for r in range(n_r):
         for c in range(n_c):
             for nxt in ((r + 1, c), (r, c + 1)):
@@ -260,27 +272,12 @@ def maze(rng: np.random.Generator, rows: int, cols: int, corridor: int = 1) -> G
     def carve(r0: int, c0: int, r1: int, c1: int) -> None:
         obstacles[max(0, r0) : min(rows, r1), max(0, c0) : min(cols, c1)] = False
 
-    visited = np.zeros((n_r, n_c), dtype=bool)
-    start = (int(rng.integers(n_r)), int(rng.integers(n_c)))
-    visited[start] = True
-    stack = [start]
-    r0, c0 = origin(*start)
+    root, edges = _random_tree_edges(rng, n_r, n_c)
+    r0, c0 = origin(*root)
     carve(r0, c0, r0 + corridor, c0 + corridor)
-    while stack:
-        r, c = stack[-1]
-        options = [
-            (r + dr, c + dc)
-            for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1))
-            if 0 <= r + dr < n_r and 0 <= c + dc < n_c and not visited[r + dr, c + dc]
-        ]
-        if not options:
-            stack.pop()
-            continue
-        nr, nc = options[int(rng.integers(len(options)))]
-        visited[nr, nc] = True
-        (ar, ac), (br, bc) = origin(r, c), origin(nr, nc)
+    for a, b in edges:
+        (ar, ac), (br, bc) = origin(*a), origin(*b)
         carve(min(ar, br), min(ac, bc), max(ar, br) + corridor, max(ac, bc) + corridor)
-        stack.append((nr, nc))
     return GridMap(obstacles, name=f"maze-{rows}-{cols}-{corridor}")
 
 
