@@ -117,6 +117,26 @@ def test_policy_rejects_other_observation_shapes(tmp_path: Path) -> None:
         policy.reset(env)
 
 
+def test_policy_drives_the_gym_env(tmp_path: Path) -> None:
+    import gymnasium as gym
+
+    import coverage_envs  # noqa: F401  (registers GridCoverage-v0)
+
+    out = tmp_path / "gym"
+    train_ppo(_config(out, timesteps=64, eval_freq=0, final_eval_episodes=1, references=()))
+    policy = load_policy(out / "model.zip", "maskable-ppo")
+    for n_robots in (1, 2):
+        env = gym.make("GridCoverage-v0", generator="random-8-8-10", n_robots=n_robots, max_cycles=20)
+        obs, info = env.reset(seed=0)
+        policy.reset(env, seed=0)
+        done = False
+        while not done:
+            action = policy.act(obs, info)
+            assert env.action_space.contains(action)
+            obs, _, terminated, truncated, info = env.step(action)
+            done = terminated or truncated
+
+
 def test_curriculum_parse_and_train(tmp_path: Path) -> None:
     stages = parse_curriculum("random-6-6-10:64,gen:random-8-8-10")
     assert [(s.source.value, s.until) for s in stages] == [("random-6-6-10", 64), ("random-8-8-10", None)]

@@ -247,12 +247,16 @@ class BCConfig:
         episodes: Teacher episodes in the dataset.
         dagger_rounds: Extra rounds of student-driven, teacher-labelled episodes (greedy only).
         dagger_episodes: Episodes per DAgger round.
-        epochs: Passes over the dataset (per round).
+        epochs: Passes over the teacher dataset.
+        dagger_epochs: Passes over the grown dataset after each DAgger round (default
+            ``max(1, epochs // 2)``).
         batch_size: Minibatch size.
         learning_rate: Adam learning rate.
         value_coef: Weight of the value-regression loss.
         finetune_timesteps: PPO timesteps from the BC weights (0: none).
         finetune: Overrides of PPO options for fine-tuning (``learning_rate``, ``ent_coef``, ...).
+        budget_minutes: Total training time: fine-tuning stops when BC (data, fitting, DAgger)
+            plus PPO reach it (``None``: ``ppo.max_minutes`` alone limits PPO).
     """
 
     ppo: PPOConfig
@@ -261,11 +265,13 @@ class BCConfig:
     dagger_rounds: int = 0
     dagger_episodes: int = 100
     epochs: int = 10
+    dagger_epochs: int | None = None
     batch_size: int = 256
     learning_rate: float = 1e-3
     value_coef: float = 0.5
     finetune_timesteps: int = 0
     finetune: dict[str, Any] = field(default_factory=dict)
+    budget_minutes: float | None = None
 
 
 def train_bc(config: BCConfig) -> dict[str, Any]:
@@ -308,10 +314,11 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
         )
 
     def fit_round(dataset: Dataset, round_index: int) -> list[dict[str, float]]:
+        dagger_epochs = config.dagger_epochs or max(1, config.epochs // 2)
         return fit(
             model,
             dataset,
-            epochs=config.epochs,
+            epochs=config.epochs if round_index == 0 else dagger_epochs,
             batch_size=config.batch_size,
             learning_rate=config.learning_rate,
             value_coef=config.value_coef,
@@ -337,11 +344,13 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
     seconds = time.perf_counter() - started
     model.save(out / "model.zip")
     venv.close()
-    final = final_evaluation(model, ppo)
+    finetuning = config.finetune_timesteps > 0
+    # With fine-tuning, the references are scored once, in the fine-tuned run's report.
+    final = final_evaluation(model, replace(ppo, references=()) if finetuning else ppo, name="bc")
     last = history[-1] if history else {"accuracy": math.nan}
     extra_lines = [
         f"- behaviour cloning of the {config.teacher} teacher: {data.episodes} episodes, {len(data):,} robot-steps, "
-        f"{config.epochs} epochs per round, {config.dagger_rounds} DAgger rounds; "
+        f"{config.epochs} epochs, {config.dagger_rounds} DAgger rounds; "
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %; {seconds / 60:.1f} min",
     ]
     bc_config = replace(ppo, timesteps=0)
@@ -355,7 +364,10 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
         "seconds": seconds,
         "report": report,
     }
-    if config.finetune_timesteps > 0:
-        finetune_config = replace(ppo, timesteps=config.finetune_timesteps, out=out / "finetune", **config.finetune)
+    if finetuning:
+        overrides: dict[str, Any] = {"timesteps": config.finetune_timesteps, "out": out / "finetune"}
+        if config.budget_minutes is not None:
+            overrides["max_minutes"] = max(0.1, config.budget_minutes - seconds / 60)
+        finetune_config = replace(ppo, **{**overrides, **config.finetune})
         result["finetune"] = train_ppo(finetune_config, init_model=model)
     return result

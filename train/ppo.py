@@ -260,17 +260,14 @@ class CurriculumCallback(BaseCallback):
 
 
 class TimeLimitCallback(BaseCallback):
-    """Stops training after ``minutes`` of wall-clock time."""
+    """Stops training ``minutes`` of wall-clock time after its creation (evaluations included)."""
 
     def __init__(self, minutes: float) -> None:
         super().__init__()
-        self.seconds = minutes * 60
-
-    def _on_training_start(self) -> None:
-        self.started = time.perf_counter()
+        self.deadline = time.perf_counter() + minutes * 60
 
     def _on_step(self) -> bool:
-        return time.perf_counter() - self.started < self.seconds
+        return time.perf_counter() < self.deadline
 
 
 def make_model(config: PPOConfig, venv: Any) -> Any:
@@ -350,6 +347,8 @@ def train_ppo(config: PPOConfig, init_model: Any | None = None) -> dict[str, Any
     history: list[dict[str, float]] = []
     evaluator = EvalCallback(config, history)
     callbacks: list[BaseCallback] = [evaluator]
+    if config.max_minutes is not None:
+        callbacks.insert(0, TimeLimitCallback(config.max_minutes))
     if config.curriculum:
         callbacks.append(CurriculumCallback(venv, config.curriculum))
     if config.checkpoint_freq > 0:
@@ -360,8 +359,6 @@ def train_ppo(config: PPOConfig, init_model: Any | None = None) -> dict[str, Any
                 name_prefix="model",
             )
         )
-    if config.max_minutes is not None:
-        callbacks.append(TimeLimitCallback(config.max_minutes))
     started = time.perf_counter()
     start_steps = model.num_timesteps
     model.learn(
@@ -423,9 +420,7 @@ def write_learning_curve(history: Sequence[dict[str, float]], final: dict[str, A
     ax_cov.plot(steps, [100 * h["coverage"] for h in history], marker="o", label="trained")
     ax_time.plot(steps, [h["makespan"] for h in history], marker="o", label="trained")
     styles = iter(["--", ":", "-."])
-    for name, s in final["scores"].items():
-        if name == "trained":
-            continue
+    for name, s in list(final["scores"].items())[1:]:  # the first entry is the trained model
         style = next(styles, "--")
         ax_cov.axhline(100 * s["coverage"], linestyle=style, color="grey", label=name)
         ax_time.axhline(s["makespan"], linestyle=style, color="grey", label=name)
