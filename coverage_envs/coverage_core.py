@@ -44,6 +44,7 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.actions import ACTION_DELTAS, turn_quarters
 from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig, MapGenerator
@@ -66,6 +67,9 @@ GLOBAL_CHANNELS: tuple[str, ...] = (
 STATE_CHANNELS: tuple[str, ...] = ("obstacle", "covered", "robots")
 
 _N_LOCAL = len(LOCAL_CHANNELS)
+#: Cores with at most this many robots step with Python scalars (fewer numpy calls, each of which
+#: costs a microsecond on tiny arrays); larger ones step vectorised. Both give identical results.
+SCALAR_MAX_ROBOTS = 4
 _HEADING_ONE_HOT = np.vstack([np.zeros((1, 4)), np.eye(4)]).astype(np.float32)  # (5, 4), row 0 = none
 
 
@@ -246,10 +250,13 @@ class CoverageCore:
         heading, action = np.meshgrid(np.arange(5), np.arange(5), indexing="ij")
         quarters = np.where((heading == 0) | (action == 0), 0, turn_quarters(heading, action))
         self._time_table = (config.t_s + quarters * (config.t_t - config.t_s)).ravel()
+        self._deltas = np.zeros(5, dtype=np.intp)  # action -> flat move offset (set by reset)
+        self._five = np.arange(0, 25, 5, dtype=np.intp)  # action -> 5 * heading after a move
         w = self.window
-        self._offsets = np.zeros(w * w, dtype=np.intp)
-        self._window_offsets = self._offsets
-        self._center = self.radius * w + self.radius
+        #: (w * w, w, w) float32 one-hot planes of the ``global_self`` channel, by block.
+        self._self_planes = np.eye(w * w, dtype=np.float32).reshape(w * w, w, w)
+        self._scalar = self.n_robots <= SCALAR_MAX_ROBOTS
+        self._time_list: list[float] = self._time_table.tolist()
 
     # -- episode ---------------------------------------------------------------------------
     def reset(self, grid_map: GridMap, starts: Sequence[Sequence[int]]) -> None:
@@ -261,10 +268,7 @@ class CoverageCore:
         layout = self._layout
         if layout is None or layout.grid_map is not grid_map:
             layout = self._layout = _MapLayout(grid_map, r, w)
-            cols = layout.padded_cols
-            self._offsets = (np.arange(w)[:, None] * cols + np.arange(w)[None, :]).ravel().astype(np.intp)
-            # Flat offsets of the window cells from the robot's padded flat index.
-            self._window_offsets = self._offsets - (r * cols + r)
+        cols = layout.padded_cols
         self._wall = layout.wall
         self._deltas = layout.deltas
         start = np.asarray(cells, dtype=np.intp)
@@ -277,6 +281,14 @@ class CoverageCore:
         self._layers = layers
         self._covered = layers[1]
         self._robots = layers[2]
+        # (Hp * Wp - span, 3, w, w) read-only strided view: entry p is the 3-layer window whose
+        # top-left corner is padded flat index p, so a robot's window is entry pos - corner.
+        span = (w - 1) * cols + (w - 1)
+        item = layers.itemsize
+        self._windows = as_strided(
+            layers, (layers.shape[1] - span, 3, w, w), (item, layers.strides[0], cols * item, item), writeable=False
+        )
+        self._corner = r * cols + r
         self._open = ~layout.wall  # (Hp * Wp,) bool: no obstacle and no robot
         self._open[self._pos] = False
         self._owner = np.full(layout.wall.size, -1, dtype=np.int16)  # robot that covered each cell
@@ -289,12 +301,13 @@ class CoverageCore:
         uncovered = reachable.copy()
         uncovered[start[:, 0], start[:, 1]] = False
         self._uncovered_counts = layout.pool_counts(uncovered, w)
-        # (21, 8, w * w) float32 template of channels 3..10 per heading (row 5 h):
-        # heading planes, then the global channels refreshed each observation.
-        self._tail = np.zeros((21, 8, w * w), dtype=np.float32)
+        # (21, 6 or 4, w, w) float32 template of channels 3..8 per heading (row 5 h): heading
+        # planes, then global_uncovered (refreshed when coverage changed) and global_obstacle.
+        self._tail = np.zeros((21, 6 if self.config.global_context else 4, w, w), dtype=np.float32)
         for h in range(1, 5):
             self._tail[5 * h, h - 1] = 1.0
-        self._tail[:, 5] = layout.obstacle_density
+        if self.config.global_context:
+            self._tail[:, 5] = layout.obstacle_density.reshape(w, w)
         self._global_dirty = True
         self._block_of = layout.block_of
         self._inv_area = 1.0 / layout.block_area
@@ -303,6 +316,14 @@ class CoverageCore:
         self._history = np.empty((min(self.max_cycles, 4096) + 1, self.n_robots), dtype=np.intp)
         self._history[0] = self._pos
         self._actions = np.empty((self._history.shape[0], self.n_robots), dtype=np.intp)
+        if self._scalar:
+            # Python mirrors of the state the scalar step reads (the numpy arrays stay current).
+            self._pos_list: list[int] = self._pos.tolist()
+            self._heading_list: list[int] = [0] * self.n_robots
+            self._open_bytes = bytearray(self._open.tobytes())
+            self._covered_bytes = bytearray(self._covered.astype(bool).tobytes())
+            self._delta_list: list[int] = self._deltas.tolist()
+            self._block_list: list[int] = self._block_of.tolist()
         self._done = False
         self.started = True
         self.grid_map = grid_map
@@ -320,6 +341,8 @@ class CoverageCore:
             RuntimeError: when the episode has ended (call ``reset``).
         """
         acts = self._validate(actions)
+        if self._scalar:
+            return self._step_scalar(acts)
         moved, new_pos = self._move(acts)
         step_time = self._turn(acts, moved)
         newly = self._mark(new_pos)
@@ -335,10 +358,13 @@ class CoverageCore:
         if acts.dtype.kind not in "iu":
             raise ValueError(f"actions must be integers 0..4, got dtype {acts.dtype}")
         acts = acts.astype(np.intp, copy=False)
-        try:
-            in_range = len(np.bincount(acts, minlength=5)) == 5  # raises on negatives
-        except ValueError:
-            in_range = False
+        if self._scalar:
+            in_range = 0 <= min(acts.tolist()) and max(acts.tolist()) <= 4
+        else:
+            try:
+                in_range = len(np.bincount(acts, minlength=5)) == 5  # raises on negatives
+            except ValueError:
+                in_range = False
         if not in_range:
             bad = int(np.flatnonzero((acts < 0) | (acts > 4))[0])
             raise ValueError(f"robot_{bad}: action {int(acts[bad])} is outside 0..4 (Discrete(5))")
@@ -359,8 +385,10 @@ class CoverageCore:
         claim[wanted] = self._ids
         won = claim[wanted] == self._ids
         moved = free & won
-        if not won.all():
+        if np.count_nonzero(won) != self.n_robots:
             moved[np.isin(wanted, wanted[~won])] = False
+        if not np.count_nonzero(moved):
+            return moved, pos
         new_pos = np.where(moved, target, pos)
         self._open[pos] = True
         self._open[new_pos] = False
@@ -373,7 +401,7 @@ class CoverageCore:
         """Time of the step per robot; moved robots take the move's heading."""
         effective = acts * moved
         step_time = self._time_table[self._heading5 + effective]
-        self._heading5 = np.where(moved, 5 * acts, self._heading5)
+        self._heading5 = np.where(moved, self._five[acts], self._heading5)
         return step_time
 
     def _mark(self, pos: np.ndarray) -> np.ndarray:
@@ -395,17 +423,9 @@ class CoverageCore:
 
     def _finish(self, acts: np.ndarray, moved: np.ndarray, newly: np.ndarray, step_time: np.ndarray) -> StepResult:
         """Record the step, compute the rewards and the episode flags."""
-        self.steps += 1
-        steps = self.steps
-        if steps >= self._history.shape[0]:
-            self._grow_history()
-        self._history[steps] = self._pos
-        self._actions[steps - 1] = acts
+        terminated, truncated = self._record(acts)
         blocked = acts.astype(bool)
         blocked ^= moved
-        terminated = self.n_covered >= self.n_reachable
-        truncated = not terminated and steps >= self.max_cycles
-        self._done = terminated or truncated
         w_cover, w_time, w_block, w_done = self._weight_list
         if self._team:
             team = (
@@ -424,6 +444,85 @@ class CoverageCore:
             if terminated:
                 rewards += w_done
         return StepResult(rewards, newly, step_time, blocked, terminated, truncated)
+
+    def _step_scalar(self, acts: np.ndarray) -> StepResult:
+        """:meth:`step` with Python scalars, for a few robots: the same rules, the same floats."""
+        actions = acts.tolist()
+        pos = self._pos_list
+        opened = self._open_bytes
+        target = [p + d for p, d in zip(pos, map(self._delta_list.__getitem__, actions))]
+        free = [opened[t] == 1 for t in target]
+        wanted = [t if f else p for t, f, p in zip(target, free, pos)]
+        if len(set(wanted)) == len(wanted):
+            moved = free
+        else:  # contested cells block all their claimants
+            moved = [f and wanted.count(c) == 1 for f, c in zip(free, wanted)]
+        new = [t if m else p for t, m, p in zip(target, moved, pos)]
+        times = self._time_list
+        heading = self._heading_list
+        step_time = [times[h + a] if m else times[h] for h, a, m in zip(heading, actions, moved)]
+        if any(moved):
+            robots = self._robots
+            for old, m in zip(pos, moved):
+                if m:
+                    opened[old] = 1
+                    robots[old] = 0.0
+            for cell, m in zip(new, moved):
+                if m:
+                    opened[cell] = 0
+                    robots[cell] = 1.0
+            self._pos_list = new
+            self._pos = np.array(new, dtype=np.intp)
+            self._heading_list = heading = [5 * a if m else h for h, a, m in zip(heading, actions, moved)]
+            self._heading5 = np.array(heading, dtype=np.intp)
+        covered = self._covered_bytes
+        newly = [not covered[cell] for cell in new]
+        if any(newly):
+            blocks = self._block_list
+            for robot, (cell, fresh) in enumerate(zip(new, newly)):
+                if fresh:
+                    covered[cell] = 1
+                    self._covered[cell] = 1.0
+                    self._owner[cell] = robot
+                    self._uncovered_counts[blocks[cell]] -= 1.0
+                    self.n_covered += 1
+            self._global_dirty = True
+        terminated, truncated = self._record(acts)
+        blocked = [a != 0 and not m for a, m in zip(actions, moved)]
+        w_cover, w_time, w_block, w_done = self._weight_list
+        if self._team:
+            # The same float operations, in the same order, as the vectorised step.
+            team = w_cover * sum(newly) + w_time * sum(step_time) + w_block * sum(blocked) + w_done * terminated
+            rewards = [team] * len(actions)
+        else:
+            rewards = [t * w_time for t in step_time]
+            if w_cover:
+                rewards = [r + float(f) * w_cover for r, f in zip(rewards, newly)]
+            if w_block:
+                rewards = [r + float(b) * w_block for r, b in zip(rewards, blocked)]
+            if terminated:
+                rewards = [r + w_done for r in rewards]
+        return StepResult(
+            np.array(rewards, dtype=np.float64),
+            np.array(newly, dtype=bool),
+            np.array(step_time, dtype=np.float64),
+            np.array(blocked, dtype=bool),
+            terminated,
+            truncated,
+        )
+
+    def _record(self, acts: np.ndarray) -> tuple[bool, bool]:
+        """Count the step, append the positions and actions to the history; the episode flags."""
+        self.steps += 1
+        steps = self.steps
+        if steps >= self._history.shape[0]:
+            self._grow_history()
+        self._history[steps] = self._pos
+        self._actions[steps - 1] = acts
+        terminated = self.n_covered >= self.n_reachable
+        truncated = not terminated and steps >= self.max_cycles
+        self._done = terminated or truncated
+        return terminated, truncated
 
     def _grow_history(self) -> None:
         size = self._history.shape[0]
@@ -454,24 +553,23 @@ class CoverageCore:
           (share holding a robot, this one included), 10 ``global_self`` (1 on the robot's own
           block).
         """
-        n, w = self.n_robots, self.window
-        out = np.empty((n, self.n_channels, w * w), dtype=np.float32)
+        n, w, r = self.n_robots, self.window, self.radius
+        out = np.empty((n, self.n_channels, w, w), dtype=np.float32)
         pos = self._pos
-        local = out.transpose(1, 0, 2)[:_N_LOCAL]  # (3, n, w * w) view
-        np.take(self._layers, pos[:, None] + self._window_offsets, axis=1, out=local, mode="clip")
-        out[:, 2, self._center] = 0.0
+        out[:, :_N_LOCAL] = self._windows[pos - self._corner]
+        out[:, 2, r, r] = 0.0
         tail = self._tail
         if self.config.global_context:
             if self._global_dirty:
-                tail[:, 4] = self._uncovered_counts * self._inv_area
+                tail[:, 4] = (self._uncovered_counts * self._inv_area).reshape(w, w)
                 self._global_dirty = False
             own = self._block_of[pos]
-            out[:, _N_LOCAL:] = tail[self._heading5]
-            out[:, _N_LOCAL + 6] = np.bincount(own, minlength=w * w) * self._inv_area
-            out[self._ids, _N_LOCAL + 7, own] = 1.0
+            out[:, _N_LOCAL : _N_LOCAL + 6] = tail[self._heading5]
+            out[:, _N_LOCAL + 6] = (np.bincount(own, minlength=w * w) * self._inv_area).reshape(w, w)
+            out[:, _N_LOCAL + 7] = self._self_planes[own]
         else:
-            out[:, _N_LOCAL:] = tail[self._heading5, :4]
-        return out.reshape(n, self.n_channels, w, w)
+            out[:, _N_LOCAL:] = tail[self._heading5]
+        return out
 
     def action_masks(self) -> np.ndarray:
         """A new ``(n_robots, 5)`` int8 array: 1 for stay and for moves not into an obstacle or wall."""
@@ -543,8 +641,9 @@ class CoverageCore:
 
     def metrics(self) -> dict[str, object]:
         """:func:`~coverage_envs.metrics.compute_metrics` of the episode so far."""
+        hist = self.history
         return compute_metrics(
-            self.trajectories,
+            [hist[:, i] for i in range(self.n_robots)],  # (steps + 1, 2) arrays: the trajectories
             self.grid_map,
             t_s=self.config.t_s,
             t_t=self.config.t_t,

@@ -20,17 +20,95 @@ def _main_component(grid_map: GridMap) -> np.ndarray:
     return labels == int(sizes.argmax())
 
 
+#: Spread starts run k-means on at most this many free cells, drawn from the RNG (maps whose
+#: main component is no larger use every cell, exactly as before the cap existed).
+KMEANS_MAX_POINTS = 1500
+#: On a subsample, Lloyd's iterations stop once no centre moves by this many cells (or after
+#: ``KMEANS_SUBSAMPLE_ITERATIONS``).
+KMEANS_TOLERANCE = 0.1
+KMEANS_SUBSAMPLE_ITERATIONS = 12
+
+
 def spread_starts(grid_map: GridMap, n_robots: int, rng: np.random.Generator) -> list[Cell]:
     """Starts spread uniformly over the largest free component (the paper's set-up).
 
     Runs Lloyd's k-means on the coordinates of the free cells (k-means++ seeding from ``rng``),
     so each robot sits near the centre of an equal-area patch, then snaps each centre to the
-    nearest distinct free cell.
+    nearest distinct free cell. On a component of more than :data:`KMEANS_MAX_POINTS` cells the
+    k-means runs on that many cells drawn from ``rng`` (a uniform subsample has the same
+    equal-area patches, up to sampling noise), for at most
+    :data:`KMEANS_SUBSAMPLE_ITERATIONS` iterations; the snapping still considers every cell.
     """
     cells = np.argwhere(_main_component(grid_map)).astype(float)
     if n_robots > len(cells):
         raise ValueError(f"{n_robots} robots but the largest free component has only {len(cells)} cells")
-    # k-means++ seeding.
+    subsample = len(cells) > KMEANS_MAX_POINTS
+    if subsample:
+        chosen = np.sort(rng.choice(len(cells), size=KMEANS_MAX_POINTS, replace=False))
+        points = cells[chosen]
+        centres = _kmeans_sampled(points, n_robots, rng)
+    else:
+        centres = _kmeans(cells, n_robots, rng)
+    taken = np.zeros(len(cells), dtype=bool)
+    tree = cKDTree(cells)
+    k = min(len(cells), n_robots + 1)
+    if subsample:
+        # One batched query (the same neighbours as one query per centre).
+        orders = np.asarray(tree.query(centres, k=k)[1]).reshape(n_robots, -1)
+    starts: list[Cell] = []
+    for index, centre in enumerate(centres):
+        if subsample:
+            order = orders[index]
+        else:
+            _, order = tree.query(centre, k=k)
+            order = np.atleast_1d(order)
+        free_choice = next((int(i) for i in order if not taken[i]), None)
+        if free_choice is None:
+            free_choice = int(np.flatnonzero(~taken)[0])
+        taken[free_choice] = True
+        starts.append((int(cells[free_choice, 0]), int(cells[free_choice, 1])))
+    return starts
+
+
+def _kmeans_sampled(points: np.ndarray, n_robots: int, rng: np.random.Generator) -> np.ndarray:
+    """``(n_robots, 2)`` Lloyd's k-means centres of a subsample ``points`` (k-means++ seeding
+    from ``rng``), at most :data:`KMEANS_SUBSAMPLE_ITERATIONS` iterations, stopping once no
+    centre moves by :data:`KMEANS_TOLERANCE` cells."""
+    rows, cols = np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1])
+    first = int(rng.integers(len(points)))
+    picks = [first]
+    closest = (rows - rows[first]) ** 2 + (cols - cols[first]) ** 2
+    for _ in range(1, n_robots):
+        # k-means++: draw a point with probability proportional to ``closest`` (zero-weight
+        # points, the centres already picked among them, cannot be drawn).
+        cdf = np.cumsum(closest)
+        total = float(cdf[-1])
+        if total > 0:
+            index = min(int(np.searchsorted(cdf, rng.random() * total, side="right")), len(points) - 1)
+        else:
+            index = int(rng.integers(len(points)))
+        picks.append(index)
+        np.minimum(closest, (rows - rows[index]) ** 2 + (cols - cols[index]) ** 2, out=closest)
+    centres = points[picks]
+    # Nearest centre by |x|^2 - 2 x.c + |c|^2, dropping |x|^2 (the same for every centre).
+    points32 = points.astype(np.float32)
+    for _ in range(KMEANS_SUBSAMPLE_ITERATIONS):
+        distance = points32 @ (-2.0 * centres.T).astype(np.float32)
+        distance += (centres**2).sum(axis=1).astype(np.float32)
+        owner = distance.argmin(axis=1)
+        counts = np.bincount(owner, minlength=n_robots)
+        sums = np.stack([np.bincount(owner, rows, n_robots), np.bincount(owner, cols, n_robots)], axis=1)
+        moved = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], centres)
+        shift = float(np.abs(moved - centres).max())
+        centres = moved
+        if shift < KMEANS_TOLERANCE:
+            break
+    return centres
+
+
+def _kmeans(cells: np.ndarray, n_robots: int, rng: np.random.Generator) -> np.ndarray:
+    """``(n_robots, 2)`` Lloyd's k-means centres of ``cells`` (k-means++ seeding from ``rng``),
+    up to 30 iterations, stopping once the centres no longer move (``np.allclose``)."""
     centres = np.empty((n_robots, 2))
     centres[0] = cells[int(rng.integers(len(cells)))]
     closest = ((cells - centres[0]) ** 2).sum(axis=1)
@@ -53,26 +131,12 @@ def spread_starts(grid_map: GridMap, n_robots: int, rng: np.random.Generator) ->
         distance += scratch
         owner = distance.argmin(axis=1)
         counts = np.bincount(owner, minlength=n_robots)
-        sums = np.stack(
-            [np.bincount(owner, rows, n_robots), np.bincount(owner, cols, n_robots)], axis=1
-        )
+        sums = np.stack([np.bincount(owner, rows, n_robots), np.bincount(owner, cols, n_robots)], axis=1)
         moved = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], centres)
         if np.allclose(moved, centres):
             break
         centres = moved
-    taken = np.zeros(len(cells), dtype=bool)
-    tree = cKDTree(cells)
-    starts: list[Cell] = []
-    for centre in centres:
-        k = min(len(cells), n_robots + 1)
-        _, order = tree.query(centre, k=k)
-        order = np.atleast_1d(order)
-        free_choice = next((int(i) for i in order if not taken[i]), None)
-        if free_choice is None:
-            free_choice = int(np.flatnonzero(~taken)[0])
-        taken[free_choice] = True
-        starts.append((int(cells[free_choice, 0]), int(cells[free_choice, 1])))
-    return starts
+    return centres
 
 
 def random_starts(grid_map: GridMap, n_robots: int, rng: np.random.Generator) -> list[Cell]:
@@ -101,9 +165,7 @@ def resolve_starts(
     """
     if isinstance(starts, str):
         if starts not in START_MODES:
-            raise ValueError(
-                f"unknown starts mode {starts!r}; use one of {START_MODES} or a list of (row, col)"
-            )
+            raise ValueError(f"unknown starts mode {starts!r}; use one of {START_MODES} or a list of (row, col)")
         if n_robots is None or n_robots < 1:
             raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
         if n_robots > grid_map.n_free:
