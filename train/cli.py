@@ -52,7 +52,9 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-epochs", type=int, default=4, help="PPO epochs per rollout")
     parser.add_argument("--gamma", type=float, default=0.99, help="discount (default: %(default)s)")
     parser.add_argument("--max-minutes", type=float, default=None, help="stop PPO after this wall-clock time")
-    parser.add_argument("--checkpoint-freq", type=int, default=0, help="checkpoint every N timesteps (0: none)")
+    parser.add_argument(
+        "--checkpoint-freq", type=int, default=100_000, help="checkpoint every N timesteps (0: none)"
+    )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]

@@ -197,8 +197,9 @@ def evaluate_model(
 class EvalCallback(BaseCallback):
     """Periodic held-out evaluation through :func:`baselines.evaluate`, logged to TensorBoard.
 
-    Keeps the history (for the learning curve) and saves ``best_model.zip`` by (coverage,
-    -makespan).
+    Keeps the history (for the learning curve), scores the reference policies once on the same
+    seeds (:attr:`references`, logged as ``eval/<name>_coverage`` and ``eval/<name>_makespan``)
+    and saves ``best_model.zip`` by (coverage, -makespan).
     """
 
     def __init__(self, config: PPOConfig, history: list[dict[str, float]]) -> None:
@@ -209,6 +210,7 @@ class EvalCallback(BaseCallback):
         self.next_eval = config.eval_freq if config.eval_freq > 0 else math.inf
         self.best: tuple[float, float] | None = None
         self.n_robots = config.n_robots
+        self.references: dict[str, dict[str, float]] = {}
 
     def evaluate_now(self) -> dict[str, float]:
         rows = evaluate_model(
@@ -227,7 +229,17 @@ class EvalCallback(BaseCallback):
         return result
 
     def _on_training_start(self) -> None:
+        from baselines.evaluation import evaluate
+
         self.started = time.perf_counter()
+        names = available_references(self.config.references)
+        if names:
+            spec, n = self.config.source.eval_spec, self.config.n_robots
+            rows = evaluate(names, [spec], [n], self.seeds, self.config.env_kwargs)
+            for name in names:
+                self.references[name] = score([r for r in rows if r["policy"] == name])
+                self.logger.record(f"eval/{name}_coverage", self.references[name]["coverage"])
+                self.logger.record(f"eval/{name}_makespan", self.references[name]["makespan"])
         self.evaluate_now()  # the starting point (random, or the BC weights when fine-tuning)
 
     def _on_step(self) -> bool:
@@ -377,7 +389,9 @@ def train_ppo(config: PPOConfig, init_model: Any | None = None) -> dict[str, Any
 
     final = final_evaluation(model, config)
     kind = "maskable-ppo" if config.mask else "ppo"
-    report = write_report(config, history, final, seconds=seconds, fps=fps, kind=kind)
+    report = write_report(
+        config, history, final, seconds=seconds, fps=fps, kind=kind, references=evaluator.references
+    )
     return {
         "model": model,
         "history": history,
@@ -404,8 +418,11 @@ def final_evaluation(model: Any, config: PPOConfig, name: str = "trained") -> di
     return {"rows": rows, "scores": scores}
 
 
-def write_learning_curve(history: Sequence[dict[str, float]], final: dict[str, Any], path: Path) -> Path | None:
-    """Coverage and makespan of the periodic evaluations, with the references as lines."""
+def write_learning_curve(
+    history: Sequence[dict[str, float]], references: dict[str, dict[str, float]], path: Path
+) -> Path | None:
+    """Coverage and makespan of the periodic evaluations, with the references (scored on the
+    same seeds) as horizontal lines."""
     if not history:
         return None
     try:
@@ -420,7 +437,7 @@ def write_learning_curve(history: Sequence[dict[str, float]], final: dict[str, A
     ax_cov.plot(steps, [100 * h["coverage"] for h in history], marker="o", label="trained")
     ax_time.plot(steps, [h["makespan"] for h in history], marker="o", label="trained")
     styles = iter(["--", ":", "-."])
-    for name, s in list(final["scores"].items())[1:]:  # the first entry is the trained model
+    for name, s in references.items():
         style = next(styles, "--")
         ax_cov.axhline(100 * s["coverage"], linestyle=style, color="grey", label=name)
         ax_time.axhline(s["makespan"], linestyle=style, color="grey", label=name)
@@ -460,10 +477,11 @@ def write_report(
     fps: float,
     kind: str,
     extra: Sequence[str] = (),
+    references: dict[str, dict[str, float]] | None = None,
 ) -> Path:
     """``OUT/report.md``: options, final held-out scores beside the references, learning curve."""
     out = config.out
-    curve = write_learning_curve(history, final, out / "learning_curve.png")
+    curve = write_learning_curve(history, references or {}, out / "learning_curve.png")
     lines = [
         f"# Training report: {kind} on {config.source.label}, {config.n_robots} robots",
         "",
