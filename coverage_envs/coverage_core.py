@@ -81,6 +81,9 @@ def observation_channels(config: EnvConfig) -> tuple[str, ...]:
 class StepResult:
     """What one :meth:`CoverageCore.step` did; every array is new (safe to keep).
 
+    The per-robot terms may be given as Python lists (the scalar step); each becomes an array
+    the first time it is read, and :meth:`per_robot_terms` reads them without arrays.
+
     Attributes:
         rewards: ``(n,)`` float64 weighted reward per robot (the team reward when ``team_reward``).
         newly_covered: ``(n,)`` bool, the robot covered a new cell.
@@ -90,23 +93,66 @@ class StepResult:
         truncated: ``max_cycles`` was reached before that.
     """
 
-    __slots__ = ("blocked", "newly_covered", "rewards", "step_time", "terminated", "truncated")
+    __slots__ = ("_blocked", "_newly_covered", "_rewards", "_step_time", "terminated", "truncated")
 
     def __init__(
         self,
-        rewards: np.ndarray,
-        newly_covered: np.ndarray,
-        step_time: np.ndarray,
-        blocked: np.ndarray,
+        rewards: np.ndarray | list[float],
+        newly_covered: np.ndarray | list[bool],
+        step_time: np.ndarray | list[float],
+        blocked: np.ndarray | list[bool],
         terminated: bool,
         truncated: bool,
     ) -> None:
-        self.rewards = rewards
-        self.newly_covered = newly_covered
-        self.step_time = step_time
-        self.blocked = blocked
+        self._rewards = rewards
+        self._newly_covered = newly_covered
+        self._step_time = step_time
+        self._blocked = blocked
         self.terminated = terminated
         self.truncated = truncated
+
+    @property
+    def rewards(self) -> np.ndarray:
+        if isinstance(self._rewards, list):
+            self._rewards = np.array(self._rewards, dtype=np.float64)
+        return self._rewards
+
+    @property
+    def newly_covered(self) -> np.ndarray:
+        if isinstance(self._newly_covered, list):
+            self._newly_covered = np.array(self._newly_covered, dtype=bool)
+        return self._newly_covered
+
+    @property
+    def step_time(self) -> np.ndarray:
+        if isinstance(self._step_time, list):
+            self._step_time = np.array(self._step_time, dtype=np.float64)
+        return self._step_time
+
+    @property
+    def blocked(self) -> np.ndarray:
+        if isinstance(self._blocked, list):
+            self._blocked = np.array(self._blocked, dtype=bool)
+        return self._blocked
+
+    def per_robot_terms(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """Per robot, as Python floats: the rewards, then the unweighted coverage, time and
+        collision terms (the first three columns of :attr:`components`)."""
+        newly, blocked = self._newly_covered, self._blocked
+        if isinstance(newly, list) and isinstance(blocked, list):
+            floats = (0.0, 1.0)
+            return (
+                list(self._rewards),
+                [floats[f] for f in newly],
+                list(self._step_time),
+                [floats[b] for b in blocked],
+            )
+        return (
+            self.rewards.tolist(),
+            self.newly_covered.astype(np.float64).tolist(),
+            self.step_time.tolist(),
+            self.blocked.astype(np.float64).tolist(),
+        )
 
     @property
     def components(self) -> np.ndarray:
@@ -502,14 +548,7 @@ class CoverageCore:
                 rewards = [r + float(b) * w_block for r, b in zip(rewards, blocked)]
             if terminated:
                 rewards = [r + w_done for r in rewards]
-        return StepResult(
-            np.array(rewards, dtype=np.float64),
-            np.array(newly, dtype=bool),
-            np.array(step_time, dtype=np.float64),
-            np.array(blocked, dtype=bool),
-            terminated,
-            truncated,
-        )
+        return StepResult(rewards, newly, step_time, blocked, terminated, truncated)
 
     def _record(self, acts: np.ndarray) -> tuple[bool, bool]:
         """Count the step, append the positions and actions to the history; the episode flags."""

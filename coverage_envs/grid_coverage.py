@@ -214,11 +214,11 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         agents = self.agents
         terminated, truncated = result.terminated, result.truncated
         observations = dict(zip(agents, core.observations()))
-        rewards = dict(zip(agents, result.rewards.tolist()))
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         masks = core.action_masks()
         if self._team_reward:
+            rewards = dict(zip(agents, result.rewards.tolist()))
             cover, spent, bumps, done = result.team_components.tolist()
             infos = {
                 agent: {
@@ -234,6 +234,8 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
             }
         else:
             done = float(terminated)
+            reward_list, covers, spents, bumps = result.per_robot_terms()
+            rewards = dict(zip(agents, reward_list))
             infos = {
                 agent: {
                     "action_mask": mask,
@@ -244,13 +246,7 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
                         "completion_reward": done,
                     },
                 }
-                for agent, mask, cover, spent, bump in zip(
-                    agents,
-                    masks,
-                    result.newly_covered.astype(np.float64).tolist(),
-                    result.step_time.tolist(),
-                    result.blocked.astype(np.float64).tolist(),
-                )
+                for agent, mask, cover, spent, bump in zip(agents, masks, covers, spents, bumps)
             }
         if result.terminated or result.truncated:
             self._add_final_info(infos, result.truncated)
