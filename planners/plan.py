@@ -20,9 +20,14 @@ Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The 
    other reachable cell joins the geodesically nearest territory (which keeps territories
    connected). Territories are disjoint, 4-connected and contain their robot's start.
 6. *Walks* (:mod:`planners.uf_compensation`): STC cycle(s) plus UF spikes, inside the
-   territory only, so robots never share a cell and run collision-free.
+   territory only, so robots never share a cell and run collision-free. With ``portfolio``
+   (:mod:`planners.portfolio`) greedy and tree walks of the territory are tried too and the
+   fastest is kept.
 7. *Rebalancing* (``rebalance`` passes): the fair shares are rescaled by each robot's measured
    walk time and DARP runs again (warm-started); the plan with the lowest makespan is kept.
+8. *Refinement* (``refine``, :mod:`planners.rebalance`): chunks of the slowest robots'
+   territories move to faster neighbours while that lowers the pair's time; only the two
+   walks are recomputed. Territories stay disjoint, 4-connected and hold their starts.
 
 A robot whose territory is just its start (boxed in by other robots' starts) gets the path
 ``[start]`` and time 0.
@@ -45,6 +50,8 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
 from planners.mega_grid import MegaGrid, to_fine
+from planners.portfolio import WALKS, ScoredWalk, best_walk
+from planners.rebalance import rebalance_territories
 from planners.regions import grow, grow_balanced, repair, territories_valid
 from planners.spanning_tree import TREES
 from planners.uf_compensation import shorten_returns, territory_walk
@@ -53,9 +60,18 @@ COMPENSATIONS = ("uf", None)
 
 #: Named option sets. ``expert`` is the default.
 PRESETS: dict[str, dict[str, Any]] = {
-    "darp-stc": {"division": "euclidean", "tree": "kruskal", "compensation": None, "rebalance": 0},
-    "astar-darp-uf-stc": {"division": "geodesic", "tree": "kruskal", "compensation": "uf", "rebalance": 0},
-    "expert": {"division": "geodesic", "tree": "turn-aware", "compensation": "uf", "rebalance": 3},
+    "darp-stc": {
+        "division": "euclidean", "tree": "kruskal", "compensation": None, "rebalance": 0,
+        "portfolio": False, "refine": 0,
+    },
+    "astar-darp-uf-stc": {
+        "division": "geodesic", "tree": "kruskal", "compensation": "uf", "rebalance": 0,
+        "portfolio": False, "refine": 0,
+    },
+    "expert": {
+        "division": "geodesic", "tree": "turn-aware", "compensation": "uf", "rebalance": 1,
+        "portfolio": True, "refine": 20,
+    },
 }
 DEFAULT_METHOD = "expert"
 
@@ -174,6 +190,8 @@ def resolve_options(method: str | None, overrides: dict[str, Any]) -> dict[str, 
         raise ValueError(f"unknown compensation {options['compensation']!r}; use 'uf' or None")
     if int(options["rebalance"]) < 0:
         raise ValueError(f"rebalance must be >= 0, got {options['rebalance']}")
+    if int(options["refine"]) < 0:
+        raise ValueError(f"refine must be >= 0, got {options['refine']}")
     return options
 
 
@@ -191,6 +209,8 @@ def plan(
     t_t: float = T_TURN,
     capacities: Sequence[float] | None = None,
     rebalance: int | None = None,
+    portfolio: bool | None = None,
+    refine: int | None = None,
     darp_options: DarpOptions | None = None,
 ) -> Plan:
     """Plan collision-free coverage paths for robots starting at ``starts``.
@@ -210,7 +230,11 @@ def plan(
         t_s: Time of a straight move.
         t_t: Time of a 90-degree turn and move.
         capacities: Relative share of each robot (defaults to equal).
-        rebalance: Number of time-based rebalancing passes.
+        rebalance: Number of time-based rebalancing passes (DARP re-runs).
+        portfolio: Walk each territory several ways and keep the fastest
+            (:mod:`planners.portfolio`; only with ``compensation="uf"``).
+        refine: Cell-moving rebalancing (:mod:`planners.rebalance`) after the passes, with a
+            budget of ``refine`` x reachable cells walked; 0 = off.
         darp_options: DARP loop tuning.
 
     Returns:
@@ -225,7 +249,12 @@ def plan(
     """
     began = time.perf_counter()
     overrides: dict[str, Any] = {
-        k: v for k, v in (("division", division), ("tree", tree), ("rebalance", rebalance)) if v is not None
+        k: v
+        for k, v in (
+            ("division", division), ("tree", tree), ("rebalance", rebalance),
+            ("portfolio", portfolio), ("refine", refine),
+        )
+        if v is not None
     }
     if compensation != "default":
         overrides["compensation"] = compensation
@@ -244,7 +273,7 @@ def plan(
         raise ValueError(f"need 0 < t_s <= t_t, got t_s={t_s}, t_t={t_t}")
     rng = np.random.default_rng(seed)
     division_setup = _prepare_division(reachable, cells)
-    best: tuple[float, list[RobotPlan], np.ndarray, DarpResult] | None = None
+    best: tuple[float, list[ScoredWalk], np.ndarray, DarpResult] | None = None
     passes = 0
     targets_scale = caps.copy()
     correction: np.ndarray | None = None
@@ -266,17 +295,51 @@ def plan(
             base = darp_options or DarpOptions()
             darp_options = replace(base, max_iter=min(base.max_iter, 40))
         labels = _territories(result.assignment, division_setup, reachable, cells)
-        robots = _walks(labels, cells, rng, options, return_to_start, t_s, t_t)
-        makespan = max(r.time for r in robots)
+        walks = [_walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t) for i, s in enumerate(cells)]
+        makespan = max(w.time for w in walks)
         if best is None or makespan < best[0] - 1e-9:
-            best = (makespan, robots, labels, result)
-        times = np.array([max(r.time, 1.0) for r in robots])
+            best = (makespan, walks, labels, result)
+        times = np.array([max(w.time, 1.0) for w in walks])
         if times.max() - times.min() <= t_t:
             break
         # Shrink slow robots' fair shares, grow fast ones' (a damped proportional step).
         targets_scale = targets_scale * (times.mean() / times) ** 0.7
     assert best is not None
-    _, robots, labels, result = best
+    _, walks, labels, result = best
+    moves_kept = 0
+    if int(options["refine"]) > 0 and n > 1:
+        kinds = [w.kind for w in walks]
+        before = labels.copy()
+
+        def quick_walk(territory: np.ndarray, start: Cell, robot: int) -> ScoredWalk:
+            # Candidate moves are judged by the robot's current kind of walk only (cheaper).
+            return _walk(territory, start, robot, rng, options, return_to_start, t_s, t_t, kinds=(kinds[robot],))
+
+        labels, walks, moves_kept = rebalance_territories(
+            labels,
+            cells,
+            walks,
+            quick_walk,
+            budget=int(options["refine"]) * int(reachable.sum()),
+            t_t=t_t,
+            capacities=caps,
+        )
+        for i, s in enumerate(cells):
+            if not np.array_equal(labels == i, before == i):
+                full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t)
+                if full.time < walks[i].time - 1e-9:
+                    walks[i] = full
+    robots = [
+        RobotPlan(
+            start=s,
+            path=w.path,
+            time=w.time,
+            moves=w.moves,
+            turns=w.turns,
+            territory_cells=int((labels == i).sum()),
+        )
+        for i, (s, w) in enumerate(zip(cells, walks))
+    ]
     paths = [r.path for r in robots]
     metrics = compute_metrics(paths, grid_map, t_s=t_s, t_t=t_t)
     lower = makespan_lower_bound(int(reachable.sum()), n, t_s)
@@ -298,6 +361,8 @@ def plan(
         "seedless_robots": [i for i, s in enumerate(division_setup["seeds"]) if s is None],
         "passes": passes,
         "valid_territories": territories_valid(labels, cells),
+        "walks": [w.kind for w in walks],
+        "refine_moves": moves_kept,
     }
     return Plan(
         robots=robots,
@@ -419,39 +484,34 @@ def _territories(
     return labels
 
 
-def _walks(
-    labels: np.ndarray,
-    starts: list[Cell],
+def _walk(
+    territory: np.ndarray,
+    start: Cell,
+    robot: int,
     rng: np.random.Generator,
     options: dict[str, Any],
     return_to_start: bool,
     t_s: float,
     t_t: float,
-) -> list[RobotPlan]:
-    """Step 6: each robot's walk inside its territory."""
-    robots = []
-    for i, s in enumerate(starts):
-        territory = labels == i
-        walk = territory_walk(
-            territory,
-            s,
-            rng,
-            tree=options["tree"],
-            compensation=options["compensation"],
-            return_to_start=return_to_start,
-            t_s=t_s,
-            t_t=t_t,
+    kinds: tuple[str, ...] = WALKS,
+) -> ScoredWalk:
+    """Step 6: one robot's walk inside its territory (the fastest of ``kinds``, if the
+    portfolio is enabled)."""
+    if options["portfolio"] and options["compensation"] == "uf":
+        return best_walk(
+            territory, start, rng, kinds=kinds, tree=options["tree"], return_to_start=return_to_start, t_s=t_s, t_t=t_t
         )
-        path = shorten_returns(walk.path, territory) if options["compensation"] else walk.path
-        timing = path_timing(path, t_s, t_t, robot=i)
-        robots.append(
-            RobotPlan(
-                start=s,
-                path=path,
-                time=timing.time,
-                moves=timing.moves,
-                turns=timing.turns,
-                territory_cells=int(territory.sum()),
-            )
-        )
-    return robots
+    walk = territory_walk(
+        territory,
+        start,
+        rng,
+        tree=options["tree"],
+        compensation=options["compensation"],
+        return_to_start=return_to_start,
+        t_s=t_s,
+        t_t=t_t,
+    )
+    path = shorten_returns(walk.path, territory) if options["compensation"] else walk.path
+    timing = path_timing(path, t_s, t_t, robot=robot)
+    kind = "stc-uf" if options["compensation"] else "stc"
+    return ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)

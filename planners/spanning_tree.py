@@ -73,6 +73,13 @@ def spanning_tree(
         else:
             w_v = 1.0 + 0.01 * noise_v
             w_h = 3.0 + h_pos * scale + 0.01 * noise_h
+    right = np.zeros((rows, cols), dtype=bool)
+    down = np.zeros((rows, cols), dtype=bool)
+    if h_src.size + v_src.size == 0:
+        return Tree(right=right, down=down)
+    if h_src.size + v_src.size == int(mask.sum()) - 1 and is_tree_region(mask):
+        # The region's graph is itself a tree: it is its only spanning tree.
+        return Tree(right=horizontal_pad(horizontal, cols), down=vertical_pad(vertical, rows))
     src = np.concatenate([h_src, v_src])
     dst = np.concatenate([h_dst, v_dst])
     weights = np.concatenate([w_h, w_v])
@@ -80,10 +87,31 @@ def spanning_tree(
     forest = minimum_spanning_tree(graph).tocoo()
     a = np.minimum(forest.row, forest.col)
     b = np.maximum(forest.row, forest.col)
-    right = np.zeros((rows, cols), dtype=bool)
-    down = np.zeros((rows, cols), dtype=bool)
     is_right = (b - a == 1) & (a // cols == b // cols)
     ar, ac = np.divmod(a, cols)
     right[ar[is_right], ac[is_right]] = True
     down[ar[~is_right], ac[~is_right]] = True
     return Tree(right=right, down=down)
+
+
+def is_tree_region(mask: np.ndarray) -> bool:
+    """True when ``mask`` is one 4-connected region whose adjacency graph has no cycle."""
+    from scipy import ndimage
+
+    _, count = ndimage.label(mask)
+    edges = int((mask[:, :-1] & mask[:, 1:]).sum() + (mask[:-1, :] & mask[1:, :]).sum())
+    return bool(count == 1 and edges == int(mask.sum()) - 1)
+
+
+def horizontal_pad(horizontal: np.ndarray, cols: int) -> np.ndarray:
+    """``(R, C - 1)`` edge flags as a ``(R, C)`` ``right`` array."""
+    right = np.zeros((horizontal.shape[0], cols), dtype=bool)
+    right[:, : cols - 1] = horizontal
+    return right
+
+
+def vertical_pad(vertical: np.ndarray, rows: int) -> np.ndarray:
+    """``(R - 1, C)`` edge flags as a ``(R, C)`` ``down`` array."""
+    down = np.zeros((rows, vertical.shape[1]), dtype=bool)
+    down[: rows - 1, :] = vertical
+    return down

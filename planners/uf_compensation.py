@@ -61,8 +61,11 @@ def unit_cycle(
     """STC cycle of one unit (mega mask) from fine cell ``entry``; turn-aware tries both axes."""
     if tree == "kruskal":
         return circumnavigation(unit, spanning_tree(unit, rng, mode="kruskal"), entry)
+    from planners.spanning_tree import is_tree_region
+
     best: tuple[float, np.ndarray] | None = None
-    for axis in (1, 0):
+    # A region whose graph is a tree has one spanning tree: one orientation is enough.
+    for axis in (1,) if is_tree_region(unit) else (1, 0):
         cycle = circumnavigation(unit, spanning_tree(unit, rng, mode="turn-aware", axis=axis), entry)
         cost = len(cycle) * t_s + _cycle_turns(cycle) * (t_t - t_s)
         if best is None or cost < best[0]:

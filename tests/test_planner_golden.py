@@ -18,7 +18,7 @@ def ascii_map(text: str) -> GridMap:
 
 def test_empty_4x4_single_robot_is_one_stc_loop() -> None:
     grid = GridMap(np.zeros((4, 4), dtype=bool))
-    result = plan(grid, [(0, 0)], method="expert")
+    result = plan(grid, [(0, 0)], method="expert", portfolio=False)
     robot = result.robots[0]
     assert len(robot.path) == 16 and len(set(robot.path)) == 16
     assert robot.moves == 15
@@ -26,6 +26,10 @@ def test_empty_4x4_single_robot_is_one_stc_loop() -> None:
     assert robot.time == pytest.approx(15 + 7 * 0.5)
     assert result.metrics["lower_bound"] == 15
     assert result.metrics["optimality_gap"] == pytest.approx(18.5 / 15)
+    # The portfolio finds the spiral (6 turns), which beats the STC loop.
+    best = plan(grid, [(0, 0)], method="expert")
+    assert best.robots[0].turns == 6 and best.robots[0].time == pytest.approx(18.0)
+    assert best.diagnostics["walks"] == ["greedy-warnsdorff"]
 
 
 def test_one_small_cell_is_covered_by_a_spike() -> None:

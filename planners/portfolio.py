@@ -1,0 +1,109 @@
+"""Per-territory path portfolio: several coverage walks of one territory, keep the fastest.
+
+Every candidate starts at the robot's start, moves between 4-neighbours, stays inside the
+territory and covers all of it (:mod:`planners.uf_compensation`, :mod:`planners.fine_walks`),
+so picking the one with the lowest turn-weighted time (:func:`coverage_envs.metrics.path_timing`)
+keeps every invariant of the plan. Candidates (:data:`WALKS`):
+
+* ``"stc-uf"``: STC cycles plus UF spikes, return legs shortened (the paper's walk; with a
+  turn-aware tree both comb orientations are tried);
+* ``"greedy-warnsdorff"`` and ``"greedy-heading"``: greedy nearest-uncovered walks;
+* ``"tree-dfs"``: depth-first tour of the breadth-first tree, deepest branch last (optimal on
+  one-cell corridors), returns shortened.
+
+The STC walk is best on open territories (few turns per cell), the greedy walks on territories
+made mostly of small cells and one-cell corridors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from coverage_envs.grid_map import Cell
+from coverage_envs.metrics import path_timing
+from planners.distances import astar
+from planners.fine_walks import greedy_walk, tree_walk
+from planners.uf_compensation import shorten_returns, territory_walk
+
+WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading", "tree-dfs")
+
+
+@dataclass(frozen=True)
+class ScoredWalk:
+    """A walk with its turn-weighted timing and the candidate that produced it."""
+
+    path: list[Cell]
+    time: float
+    moves: int
+    turns: int
+    kind: str
+
+
+def return_leg(path: list[Cell], territory: np.ndarray) -> list[Cell]:
+    """The cells to append to ``path`` so that it ends back at its start: a shortest path inside
+    ``territory`` from ``path[-1]`` (excluded) to ``path[0]`` (included)."""
+    leg = astar(~territory, path[-1], path[0])
+    assert leg is not None, "the territory is not 4-connected"
+    return leg[1:]
+
+
+def candidate_walk(
+    territory: np.ndarray,
+    start: Cell,
+    kind: str,
+    rng: np.random.Generator,
+    *,
+    tree: str = "turn-aware",
+    return_to_start: bool = False,
+    t_s: float = 1.0,
+    t_t: float = 1.5,
+) -> list[Cell]:
+    """One candidate walk (``kind`` in :data:`WALKS`) over a 4-connected territory."""
+    if kind == "stc-uf":
+        walk = territory_walk(
+            territory, start, rng, tree=tree, compensation="uf", return_to_start=return_to_start, t_s=t_s, t_t=t_t
+        )
+        return shorten_returns(walk.path, territory)
+    if kind.startswith("greedy-"):
+        path = greedy_walk(territory, start, rule=kind.removeprefix("greedy-"))
+        return path + return_leg(path, territory) if return_to_start else path
+    if kind == "tree-dfs":
+        path = shorten_returns(tree_walk(territory, start), territory)
+        return path + return_leg(path, territory) if return_to_start else path
+    raise ValueError(f"unknown walk {kind!r}; use one of {WALKS}")
+
+
+def best_walk(
+    territory: np.ndarray,
+    start: Cell,
+    rng: np.random.Generator,
+    *,
+    kinds: tuple[str, ...] = WALKS,
+    tree: str = "turn-aware",
+    return_to_start: bool = False,
+    t_s: float = 1.0,
+    t_t: float = 1.5,
+) -> ScoredWalk:
+    """The fastest of the ``kinds`` of walks over ``territory`` (first listed wins ties).
+
+    The territory is cropped to its bounding box (aligned to the 2 x 2 mega-cell grid, so the
+    STC walk is the same as on the full map) before walking.
+    """
+    territory = np.asarray(territory, dtype=bool)
+    rr = np.flatnonzero(territory.any(axis=1))
+    cc = np.flatnonzero(territory.any(axis=0))
+    r0, c0 = (int(rr[0]) // 2) * 2, (int(cc[0]) // 2) * 2
+    local = territory[r0 : int(rr[-1]) + 1, c0 : int(cc[-1]) + 1]
+    local_start = (start[0] - r0, start[1] - c0)
+    best: ScoredWalk | None = None
+    for kind in kinds:
+        path = candidate_walk(
+            local, local_start, kind, rng, tree=tree, return_to_start=return_to_start, t_s=t_s, t_t=t_t
+        )
+        timing = path_timing(path, t_s, t_t)
+        if best is None or timing.time < best.time - 1e-9:
+            best = ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
+    assert best is not None
+    return ScoredWalk([(r + r0, c + c0) for r, c in best.path], best.time, best.moves, best.turns, best.kind)
