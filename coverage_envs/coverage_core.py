@@ -290,6 +290,11 @@ class CoverageCore:
         self._done = True
         self.started = False
         self._ids = np.arange(self.n_robots, dtype=np.intp)
+        self._ids16 = self._ids.astype(np.int16)  # the dtype of the owner map
+        # 5 * heading -> (4, 1, 1) one-hot heading planes, broadcast over the window.
+        self._heading_planes = np.zeros((21, 4, 1, 1), dtype=np.float32)
+        for h in range(1, 5):
+            self._heading_planes[5 * h, h - 1] = 1.0
         self._weight_list = [float(w) for w in config.reward_weights]
         self._team = config.team_reward
         # 5 * heading (0 none, 1..4) + effective action (0 stay or blocked) -> time of the step.
@@ -340,6 +345,7 @@ class CoverageCore:
         self._owner = np.full(layout.wall.size, -1, dtype=np.int16)  # robot that covered each cell
         self._owner[self._pos] = self._ids
         self._claim = np.zeros(layout.wall.size, dtype=np.intp)  # scratch for contested targets
+        self._contested = np.zeros(layout.wall.size, dtype=bool)  # scratch, all False between steps
         self._heading5 = np.zeros(self.n_robots, dtype=np.intp)  # 5 * heading (0 none, 1..4)
         reachable = grid_map.reachable_mask(cells)
         self.n_reachable = int(reachable.sum())
@@ -347,13 +353,9 @@ class CoverageCore:
         uncovered = reachable.copy()
         uncovered[start[:, 0], start[:, 1]] = False
         self._uncovered_counts = layout.pool_counts(uncovered, w)
-        # (21, 6 or 4, w, w) float32 template of channels 3..8 per heading (row 5 h): heading
-        # planes, then global_uncovered (refreshed when coverage changed) and global_obstacle.
-        self._tail = np.zeros((21, 6 if self.config.global_context else 4, w, w), dtype=np.float32)
-        for h in range(1, 5):
-            self._tail[5 * h, h - 1] = 1.0
-        if self.config.global_context:
-            self._tail[:, 5] = layout.obstacle_density.reshape(w, w)
+        # (2, w, w) float32 global_uncovered (refreshed when coverage changed), global_obstacle.
+        self._shared = np.zeros((2, w, w), dtype=np.float32)
+        self._shared[1] = layout.obstacle_density.reshape(w, w)
         self._global_dirty = True
         self._block_of = layout.block_of
         self._inv_area = 1.0 / layout.block_area
@@ -432,7 +434,11 @@ class CoverageCore:
         won = claim[wanted] == self._ids
         moved = free & won
         if np.count_nonzero(won) != self.n_robots:
-            moved[np.isin(wanted, wanted[~won])] = False
+            contested = self._contested
+            lost = wanted[~won]  # the cells whose claims were overwritten
+            contested[lost] = True
+            moved &= ~contested[wanted]
+            contested[lost] = False
         if not np.count_nonzero(moved):
             return moved, pos
         new_pos = np.where(moved, target, pos)
@@ -457,12 +463,12 @@ class CoverageCore:
         if count:
             cells = pos[newly]
             self._covered[cells] = 1.0
-            self._owner[cells] = self._ids[newly]
+            self._owner[cells] = self._ids16[newly]
             blocks = self._block_of[cells]
             if count == 1:
                 self._uncovered_counts[blocks] -= 1.0
             else:
-                np.subtract.at(self._uncovered_counts, blocks, 1.0)
+                self._uncovered_counts -= np.bincount(blocks, minlength=self._uncovered_counts.size)
             self.n_covered += count
             self._global_dirty = True
         return newly
@@ -597,17 +603,15 @@ class CoverageCore:
         pos = self._pos
         out[:, :_N_LOCAL] = self._windows[pos - self._corner]
         out[:, 2, r, r] = 0.0
-        tail = self._tail
+        out[:, _N_LOCAL : _N_LOCAL + 4] = self._heading_planes[self._heading5]
         if self.config.global_context:
             if self._global_dirty:
-                tail[:, 4] = (self._uncovered_counts * self._inv_area).reshape(w, w)
+                self._shared[0] = (self._uncovered_counts * self._inv_area).reshape(w, w)
                 self._global_dirty = False
             own = self._block_of[pos]
-            out[:, _N_LOCAL : _N_LOCAL + 6] = tail[self._heading5]
+            out[:, _N_LOCAL + 4 : _N_LOCAL + 6] = self._shared
             out[:, _N_LOCAL + 6] = (np.bincount(own, minlength=w * w) * self._inv_area).reshape(w, w)
             out[:, _N_LOCAL + 7] = self._self_planes[own]
-        else:
-            out[:, _N_LOCAL:] = tail[self._heading5]
         return out
 
     def action_masks(self) -> np.ndarray:
