@@ -20,6 +20,21 @@ def _main_component(grid_map: GridMap) -> np.ndarray:
     return labels == int(sizes.argmax())
 
 
+#: The last map's main-component cells and their k-d tree (maps are reused episode after episode).
+_CELLS_CACHE: list[tuple[GridMap, np.ndarray, cKDTree]] = []
+
+
+def _main_cells(grid_map: GridMap) -> tuple[np.ndarray, cKDTree]:
+    """``(cells, 2)`` float (row, col) of the main component, read-only, and a k-d tree of them."""
+    if _CELLS_CACHE and _CELLS_CACHE[0][0] is grid_map:
+        return _CELLS_CACHE[0][1], _CELLS_CACHE[0][2]
+    cells = np.argwhere(_main_component(grid_map)).astype(float)
+    cells.setflags(write=False)
+    tree = cKDTree(cells)
+    _CELLS_CACHE[:] = [(grid_map, cells, tree)]
+    return cells, tree
+
+
 #: Spread starts run k-means on at most this many free cells, drawn from the RNG (maps whose
 #: main component is no larger use every cell, exactly as before the cap existed).
 KMEANS_MAX_POINTS = 1500
@@ -39,7 +54,7 @@ def spread_starts(grid_map: GridMap, n_robots: int, rng: np.random.Generator) ->
     equal-area patches, up to sampling noise), for at most
     :data:`KMEANS_SUBSAMPLE_ITERATIONS` iterations; the snapping still considers every cell.
     """
-    cells = np.argwhere(_main_component(grid_map)).astype(float)
+    cells, tree = _main_cells(grid_map)
     if n_robots > len(cells):
         raise ValueError(f"{n_robots} robots but the largest free component has only {len(cells)} cells")
     subsample = len(cells) > KMEANS_MAX_POINTS
@@ -50,7 +65,6 @@ def spread_starts(grid_map: GridMap, n_robots: int, rng: np.random.Generator) ->
     else:
         centres = _kmeans(cells, n_robots, rng)
     taken = np.zeros(len(cells), dtype=bool)
-    tree = cKDTree(cells)
     k = min(len(cells), n_robots + 1)
     if subsample:
         # One batched query (the same neighbours as one query per centre).
