@@ -27,13 +27,14 @@ from coverage_envs.grid_map import Cell
 GREEDY_RULES = ("warnsdorff", "heading")
 
 
-def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff") -> list[Cell]:
+def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", priority: int = 0) -> list[Cell]:
     """A walk from ``start`` through every cell of the 4-connected ``territory`` (bool mask).
 
     Args:
         territory: ``(rows, cols)`` bool mask, 4-connected, containing ``start``.
         start: First cell of the walk.
         rule: ``"warnsdorff"`` or ``"heading"`` (see the module docstring).
+        priority: Rotate the tie-break order up, left, down, right by this many places (0-3).
 
     Returns:
         The cells of the walk; it ends at the last newly covered cell.
@@ -47,7 +48,8 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff") ->
     inside = padded.ravel().tolist()
     todo = list(inside)
     left = int(territory.sum())
-    offsets = (-width, -1, width, 1)  # up, left, down, right (UF priority)
+    base = (-width, -1, width, 1)  # up, left, down, right (UF priority)
+    offsets = base[priority % 4 :] + base[: priority % 4]
     pos = (start[0] + 1) * width + start[1] + 1
     if not inside[pos]:
         raise ValueError(f"start {start} is not in the territory")

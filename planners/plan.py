@@ -50,7 +50,7 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
 from planners.mega_grid import MegaGrid, to_fine
-from planners.portfolio import WALKS, ScoredWalk, best_walk
+from planners.portfolio import BASE_WALKS, WALKS, ScoredWalk, best_walk
 from planners.rebalance import rebalance_territories
 from planners.regions import grow, grow_balanced, repair, territories_valid
 from planners.spanning_tree import TREES
@@ -61,16 +61,31 @@ COMPENSATIONS = ("uf", None)
 #: Named option sets. ``expert`` is the default.
 PRESETS: dict[str, dict[str, Any]] = {
     "darp-stc": {
-        "division": "euclidean", "tree": "kruskal", "compensation": None, "rebalance": 0,
-        "portfolio": False, "refine": 0,
+        "division": "euclidean",
+        "tree": "kruskal",
+        "compensation": None,
+        "rebalance": 0,
+        "portfolio": False,
+        "refine": 0,
+        "growth": False,
     },
     "astar-darp-uf-stc": {
-        "division": "geodesic", "tree": "kruskal", "compensation": "uf", "rebalance": 0,
-        "portfolio": False, "refine": 0,
+        "division": "geodesic",
+        "tree": "kruskal",
+        "compensation": "uf",
+        "rebalance": 0,
+        "portfolio": False,
+        "refine": 0,
+        "growth": False,
     },
     "expert": {
-        "division": "geodesic", "tree": "turn-aware", "compensation": "uf", "rebalance": 1,
-        "portfolio": True, "refine": 20,
+        "division": "geodesic",
+        "tree": "turn-aware",
+        "compensation": "uf",
+        "rebalance": 0,
+        "portfolio": True,
+        "refine": 15,
+        "growth": True,
     },
 }
 DEFAULT_METHOD = "expert"
@@ -78,6 +93,8 @@ DEFAULT_METHOD = "expert"
 # Approximate walk cost of a cell that is not on a main STC loop.
 SMALL_CELL_COST = 2.0
 LOOP_CELL_COST = 1.0
+# The fine-grid growth division is tried when DARP divides less than this share of the cells.
+GROWTH_BELOW = 0.5
 
 
 @dataclass(frozen=True)
@@ -211,6 +228,7 @@ def plan(
     rebalance: int | None = None,
     portfolio: bool | None = None,
     refine: int | None = None,
+    growth: bool | None = None,
     darp_options: DarpOptions | None = None,
 ) -> Plan:
     """Plan collision-free coverage paths for robots starting at ``starts``.
@@ -234,7 +252,10 @@ def plan(
         portfolio: Walk each territory several ways and keep the fastest
             (:mod:`planners.portfolio`; only with ``compensation="uf"``).
         refine: Cell-moving rebalancing (:mod:`planners.rebalance`) after the passes, with a
-            budget of ``refine`` x reachable cells walked; 0 = off.
+            budget of ``refine`` x reachable cells walked per division; 0 = off.
+        growth: On maps where DARP divides less than half the cells, also try a division grown
+            straight on the fine grid (load-balanced growth from the starts) and keep whichever
+            division ends with the lower makespan.
         darp_options: DARP loop tuning.
 
     Returns:
@@ -251,8 +272,12 @@ def plan(
     overrides: dict[str, Any] = {
         k: v
         for k, v in (
-            ("division", division), ("tree", tree), ("rebalance", rebalance),
-            ("portfolio", portfolio), ("refine", refine),
+            ("division", division),
+            ("tree", tree),
+            ("rebalance", rebalance),
+            ("portfolio", portfolio),
+            ("refine", refine),
+            ("growth", growth),
         )
         if v is not None
     }
@@ -306,29 +331,37 @@ def plan(
         targets_scale = targets_scale * (times.mean() / times) ** 0.7
     assert best is not None
     _, walks, labels, result = best
-    moves_kept = 0
-    if int(options["refine"]) > 0 and n > 1:
-        kinds = [w.kind for w in walks]
-        before = labels.copy()
-
-        def quick_walk(territory: np.ndarray, start: Cell, robot: int) -> ScoredWalk:
-            # Candidate moves are judged by the robot's current kind of walk only (cheaper).
-            return _walk(territory, start, robot, rng, options, return_to_start, t_s, t_t, kinds=(kinds[robot],))
-
-        labels, walks, moves_kept = rebalance_territories(
-            labels,
-            cells,
-            walks,
-            quick_walk,
-            budget=int(options["refine"]) * int(reachable.sum()),
-            t_t=t_t,
-            capacities=caps,
-        )
+    candidates = [(labels, walks)]
+    mega_share = float((to_fine(division_setup["divided"], reachable.shape) & reachable).sum()) / reachable.sum()
+    if options["growth"] and n > 1 and mega_share < GROWTH_BELOW:
+        # Few mega cells: also a division straight on the fine grid, load-balanced growth
+        # from the starts.
+        seeds = np.full(reachable.shape, -1, dtype=np.int64)
         for i, s in enumerate(cells):
-            if not np.array_equal(labels == i, before == i):
-                full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t)
-                if full.time < walks[i].time - 1e-9:
-                    walks[i] = full
+            seeds[s] = i
+        cost = np.where(to_fine(division_setup["divided"], reachable.shape), LOOP_CELL_COST, SMALL_CELL_COST)
+        grown = grow(grow_balanced(seeds, reachable, cost), reachable)
+        if territories_valid(grown, cells):
+            grown[~reachable] = -1
+            candidates.append(
+                (grown, [_walk(grown == i, s, i, rng, options, return_to_start, t_s, t_t) for i, s in enumerate(cells)])
+            )
+    final: tuple[float, np.ndarray, list[ScoredWalk], int, int] | None = None
+    for k, (labels, walks) in enumerate(candidates):
+        labels, walks, moves_kept = _refine(
+            labels, walks, cells, caps, reachable, rng, options, return_to_start, t_s, t_t
+        )
+        makespan = max(w.time for w in walks)
+        if final is None or makespan < final[0] - 1e-9:
+            final = (makespan, labels, walks, moves_kept, k)
+    assert final is not None
+    _, labels, walks, moves_kept, division_kind = final
+    if options["portfolio"] and options["compensation"] == "uf":
+        # Polish: the whole portfolio (tie-break rotations too) for the final territories.
+        for i, s in enumerate(cells):
+            full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t, kinds=WALKS)
+            if full.time < walks[i].time - 1e-9:
+                walks[i] = full
     robots = [
         RobotPlan(
             start=s,
@@ -363,6 +396,7 @@ def plan(
         "valid_territories": territories_valid(labels, cells),
         "walks": [w.kind for w in walks],
         "refine_moves": moves_kept,
+        "division_kind": ["darp", "growth"][division_kind],
     }
     return Plan(
         robots=robots,
@@ -484,6 +518,45 @@ def _territories(
     return labels
 
 
+def _refine(
+    labels: np.ndarray,
+    walks: list[ScoredWalk],
+    cells: list[Cell],
+    caps: np.ndarray,
+    reachable: np.ndarray,
+    rng: np.random.Generator,
+    options: dict[str, Any],
+    return_to_start: bool,
+    t_s: float,
+    t_t: float,
+) -> tuple[np.ndarray, list[ScoredWalk], int]:
+    """Step 8: cell-moving rebalancing, then the full portfolio for the robots whose territory changed."""
+    if int(options["refine"]) <= 0 or len(cells) < 2:
+        return labels, walks, 0
+    kinds = [w.kind for w in walks]
+    before = labels.copy()
+
+    def quick_walk(territory: np.ndarray, start: Cell, robot: int) -> ScoredWalk:
+        # Candidate moves are judged by the robot's current kind of walk only (cheaper).
+        return _walk(territory, start, robot, rng, options, return_to_start, t_s, t_t, kinds=(kinds[robot],))
+
+    labels, walks, moves_kept = rebalance_territories(
+        labels,
+        cells,
+        walks,
+        quick_walk,
+        budget=int(options["refine"]) * int(reachable.sum()),
+        t_t=t_t,
+        capacities=caps,
+    )
+    for i, s in enumerate(cells):
+        if not np.array_equal(labels == i, before == i):
+            full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t)
+            if full.time < walks[i].time - 1e-9:
+                walks[i] = full
+    return labels, walks, moves_kept
+
+
 def _walk(
     territory: np.ndarray,
     start: Cell,
@@ -493,7 +566,7 @@ def _walk(
     return_to_start: bool,
     t_s: float,
     t_t: float,
-    kinds: tuple[str, ...] = WALKS,
+    kinds: tuple[str, ...] = BASE_WALKS,
 ) -> ScoredWalk:
     """Step 6: one robot's walk inside its territory (the fastest of ``kinds``, if the
     portfolio is enabled)."""

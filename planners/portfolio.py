@@ -7,7 +7,8 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
 
 * ``"stc-uf"``: STC cycles plus UF spikes, return legs shortened (the paper's walk; with a
   turn-aware tree both comb orientations are tried);
-* ``"greedy-warnsdorff"`` and ``"greedy-heading"``: greedy nearest-uncovered walks;
+* ``"greedy-warnsdorff"`` and ``"greedy-heading"``: greedy nearest-uncovered walks, each also
+  with its tie-break order up, left, down, right rotated by 1-3 places (suffix ``-1`` .. ``-3``);
 * ``"tree-dfs"``: depth-first tour of the breadth-first tree, deepest branch last (optimal on
   one-cell corridors), returns shortened.
 
@@ -27,7 +28,14 @@ from planners.distances import astar
 from planners.fine_walks import greedy_walk, tree_walk
 from planners.uf_compensation import shorten_returns, territory_walk
 
-WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading", "tree-dfs")
+#: The cheap core of the portfolio, used while divisions are compared.
+BASE_WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading", "tree-dfs")
+#: Every candidate, used for the final walks.
+WALKS = (
+    "stc-uf",
+    *(f"greedy-{rule}{suffix}" for rule in ("warnsdorff", "heading") for suffix in ("", "-1", "-2", "-3")),
+    "tree-dfs",
+)
 
 
 @dataclass(frozen=True)
@@ -67,7 +75,8 @@ def candidate_walk(
         )
         return shorten_returns(walk.path, territory)
     if kind.startswith("greedy-"):
-        path = greedy_walk(territory, start, rule=kind.removeprefix("greedy-"))
+        rule, _, rotation = kind.removeprefix("greedy-").partition("-")
+        path = greedy_walk(territory, start, rule=rule, priority=int(rotation or 0))
         return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":
         path = shorten_returns(tree_walk(territory, start), territory)
