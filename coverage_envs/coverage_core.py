@@ -33,7 +33,9 @@ Rules (Huang, Li and Zhao, Section 4.1; the same accounting as :mod:`coverage_en
 
 Layout: the map is padded by the view radius once per episode (``r`` cells of obstacle
 around it), positions are flat indices into the padded map, so a move is one addition,
-obstacle and wall checks are one gather and each observation window is a fancy-index gather.
+obstacle and wall checks are one gather and the observation windows of all robots are one
+gather from a strided view of the padded layers. Cores with at most ``SCALAR_MAX_ROBOTS``
+robots step with Python scalars instead of numpy calls (identical results, fewer microseconds).
 """
 
 from __future__ import annotations
@@ -372,6 +374,10 @@ class CoverageCore:
             self._covered_bytes = bytearray(self._covered.astype(bool).tobytes())
             self._delta_list: list[int] = self._deltas.tolist()
             self._block_list: list[int] = self._block_of.tolist()
+            # global_robots kept up to date as robots change blocks: counts and the plane.
+            own = self._block_of[self._pos]
+            self._robot_counts: list[int] = np.bincount(own, minlength=w * w).tolist()
+            self._robot_plane = (np.bincount(own, minlength=w * w) * self._inv_area).astype(np.float32).reshape(w, w)
         self._done = False
         self.started = True
         self.grid_map = grid_map
@@ -519,10 +525,18 @@ class CoverageCore:
                 if m:
                     opened[old] = 1
                     robots[old] = 0.0
-            for cell, m in zip(new, moved):
+            blocks = self._block_list
+            counts, plane, inv_area = self._robot_counts, self._robot_plane.reshape(-1), self._inv_area
+            for old, cell, m in zip(pos, new, moved):
                 if m:
                     opened[cell] = 0
                     robots[cell] = 1.0
+                    before, after = blocks[old], blocks[cell]
+                    if before != after:
+                        counts[before] -= 1
+                        counts[after] += 1
+                        plane[before] = counts[before] * inv_area
+                        plane[after] = counts[after] * inv_area
             self._pos_list = new
             self._pos = np.array(new, dtype=np.intp)
             self._heading_list = heading = [5 * a if m else h for h, a, m in zip(heading, actions, moved)]
@@ -610,7 +624,10 @@ class CoverageCore:
                 self._global_dirty = False
             own = self._block_of[pos]
             out[:, _N_LOCAL + 4 : _N_LOCAL + 6] = self._shared
-            out[:, _N_LOCAL + 6] = (np.bincount(own, minlength=w * w) * self._inv_area).reshape(w, w)
+            if self._scalar:
+                out[:, _N_LOCAL + 6] = self._robot_plane
+            else:
+                out[:, _N_LOCAL + 6] = (np.bincount(own, minlength=w * w) * self._inv_area).reshape(w, w)
             out[:, _N_LOCAL + 7] = self._self_planes[own]
         return out
 
