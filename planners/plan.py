@@ -93,6 +93,10 @@ DEFAULT_METHOD = "expert"
 # Approximate walk cost of a cell that is not on a main STC loop.
 SMALL_CELL_COST = 2.0
 LOOP_CELL_COST = 1.0
+# Refinement budgets stop growing with the map beyond this many cells (planning-time target).
+REFINE_CELLS_CAP = 12_000
+# Territories up to this size get the whole portfolio in the final polish.
+POLISH_CELLS = 4_000
 # The fine-grid growth division is tried when DARP divides less than this share of the cells.
 GROWTH_BELOW = 0.5
 
@@ -252,7 +256,7 @@ def plan(
         portfolio: Walk each territory several ways and keep the fastest
             (:mod:`planners.portfolio`; only with ``compensation="uf"``).
         refine: Cell-moving rebalancing (:mod:`planners.rebalance`) after the passes, with a
-            budget of ``refine`` x reachable cells walked per division; 0 = off.
+            budget of ``refine`` x reachable cells (at most 12,000) walked per division; 0 = off.
         growth: On maps where DARP divides less than half the cells, also try a division grown
             straight on the fine grid (load-balanced growth from the starts) and keep whichever
             division ends with the lower makespan.
@@ -357,9 +361,13 @@ def plan(
     assert final is not None
     _, labels, walks, moves_kept, division_kind = final
     if options["portfolio"] and options["compensation"] == "uf":
-        # Polish: the whole portfolio (tie-break rotations too) for the final territories.
+        # Polish: the rest of the portfolio (tree walk, tie-break rotations) for the final
+        # territories that are small enough for it to be cheap.
+        extra = tuple(k for k in WALKS if k not in BASE_WALKS)
         for i, s in enumerate(cells):
-            full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t, kinds=WALKS)
+            if int((labels == i).sum()) > POLISH_CELLS:
+                continue
+            full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t, kinds=extra)
             if full.time < walks[i].time - 1e-9:
                 walks[i] = full
     robots = [
@@ -545,7 +553,7 @@ def _refine(
         cells,
         walks,
         quick_walk,
-        budget=int(options["refine"]) * int(reachable.sum()),
+        budget=int(options["refine"]) * min(int(reachable.sum()), REFINE_CELLS_CAP),
         t_t=t_t,
         capacities=caps,
     )

@@ -29,7 +29,7 @@ from planners.fine_walks import greedy_walk, tree_walk
 from planners.uf_compensation import shorten_returns, territory_walk
 
 #: The cheap core of the portfolio, used while divisions are compared.
-BASE_WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading", "tree-dfs")
+BASE_WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading")
 #: Every candidate, used for the final walks.
 WALKS = (
     "stc-uf",
