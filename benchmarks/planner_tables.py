@@ -42,7 +42,8 @@ def table3(seeds: int) -> str:
     lines = [
         f"Max / Min / Ave / Ratio of the robots' times T_i (t_s = {T_S}, t_t = {T_T}), mean over "
         f"{seeds} spread-start seeds; paths are plain STC (no UF) for the two paper columns, "
-        "`expert` adds UF and the turn-aware tree. `conv` = share of runs where DARP met its threshold.",
+        "`expert` adds UF, turn-aware trees, the path portfolio and cell-moving rebalancing. `conv` = "
+        "share of runs where DARP met its threshold.",
         "",
         "| map | robots | " + " | ".join(f"{v} Max | Min | Ave | Ratio | conv" for v in variants) + " |",
         "|---|---|" + "---|---|---|---|---|" * len(variants),

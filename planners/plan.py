@@ -82,7 +82,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "division": "geodesic",
         "tree": "turn-aware",
         "compensation": "uf",
-        "rebalance": 0,
+        "rebalance": 1,
         "portfolio": True,
         "refine": 15,
         "growth": True,
@@ -252,7 +252,8 @@ def plan(
         t_s: Time of a straight move.
         t_t: Time of a 90-degree turn and move.
         capacities: Relative share of each robot (defaults to equal).
-        rebalance: Number of time-based rebalancing passes (DARP re-runs).
+        rebalance: Number of time-based rebalancing passes (DARP re-runs; none when the
+            growth division is tried).
         portfolio: Walk each territory several ways and keep the fastest
             (:mod:`planners.portfolio`; only with ``compensation="uf"``).
         refine: Cell-moving rebalancing (:mod:`planners.rebalance`) after the passes, with a
@@ -306,7 +307,11 @@ def plan(
     passes = 0
     targets_scale = caps.copy()
     correction: np.ndarray | None = None
-    for _ in range(int(options["rebalance"]) + 1):
+    mega_share = float((to_fine(division_setup["divided"], reachable.shape) & reachable).sum()) / reachable.sum()
+    use_growth = bool(options["growth"]) and n > 1 and mega_share < GROWTH_BELOW
+    # With the growth division in play, DARP's re-runs are not worth their time.
+    darp_runs = 1 if use_growth else int(options["rebalance"]) + 1
+    for _ in range(darp_runs):
         passes += 1
         result = darp(
             division_setup["divided"],
@@ -336,8 +341,7 @@ def plan(
     assert best is not None
     _, walks, labels, result = best
     candidates = [(labels, walks)]
-    mega_share = float((to_fine(division_setup["divided"], reachable.shape) & reachable).sum()) / reachable.sum()
-    if options["growth"] and n > 1 and mega_share < GROWTH_BELOW:
+    if use_growth:
         # Few mega cells: also a division straight on the fine grid, load-balanced growth
         # from the starts.
         seeds = np.full(reachable.shape, -1, dtype=np.int64)
