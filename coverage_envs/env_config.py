@@ -32,7 +32,7 @@ DEFAULT_GENERATOR = "random-16-16-10"
 DEFAULT_N_ROBOTS = 3
 
 #: With ``max_cycles=None`` an episode truncates after
-#: ``ceil(MAX_CYCLES_FACTOR * reachable_cells / n_robots)`` steps.
+#: ``max(ceil(MAX_CYCLES_FACTOR * reachable_cells / n_robots), 2 * reachable_cells)`` steps.
 MAX_CYCLES_FACTOR = 4.0
 
 #: Names of the reward terms, in the column order of ``StepResult.components``; each term is
@@ -76,8 +76,11 @@ class EnvConfig:
             ``"random"`` (distinct uniform cells), or an explicit list of ``(row, col)`` cells.
             The named modes draw new starts every episode from the env's ``np_random``.
         max_cycles: Steps after which every agent truncates. ``None`` scales with the map:
-            ``ceil(MAX_CYCLES_FACTOR * reachable_cells / n_robots)``, i.e. four times the
-            steps a perfectly balanced team without turns would need.
+            ``max(ceil(MAX_CYCLES_FACTOR * reachable_cells / n_robots), 2 * reachable_cells)``:
+            four times the steps a perfectly balanced team without turns would need, and never
+            less than a depth-first tour of the whole reachable space (at most
+            ``2 * reachable_cells`` moves), so a complete plan always fits, even when robots
+            boxed in by others leave one robot to cover nearly everything.
         render_mode: ``None``, ``"human"`` (pygame window), ``"rgb_array"`` or ``"ansi"``.
         t_s: Time of a straight move, of a robot's first move and of a wait or blocked move.
         t_t: Time of a 90-degree turn and a move; a reversal costs ``t_s + 2 (t_t - t_s)``.
@@ -196,7 +199,8 @@ class EnvConfig:
         """``max_cycles``, or its default for an episode with ``reachable_cells``."""
         if self.max_cycles is not None:
             return self.max_cycles
-        return max(1, math.ceil(MAX_CYCLES_FACTOR * reachable_cells / self.num_robots))
+        balanced = math.ceil(MAX_CYCLES_FACTOR * reachable_cells / self.num_robots)
+        return max(1, balanced, 2 * reachable_cells)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> EnvConfig:

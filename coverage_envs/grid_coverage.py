@@ -57,7 +57,7 @@ Rewards:
 
 Termination and truncation:
     All agents terminate together when every reachable free cell is covered; otherwise all
-    truncate at ``max_cycles`` (default ``ceil(4 * reachable_cells / n_robots)``), with
+    truncate at ``max_cycles`` (default ``max(ceil(4 * reachable_cells / n_robots), 2 * reachable_cells)``), with
     ``info[agent]["TimeLimit.truncated"] = True``. Then ``env.agents`` is empty.
 
 Arguments:
