@@ -72,7 +72,8 @@ def parse_movingai(text: str, source: str = "<string>", name: str = "") -> GridM
         if line.lower() == "map":
             map_line = index
             break
-        key, _, value = line.partition(" ")
+        key, *value_parts = line.split(maxsplit=1)  # any whitespace separates key and value
+        value = value_parts[0] if value_parts else ""
         if key.lower() not in ("type", "height", "width"):
             raise MapFormatError(
                 f"{source}, line {index + 1}: unexpected header line {raw!r} "
@@ -91,8 +92,9 @@ def parse_movingai(text: str, source: str = "<string>", name: str = "") -> GridM
             raise MapFormatError(f"{source}: '{key} {header[key]}' is not an integer") from None
         if dims[key] <= 0:
             raise MapFormatError(f"{source}: {key} must be positive, got {dims[key]}")
-    rows = [line.rstrip("\r\n") for line in lines[map_line + 1 :]]
-    while rows and not rows[-1].strip():
+    # Trailing whitespace (spaces, tabs, a CR of CRLF files) is never a map symbol.
+    rows = [line.rstrip() for line in lines[map_line + 1 :]]
+    while rows and not rows[-1]:
         rows.pop()
     if len(rows) != dims["height"]:
         raise MapFormatError(
@@ -113,8 +115,8 @@ def parse_ascii(text: str, source: str = "<string>", name: str = "") -> GridMap:
     first = 0
     while first < len(lines) and not lines[first].strip():
         first += 1
-    rows = [line.rstrip("\r") for line in lines[first:]]
-    while rows and not rows[-1].strip():
+    rows = [line.rstrip() for line in lines[first:]]
+    while rows and not rows[-1]:
         rows.pop()
     array = _rows_to_array(rows, first + 1, ASCII_FREE, ASCII_BLOCKED, source)
     return GridMap(array, name=name)
@@ -139,6 +141,8 @@ def _read_file(path: Path, name: str) -> GridMap:
             raise MapFormatError(f"{path}: expected a 2-D (rows, cols) array, got shape {array.shape}")
         if array.dtype != np.bool_ and not np.isin(array, (0, 1)).all():
             raise MapFormatError(f"{path}: expected a boolean (or 0/1) obstacle array")
+        if array.size == 0:
+            raise MapFormatError(f"{path}: the array is empty (shape {array.shape}); a map needs a row and a column")
         return GridMap(array.astype(bool), name=name)
     try:
         text = path.read_text(encoding="ascii")
