@@ -79,6 +79,7 @@ Version History:
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -176,13 +177,17 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
 
     def _action_array(self, actions: dict[AgentID, Any]) -> np.ndarray:
         """The action dict as an ``(n,)`` int array (missing agents stay)."""
+        if not isinstance(actions, Mapping):
+            raise ValueError(
+                f"actions must be a dict {{agent: action}} (e.g. {{'robot_0': 1}}), got {type(actions).__name__}"
+            )
         try:
             if len(actions) == len(self.possible_agents):
                 array = np.array(list(map(actions.__getitem__, self.possible_agents)))
                 if array.dtype.kind in "iu" and array.shape == (len(self.possible_agents),):
                     return array
-        except KeyError:
-            pass
+        except (KeyError, TypeError, ValueError):
+            pass  # the per-agent checks below name the agent and the problem
         values = np.zeros(len(self.possible_agents), dtype=np.intp)
         for agent, action in actions.items():
             index = self._agent(agent)
