@@ -136,10 +136,14 @@ class EnvConfig:
                 )
         else:
             try:
-                cells = tuple((int(r), int(c)) for r, c in self.starts)
+                pairs = [tuple(cell) for cell in self.starts]
+                cells = tuple((int(r), int(c)) for r, c in pairs)
+                # int() truncates 0.5 to 0: a non-integral or boolean start must not move silently.
+                if any(isinstance(v, (bool, np.bool_)) or int(v) != v for pair in pairs for v in pair):
+                    raise ValueError
             except (TypeError, ValueError):
                 raise ValueError(
-                    f"starts must be a mode name or a list of (row, col) pairs, got {self.starts!r}"
+                    f"starts must be a mode name or a list of (row, col) pairs of integers, got {self.starts!r}"
                 ) from None
             if not cells:
                 raise ValueError("starts is an empty list; give at least one (row, col)")
