@@ -64,13 +64,22 @@ def _progress_bar(quiet: bool) -> tuple[Any, Any]:
             print(f"\r{done}/{total} episodes", end="" if done < total else "\n", file=sys.stderr)
 
         return report, None
-    bar = tqdm(unit="episode", desc="evaluate")
+    # Created at the first finished episode, so a bad-input error is not preceded by an empty bar.
+    bars: list[Any] = []
 
     def update(done: int, total: int) -> None:
+        if not bars:
+            bars.append(tqdm(unit="episode", desc="evaluate", total=total))
+        bar = bars[0]
         bar.total = total
         bar.update(done - bar.n)
 
-    return update, bar
+    class _Closer:
+        def close(self) -> None:
+            for bar in bars:
+                bar.close()
+
+    return update, _Closer()
 
 
 def run_evaluate(args: argparse.Namespace) -> int:

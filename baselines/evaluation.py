@@ -17,6 +17,8 @@ from typing import Any
 from baselines.policy import Policy
 from baselines.registry import make_policy
 from coverage_envs.grid_map import GridMap
+from coverage_envs.map_generators import generator_from_spec
+from coverage_envs.map_io import load_map
 
 #: Column order of :func:`evaluate` rows (and of ``episodes.csv``).
 ROW_KEYS = (
@@ -164,9 +166,17 @@ def evaluate(
         raise ValueError("evaluate needs at least one policy, map, robot count and seed")
     if any(n < 1 for n in counts):
         raise ValueError(f"robot counts must be positive, got {counts}")
+    if int(workers) < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
     for spec in policies:  # fail fast on unknown names, before any episode runs
         if isinstance(spec, str) and ":" not in spec:
             make_policy(spec)
+    for map_spec in maps:  # and on unknown maps / generator specs
+        _, map_kwargs = _map_kwargs(map_spec)
+        if "map" in map_kwargs:
+            load_map(map_kwargs["map"])
+        else:
+            generator_from_spec(map_kwargs["generator"])
     jobs = [
         (policy, map_spec, n, seed, dict(env_kwargs or {}))
         for policy in policies
