@@ -50,7 +50,7 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
 from planners.mega_grid import MegaGrid, to_fine
-from planners.portfolio import BASE_WALKS, WALKS, ScoredWalk, best_walk
+from planners.portfolio import BASE_WALKS, WALKS, ScoredWalk, best_walk, improve_walk
 from planners.rebalance import rebalance_territories
 from planners.regions import grow, grow_balanced, repair, territories_valid
 from planners.spanning_tree import TREES
@@ -289,6 +289,18 @@ def plan(
     if compensation != "default":
         overrides["compensation"] = compensation
     options = resolve_options(method, overrides)
+    if not isinstance(grid_map, GridMap):
+        raise TypeError(
+            f"grid_map must be a GridMap (GridMap(obstacles) for an array, coverage_envs.load_map for "
+            f"a name or a path), got {type(grid_map).__name__}"
+        )
+    for name, value in (("t_s", t_s), ("t_t", t_t)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     if grid_map.n_free == 0:
         raise ValueError("the map has no free cell")
     cells = grid_map.validate_starts(starts)
@@ -296,9 +308,12 @@ def plan(
     reachable = grid_map.reachable_mask(cells)
     if n > int(reachable.sum()):
         raise ValueError(f"{n} robots but only {int(reachable.sum())} cells are reachable")
-    caps = np.ones(n) if capacities is None else np.asarray(capacities, dtype=float)
-    if caps.shape != (n,) or not np.all(caps > 0):
-        raise ValueError(f"capacities must be {n} positive numbers, got {capacities!r}")
+    try:
+        caps = np.ones(n) if capacities is None else np.asarray(capacities, dtype=float)
+    except (TypeError, ValueError):
+        caps = np.zeros(0)
+    if caps.shape != (n,) or not np.all((caps > 0) & np.isfinite(caps)):
+        raise ValueError(f"capacities must be {n} positive finite numbers, got {capacities!r}")
     if t_s <= 0 or t_t < t_s:
         raise ValueError(f"need 0 < t_s <= t_t, got t_s={t_s}, t_t={t_t}")
     rng = np.random.default_rng(seed)
@@ -374,6 +389,8 @@ def plan(
             full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t, kinds=extra)
             if full.time < walks[i].time - 1e-9:
                 walks[i] = full
+        # Turn-saving sub-walk reversals of the final walks (same cells, same moves).
+        walks = [improve_walk(w, return_to_start=return_to_start, t_s=t_s, t_t=t_t) for w in walks]
     robots = [
         RobotPlan(
             start=s,

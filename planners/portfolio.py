@@ -10,7 +10,12 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
 * ``"greedy-warnsdorff"`` and ``"greedy-heading"``: greedy nearest-uncovered walks, each also
   with its tie-break order up, left, down, right rotated by 1-3 places (suffix ``-1`` .. ``-3``);
 * ``"tree-dfs"``: depth-first tour of the breadth-first tree, deepest branch last (optimal on
-  one-cell corridors), returns shortened.
+  one-cell corridors), returns shortened;
+* ``"lookahead"``: the turn-aware greedy walk of
+  :mod:`planners.walk_search` (turn cost, Warnsdorff degree and isolated cells left behind).
+
+The planner's final walks are then improved by :func:`improve_walk` (sub-walk reversals of
+:func:`planners.walk_search.two_opt` that save turns; same cells, same moves).
 
 The STC walk is best on open territories (few turns per cell), the greedy walks on territories
 made mostly of small cells and one-cell corridors.
@@ -27,6 +32,7 @@ from coverage_envs.metrics import path_timing
 from planners.distances import astar
 from planners.fine_walks import greedy_walk, tree_walk
 from planners.uf_compensation import shorten_returns, territory_walk
+from planners.walk_search import lookahead_walk, two_opt
 
 #: The cheap core of the portfolio, used while divisions are compared.
 BASE_WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading")
@@ -35,7 +41,10 @@ WALKS = (
     "stc-uf",
     *(f"greedy-{rule}{suffix}" for rule in ("warnsdorff", "heading") for suffix in ("", "-1", "-2", "-3")),
     "tree-dfs",
+    "lookahead",
 )
+#: Candidate reversals :func:`planners.walk_search.two_opt` may examine per cell of the walk.
+TWO_OPT_WORK_PER_CELL = 40
 
 
 @dataclass(frozen=True)
@@ -78,6 +87,10 @@ def candidate_walk(
         rule, _, rotation = kind.removeprefix("greedy-").partition("-")
         path = greedy_walk(territory, start, rule=rule, priority=int(rotation or 0))
         return path + return_leg(path, territory) if return_to_start else path
+    if kind.startswith("lookahead"):
+        _, _, rotation = kind.partition("-")
+        path = shorten_returns(lookahead_walk(territory, start, priority=int(rotation or 0)), territory)
+        return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":
         path = shorten_returns(tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
@@ -116,3 +129,14 @@ def best_walk(
             best = ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
     assert best is not None
     return ScoredWalk([(r + r0, c + c0) for r, c in best.path], best.time, best.moves, best.turns, best.kind)
+
+
+def improve_walk(walk: ScoredWalk, *, return_to_start: bool = False, t_s: float = 1.0, t_t: float = 1.5) -> ScoredWalk:
+    """``walk`` after :func:`planners.walk_search.two_opt` (kept only when it is faster)."""
+    path = two_opt(walk.path, keep_end=return_to_start, budget=TWO_OPT_WORK_PER_CELL * len(walk.path))
+    if path == walk.path:
+        return walk
+    timing = path_timing(path, t_s, t_t)
+    if timing.time < walk.time - 1e-9:
+        return ScoredWalk(path, timing.time, timing.moves, timing.turns, walk.kind)
+    return walk

@@ -1,0 +1,46 @@
+"""Property tests of the turn-aware walks of :mod:`planners.walk_search`."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+from test_planner_refine import SETTINGS, check_walk, territories
+
+from coverage_envs.metrics import path_timing
+from planners.fine_walks import greedy_walk
+from planners.portfolio import ScoredWalk, improve_walk
+from planners.walk_search import lookahead_walk, two_opt
+
+
+@SETTINGS
+@given(territories(), st.integers(0, 3))
+def test_lookahead_walk_covers_its_territory_deterministically(
+    case: tuple[np.ndarray, tuple[int, int]], priority: int
+) -> None:
+    territory, start = case
+    path = lookahead_walk(territory, start, priority)
+    check_walk(path, territory, start)
+    assert len(path) == 1 or path[-1] not in path[:-1]
+    assert lookahead_walk(territory, start, priority) == path
+
+
+@SETTINGS
+@given(territories(), st.sampled_from(["warnsdorff", "heading"]), st.booleans())
+def test_two_opt_keeps_cells_and_moves_and_never_adds_turns(
+    case: tuple[np.ndarray, tuple[int, int]], rule: str, keep_end: bool
+) -> None:
+    territory, start = case
+    path = greedy_walk(territory, start, rule)
+    better = two_opt(path, keep_end=keep_end)
+    check_walk(better, territory, start)
+    assert len(better) == len(path)
+    if keep_end:
+        assert better[-1] == path[-1]
+    before, after = path_timing(path), path_timing(better)
+    assert after.moves == before.moves and after.turns <= before.turns
+    assert two_opt(path, keep_end=keep_end) == better
+    timing = path_timing(path)
+    walk = ScoredWalk(path, timing.time, timing.moves, timing.turns, rule)
+    improved = improve_walk(walk, return_to_start=keep_end)
+    assert improved.time <= walk.time and improved.time == path_timing(improved.path).time
