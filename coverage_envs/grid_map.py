@@ -124,7 +124,7 @@ class GridMap:
         for robot, start in enumerate(starts):
             try:
                 row, col = (int(v) for v in start)
-                if len(start) != 2 or any(int(v) != v for v in start):
+                if len(start) != 2 or any(isinstance(v, (bool, np.bool_)) or int(v) != v for v in start):
                     raise ValueError
             except (TypeError, ValueError):
                 raise ValueError(f"robot {robot}: start {start!r} is not a (row, col) pair of integers") from None
