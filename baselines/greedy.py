@@ -4,8 +4,9 @@ A classic reactive coverage strategy (nearest-frontier exploration, Yamauchi 199
 coverage): a robot next to an uncovered cell steps onto it (keeping its heading when it can,
 else in the UF priority order up, left, down, right); otherwise it walks a shortest path to the
 nearest uncovered cell that no other robot is heading for, recomputed when that target gets
-covered or the robot is pushed off its path. A robot blocked for two steps in a row takes a
-random allowed move, which breaks face-to-face deadlocks in corridors.
+covered or the robot is pushed off its path. A robot whose next cell is held by another robot
+waits instead of bumping into it; one that has not moved for two steps in a row takes a random
+move into a free, unoccupied cell, which breaks face-to-face deadlocks in corridors.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 from scipy.sparse import csgraph
 
 from baselines.policy import EnvView, ScriptedPolicy
-from coverage_envs.actions import ACTION_DELTAS, Action
+from coverage_envs.actions import ACTION_DELTAS
 from coverage_envs.grid_graph import grid_graph
 
 
@@ -37,7 +38,7 @@ class GreedyPolicy(ScriptedPolicy):
         self._heading = np.zeros(n, dtype=np.int64)
         self._last_positions = view.positions.copy()
         self._last_actions = np.zeros(n, dtype=np.int64)
-        self._blocked = np.zeros(n, dtype=np.int64)
+        self._stalled = np.zeros(n, dtype=np.int64)
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         grid = view.grid_map
@@ -46,8 +47,7 @@ class GreedyPolicy(ScriptedPolicy):
         uncovered = self._reachable & ~view.covered
         masks = view.action_masks().astype(bool)
         moved = (positions != self._last_positions).any(axis=1)
-        tried = self._last_actions != int(Action.STAY)
-        self._blocked = np.where(tried & ~moved, self._blocked + 1, 0)
+        self._stalled = np.where(moved, 0, self._stalled + 1)
         step_dirs = self._last_actions.copy()
         self._heading = np.where(moved, step_dirs, self._heading)
 
@@ -56,12 +56,22 @@ class GreedyPolicy(ScriptedPolicy):
             self._remember(positions, actions)
             return actions
         claimed: set[int] = set()
+        # Cells held now or already chosen as a target this step: moving there would be blocked.
+        occupied = set((positions[:, 0] * cols + positions[:, 1]).tolist())
         for robot in range(view.n_robots):
             r, c = (int(v) for v in positions[robot])
-            if self._blocked[robot] >= 2:
-                options = np.flatnonzero(masks[robot, 1:]) + 1
-                if options.size:
+            if self._stalled[robot] >= 2:
+                options = [
+                    a
+                    for a in (1, 2, 3, 4)
+                    if masks[robot, a]
+                    and (r + int(ACTION_DELTAS[a, 0])) * cols + c + int(ACTION_DELTAS[a, 1]) not in occupied
+                ]
+                if options:
                     actions[robot] = int(self.rng.choice(options))
+                    occupied.add(
+                        (r + int(ACTION_DELTAS[actions[robot], 0])) * cols + c + int(ACTION_DELTAS[actions[robot], 1])
+                    )
                     self._route[robot] = []
                 continue
             # Adjacent uncovered cell: prefer the current heading, then UF priority order.
@@ -70,9 +80,10 @@ class GreedyPolicy(ScriptedPolicy):
             step = None
             for a in order:
                 nr, nc = r + int(ACTION_DELTAS[a, 0]), c + int(ACTION_DELTAS[a, 1])
-                if masks[robot, a] and uncovered[nr, nc] and nr * cols + nc not in claimed:
+                if masks[robot, a] and uncovered[nr, nc] and nr * cols + nc not in claimed | occupied:
                     step = a
                     claimed.add(nr * cols + nc)
+                    occupied.add(nr * cols + nc)
                     break
             if step is not None:
                 actions[robot] = step
@@ -88,6 +99,9 @@ class GreedyPolicy(ScriptedPolicy):
             if len(route) >= 2:
                 claimed.add(route[-1])
                 nxt = route[1]
+                if nxt in occupied:  # wait for the robot ahead rather than bump into it
+                    continue
+                occupied.add(nxt)
                 d_row, d_col = nxt // cols - r, nxt % cols - c
                 actions[robot] = 1 + [(-1, 0), (0, -1), (1, 0), (0, 1)].index((d_row, d_col))
                 self._route[robot] = route[1:]
