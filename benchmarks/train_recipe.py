@@ -62,17 +62,19 @@ def summary_figure(scores: dict[str, dict[str, float]], path: Path, title: str) 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = list(scores)
-    fig, (ax_cov, ax_time) = plt.subplots(1, 2, figsize=(10, 3.6))
-    ax_cov.bar(names, [100 * scores[n]["coverage"] for n in names], color="tab:blue")
-    ax_cov.axhline(95, color="grey", linestyle="--", linewidth=1)
-    ax_cov.set_ylim(0, 102)
-    ax_cov.set_ylabel("coverage within the time limit (%)")
-    ax_time.bar(names, [scores[n]["makespan"] for n in names], color="tab:orange")
-    ax_time.set_ylabel("makespan (mean)")
+    names = list(scores)[::-1]  # first policy on top
+    fig, (ax_cov, ax_time) = plt.subplots(1, 2, figsize=(11, 0.5 * len(names) + 1.6), sharey=True)
+    ax_cov.barh(names, [100 * scores[n]["coverage"] for n in names], color="tab:blue")
+    ax_cov.axvline(95, color="grey", linestyle="--", linewidth=1)
+    ax_cov.set_xlim(0, 102)
+    ax_cov.set_xlabel("coverage within the time limit (%, mean)")
+    ax_time.barh(names, [scores[n]["makespan"] for n in names], color="tab:orange")
+    ax_time.set_xlabel("makespan (mean; truncated episodes count their clock)")
     for ax in (ax_cov, ax_time):
-        ax.tick_params(axis="x", rotation=15)
-        ax.grid(axis="y", alpha=0.3)
+        ax.grid(axis="x", alpha=0.3)
+    for y, n in enumerate(names):
+        ax_time.text(scores[n]["makespan"], y, f" {scores[n]['makespan']:.0f}", va="center", fontsize=8)
+        ax_cov.text(100 * scores[n]["coverage"], y, f" {100 * scores[n]['coverage']:.1f}", va="center", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -92,7 +94,12 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, default=10_000_000, help="PPO cap (the budget stops it first)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ablation", choices=("none", "scratch", "nomask"), default="none")
+    parser.add_argument("--replot", action="store_true", help="only redraw OUT/recipe.png from OUT/recipe.json")
     args = parser.parse_args()
+    if args.replot:
+        record = json.loads((args.out / "recipe.json").read_text())
+        summary_figure(record["scores"], args.out / "recipe.png", "random-16-16-10, 2 robots, 50 held-out seeds")
+        return
     torch.set_num_threads(1)
     out: Path = args.out
     config = recipe_config(out, args.arch, mask=args.ablation != "nomask", seed=args.seed)

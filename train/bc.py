@@ -349,7 +349,8 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
     final = final_evaluation(model, replace(ppo, references=()) if finetuning else ppo, name="bc")
     last = history[-1] if history else {"accuracy": math.nan}
     extra_lines = [
-        f"- behaviour cloning of the {config.teacher} teacher: {data.episodes} episodes, {len(data):,} robot-steps, "
+        f"- behaviour cloning of the {config.teacher} teacher: {data.episodes} episodes (teacher and DAgger), "
+        f"{len(data):,} robot-steps, "
         f"{config.epochs} epochs, {config.dagger_rounds} DAgger rounds; "
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %; {seconds / 60:.1f} min",
     ]
