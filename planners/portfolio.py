@@ -12,7 +12,10 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
 * ``"tree-dfs"``: depth-first tour of the breadth-first tree, deepest branch last (optimal on
   one-cell corridors), returns shortened;
 * ``"lookahead"``: the turn-aware greedy walk of
-  :mod:`planners.walk_search` (turn cost, Warnsdorff degree and isolated cells left behind).
+  :mod:`planners.walk_search` (turn cost, Warnsdorff degree and isolated cells left behind);
+* ``"segment"``: the segment tour of :mod:`planners.segment_tour` (every maximal run along
+  the axis with fewer runs swept in one piece, runs ordered by greedy-edge joins, 2-opt and
+  Or-opt; best on territories cut by scattered single-cell obstacles).
 
 The planner's final walks are then improved by :func:`improve_walk` (sub-walk reversals of
 :func:`planners.walk_search.two_opt` that save turns; same cells, same moves).
@@ -31,6 +34,7 @@ from coverage_envs.grid_map import Cell
 from coverage_envs.metrics import path_timing
 from planners.distances import astar
 from planners.fine_walks import greedy_walk, tree_walk
+from planners.segment_tour import run_count, segment_order_tour
 from planners.uf_compensation import shorten_returns, territory_walk
 from planners.walk_search import lookahead_walk, two_opt
 
@@ -42,7 +46,10 @@ WALKS = (
     *(f"greedy-{rule}{suffix}" for rule in ("warnsdorff", "heading") for suffix in ("", "-1", "-2", "-3")),
     "tree-dfs",
     "lookahead",
+    "segment",
 )
+#: Candidate moves :func:`planners.segment_tour.segment_order_tour` may examine per cell.
+SEGMENT_WORK_PER_CELL = 20
 #: Candidate reversals :func:`planners.walk_search.two_opt` may examine per cell of the walk.
 TWO_OPT_WORK_PER_CELL = 40
 
@@ -90,6 +97,11 @@ def candidate_walk(
     if kind.startswith("lookahead"):
         _, _, rotation = kind.partition("-")
         path = shorten_returns(lookahead_walk(territory, start, priority=int(rotation or 0)), territory)
+        return path + return_leg(path, territory) if return_to_start else path
+    if kind == "segment":
+        axis = 1 if run_count(territory, 1) <= run_count(territory, 0) else 0
+        budget = SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory))
+        path = shorten_returns(segment_order_tour(territory, start, axis=axis, budget=budget), territory)
         return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":
         path = shorten_returns(tree_walk(territory, start), territory)

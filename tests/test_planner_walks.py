@@ -9,7 +9,8 @@ from test_planner_refine import SETTINGS, check_walk, territories
 
 from coverage_envs.metrics import path_timing
 from planners.fine_walks import greedy_walk
-from planners.portfolio import ScoredWalk, improve_walk
+from planners.portfolio import ScoredWalk, candidate_walk, improve_walk
+from planners.segment_tour import segment_order_tour
 from planners.walk_search import lookahead_walk, two_opt
 
 
@@ -44,3 +45,26 @@ def test_two_opt_keeps_cells_and_moves_and_never_adds_turns(
     walk = ScoredWalk(path, timing.time, timing.moves, timing.turns, rule)
     improved = improve_walk(walk, return_to_start=keep_end)
     assert improved.time <= walk.time and improved.time == path_timing(improved.path).time
+
+
+@SETTINGS
+@given(territories(), st.sampled_from([0, 1]), st.integers(0, 3000))
+def test_segment_order_tour_covers_its_territory_deterministically(
+    case: tuple[np.ndarray, tuple[int, int]], axis: int, budget: int
+) -> None:
+    territory, start = case
+    path = segment_order_tour(territory, start, axis=axis, budget=budget)
+    check_walk(path, territory, start)
+    assert segment_order_tour(territory, start, axis=axis, budget=budget) == path
+
+
+@SETTINGS
+@given(territories(), st.just("segment"), st.booleans())
+def test_segment_candidates_in_the_portfolio(
+    case: tuple[np.ndarray, tuple[int, int]], kind: str, return_to_start: bool
+) -> None:
+    territory, start = case
+    path = candidate_walk(territory, start, kind, np.random.default_rng(0), return_to_start=return_to_start)
+    check_walk(path, territory, start)
+    if return_to_start:
+        assert path[-1] == start
