@@ -2,14 +2,15 @@
 
 The territory is cut into maximal runs along rows (or columns; the start is a run of its own,
 first). Runs are ordered into one tour over their end cells: greedy-edge construction (the
-cheapest joins between run ends at most ``radius`` steps apart that keep every run end joined
-at most once and close no cycle), the resulting chains linked nearest free end first
-(breadth-first inside the territory), then 2-opt (reverse a stretch of runs) and Or-opt (move
-one run, either way round) over the order. Join costs are estimates: breadth-first steps
-plus the turns of the better L-shaped way, given the sweep directions of both runs.
-Consecutive runs are joined by straight-first shortest paths inside the territory; the local
-search is bounded by work units (``budget``), so the walk is deterministic. Isolated cells
-are runs of length one.
+cheapest joins between run ends at most :data:`RADIUS` steps apart that keep every run end
+joined at most once and close no cycle; then the free chain ends, looking three times as far
+each round), any chains left linked nearest free end first (breadth-first inside the
+territory), then 2-opt (reverse a stretch of runs) and Or-opt (move one run, either way round)
+over the order. Join costs are estimates: breadth-first steps plus the turns of the better
+L-shaped way, given the sweep directions of both runs. Consecutive runs are joined by that
+L-shaped way when it stays inside the territory, else by a shortest way that keeps its heading
+where it can; the search is bounded by work units (``budget``), so the walk is deterministic.
+Isolated cells are runs of length one.
 """
 
 from __future__ import annotations
