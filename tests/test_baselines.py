@@ -245,3 +245,14 @@ def test_plan_json_agrees_with_env(tmp_path):
     metrics = play(ExpertPolicy(), env, seed=0)
     assert plan["metrics"]["makespan"] == metrics["makespan"]
     assert plan["metrics"]["coverage_rate"] == metrics["coverage_rate"] == 1.0
+
+
+def test_expert_is_not_truncated_when_boxed_in_robots_leave_one_robot_most_of_the_map():
+    """Regression (hypothesis): two robots start in a dead end, the third owns 65 tree-shaped
+    cells and needs 94 steps; the default max_cycles must let a complete plan finish."""
+    grid = generator_from_spec("maze-11-15-1")(np.random.default_rng(5839))
+    env = parallel_env(map=grid, n_robots=3, starts="random")
+    policy = ExpertPolicy()
+    metrics = play(policy, env, seed=5839)
+    assert metrics["coverage_rate"] == 1.0
+    assert metrics["makespan"] == policy.plan.metrics["makespan"]
