@@ -79,7 +79,8 @@ Version History:
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from itertools import repeat
 from typing import Any, ClassVar
 
 import numpy as np
@@ -222,37 +223,29 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         masks = core.action_masks()
-        if self._team_reward:
+        covers: Iterable[float]
+        spents: Iterable[float]
+        bumps: Iterable[float]
+        if self._team_reward:  # every agent gets the team's terms
             rewards = dict(zip(agents, result.rewards.tolist()))
-            cover, spent, bumps, done = result.team_components.tolist()
-            infos = {
-                agent: {
-                    "action_mask": mask,
-                    "reward_components": {
-                        "coverage_reward": cover,
-                        "time_reward": spent,
-                        "collision_reward": bumps,
-                        "completion_reward": done,
-                    },
-                }
-                for agent, mask in zip(agents, masks)
-            }
+            cover, spent, bump, done = result.team_components.tolist()
+            covers, spents, bumps = repeat(cover), repeat(spent), repeat(bump)
         else:
             done = float(terminated)
             reward_list, covers, spents, bumps = result.per_robot_terms()
             rewards = dict(zip(agents, reward_list))
-            infos = {
-                agent: {
-                    "action_mask": mask,
-                    "reward_components": {
-                        "coverage_reward": cover,
-                        "time_reward": spent,
-                        "collision_reward": bump,
-                        "completion_reward": done,
-                    },
-                }
-                for agent, mask, cover, spent, bump in zip(agents, masks, covers, spents, bumps)
+        infos = {
+            agent: {
+                "action_mask": mask,
+                "reward_components": {
+                    "coverage_reward": cover,
+                    "time_reward": spent,
+                    "collision_reward": bump,
+                    "completion_reward": done,
+                },
             }
+            for agent, mask, cover, spent, bump in zip(agents, masks, covers, spents, bumps)
+        }
         if result.terminated or result.truncated:
             self._add_final_info(infos, result.truncated)
             self.agents = []
