@@ -15,7 +15,11 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
   :mod:`planners.walk_search` (turn cost, Warnsdorff degree and isolated cells left behind);
 * ``"segment"``: the segment tour of :mod:`planners.segment_tour` (every maximal run along
   the axis with fewer runs swept in one piece, runs ordered by greedy-edge joins, 2-opt and
-  Or-opt; best on territories cut by scattered single-cell obstacles).
+  Or-opt; best on territories cut by scattered single-cell obstacles);
+* ``"corridor"``: the route-inspection tour of :mod:`planners.corridor_tour` (one-cell
+  corridors as edges, odd junctions paired by a greedy matching, Euler path from the start;
+  run only on territories with at least :data:`CORRIDOR_MIN_SHARE` corridor cells, else the
+  tree walk stands in).
 
 The planner's final walks are then improved by :func:`improve_walk` (sub-walk reversals of
 :func:`planners.walk_search.two_opt` that save turns; same cells, same moves).
@@ -32,6 +36,7 @@ import numpy as np
 
 from coverage_envs.grid_map import Cell
 from coverage_envs.metrics import path_timing
+from planners.corridor_tour import corridor_share, corridor_tour
 from planners.distances import astar
 from planners.fine_walks import greedy_walk, tree_walk
 from planners.segment_tour import run_count, segment_order_tour
@@ -47,9 +52,12 @@ WALKS = (
     "tree-dfs",
     "lookahead",
     "segment",
+    "corridor",
 )
 #: Candidate moves :func:`planners.segment_tour.segment_order_tour` may examine per cell.
 SEGMENT_WORK_PER_CELL = 20
+#: Share of corridor cells (two territory neighbours) below which the corridor tour is skipped.
+CORRIDOR_MIN_SHARE = 0.03
 #: Candidate reversals :func:`planners.walk_search.two_opt` may examine per cell of the walk.
 TWO_OPT_WORK_PER_CELL = 40
 
@@ -102,6 +110,10 @@ def candidate_walk(
         axis = 1 if run_count(territory, 1) <= run_count(territory, 0) else 0
         budget = SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory))
         path = shorten_returns(segment_order_tour(territory, start, axis=axis, budget=budget), territory)
+        return path + return_leg(path, territory) if return_to_start else path
+    if kind == "corridor":
+        tour = corridor_tour(territory, start) if corridor_share(territory) >= CORRIDOR_MIN_SHARE else None
+        path = shorten_returns(tour if tour is not None else tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":
         path = shorten_returns(tree_walk(territory, start), territory)

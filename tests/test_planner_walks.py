@@ -68,3 +68,18 @@ def test_segment_candidates_in_the_portfolio(
     check_walk(path, territory, start)
     if return_to_start:
         assert path[-1] == start
+
+
+@SETTINGS
+@given(territories())
+def test_corridor_tour_covers_its_territory_deterministically(case: tuple[np.ndarray, tuple[int, int]]) -> None:
+    from planners.corridor_tour import corridor_tour
+
+    territory, start = case
+    path = corridor_tour(territory, start)
+    assert path is not None
+    check_walk(path, territory, start)
+    assert corridor_tour(territory, start) == path
+    assert len(path) == 1 or path[-1] not in path[:-1]
+    walk = candidate_walk(territory, start, "corridor", np.random.default_rng(0))
+    check_walk(walk, territory, start)
