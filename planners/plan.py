@@ -47,6 +47,7 @@ import numpy as np
 
 from coverage_envs.grid_map import Cell, GridMap
 from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_lower_bound, path_timing
+from planners.corridor_tour import corridor_share
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
 from planners.mega_grid import MegaGrid, to_fine
@@ -95,6 +96,8 @@ SMALL_CELL_COST = 2.0
 LOOP_CELL_COST = 1.0
 # Refinement budgets stop growing with the map beyond this many cells (planning-time target).
 REFINE_CELLS_CAP = 12_000
+# Corridor-cell share from which a territory's base portfolio includes the corridor tour.
+CORRIDOR_BASE_SHARE = 0.2
 # Territories up to this size get the whole portfolio in the final polish.
 POLISH_CELLS = 4_000
 # The fine-grid growth division is tried when DARP divides less than this share of the cells.
@@ -595,11 +598,14 @@ def _walk(
     return_to_start: bool,
     t_s: float,
     t_t: float,
-    kinds: tuple[str, ...] = BASE_WALKS,
+    kinds: tuple[str, ...] | None = None,
 ) -> ScoredWalk:
     """Step 6: one robot's walk inside its territory (the fastest of ``kinds``, if the
     portfolio is enabled)."""
     if options["portfolio"] and options["compensation"] == "uf":
+        if kinds is None:
+            # Territories made largely of one-cell corridors also get the corridor tour.
+            kinds = BASE_WALKS + (("corridor",) if corridor_share(territory) >= CORRIDOR_BASE_SHARE else ())
         return best_walk(
             territory, start, rng, kinds=kinds, tree=options["tree"], return_to_start=return_to_start, t_s=t_s, t_t=t_t
         )
