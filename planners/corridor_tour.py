@@ -23,6 +23,7 @@ on territories made mostly of corridors (:func:`corridor_share`).
 from __future__ import annotations
 
 import numpy as np
+from scipy.cluster.hierarchy import DisjointSet
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -94,23 +95,15 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
             seen_first.add((cur, prev))
             chains.append((node_id[u], node_id[cur], cells))
     n = len(nodes)
-    parent = list(range(n))
-
-    def find(x: int) -> int:
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
+    joined = DisjointSet(range(n))
     used: list[int] = []
     for e, (u, v, cells) in enumerate(chains):
         if len(cells) > 2:
             used.append(e)
-            parent[find(u)] = find(v)
+            joined.merge(u, v)
     for e, (u, v, cells) in enumerate(chains):
-        if len(cells) == 2 and find(u) != find(v):
+        if len(cells) == 2 and joined.merge(u, v):
             used.append(e)
-            parent[find(u)] = find(v)
     odd = np.zeros(n, dtype=bool)
     for e in used:
         u, v, _ = chains[e]

@@ -19,6 +19,7 @@ import itertools
 from collections import deque
 
 import numpy as np
+from scipy.cluster.hierarchy import DisjointSet
 
 from coverage_envs.grid_map import Cell
 
@@ -210,14 +211,7 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
     partner: dict[tuple[int, int], tuple[int, int, int]] = {}
     if ends[0][0] == ends[0][1]:
         partner[(0, 0)] = (-1, -1, 0)  # the start is entered by nothing
-    root = list(range(n))
-
-    def find(s: int) -> int:
-        while root[s] != s:
-            root[s] = root[root[s]]
-            s = root[s]
-        return s
-
+    chains = DisjointSet(range(n))
     work = len(edges)
     far: dict[tuple[int, int], int] = {}
     reach = radius
@@ -225,10 +219,8 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
         for _, s, e, t, f, d in edges:
             if (s, e) in partner or (t, f) in partner:
                 continue
-            rs, rt = find(s), find(t)
-            if rs == rt:
+            if not chains.merge(s, t):  # s and t already end one chain: no cycles
                 continue
-            root[rs] = rt
             partner[(s, e)] = (t, f, d)
             partner[(t, f)] = (s, e, d)
         # Chains left: join their free ends, looking three times as far each round.
