@@ -15,7 +15,7 @@ from coverage_envs.env_config import EnvConfig
 from coverage_envs.grid_map import GridMap
 from coverage_envs.map_generators import generator_from_spec, paper_map
 from coverage_envs.map_io import MapFormatError, bundled_map_names, load_map, save_map
-from coverage_envs.metrics import compute_metrics, makespan_lower_bound, path_timing
+from coverage_envs.metrics import compute_metrics, makespan_lower_bound, path_timing, rank_cover_size, turn_lower_bound
 from coverage_envs.starts import resolve_starts
 
 __version__ = "0.1.0"
@@ -53,6 +53,8 @@ __all__ = [
     "makespan_lower_bound",
     "paper_map",
     "path_timing",
+    "rank_cover_size",
     "resolve_starts",
     "save_map",
+    "turn_lower_bound",
 ]

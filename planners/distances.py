@@ -51,9 +51,7 @@ def grid_graph(free: np.ndarray) -> csr_matrix:
     return graph.tocsr()
 
 
-def geodesic_distance_maps(
-    free: np.ndarray, sources: Sequence[Cell], graph: csr_matrix | None = None
-) -> np.ndarray:
+def geodesic_distance_maps(free: np.ndarray, sources: Sequence[Cell], graph: csr_matrix | None = None) -> np.ndarray:
     """Shortest 4-neighbour path length from each source to every cell.
 
     Args:
@@ -71,7 +69,9 @@ def geodesic_distance_maps(
         return np.zeros((0, rows, cols))
     graph = grid_graph(free) if graph is None else graph
     indices = [int(r) * cols + int(c) for r, c in sources]
-    dist = dijkstra(graph, directed=False, indices=indices, unweighted=True)
+    # The grid graph is symmetric, so the directed search is the undirected one without
+    # scipy's per-call transpose.
+    dist = dijkstra(graph, directed=True, indices=indices, unweighted=True)
     return np.asarray(dist).reshape(len(sources), rows, cols)
 
 
@@ -91,7 +91,7 @@ def distance_to_set(
         return np.full((rows, cols), np.inf), np.full((rows, cols), -1, dtype=np.int64)
     graph = grid_graph(free) if graph is None else graph
     dist, _, source = dijkstra(
-        graph, directed=False, indices=targets, unweighted=True, min_only=True, return_predecessors=True
+        graph, directed=True, indices=targets, unweighted=True, min_only=True, return_predecessors=True
     )
     return np.asarray(dist).reshape(rows, cols), np.asarray(source, dtype=np.int64).reshape(rows, cols)
 

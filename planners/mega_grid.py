@@ -38,6 +38,13 @@ def full_mega_cells(territory: np.ndarray) -> np.ndarray:
     return mega_free_mask(territory)
 
 
+def partial_mega_cells(territory: np.ndarray, min_cells: int = 3) -> np.ndarray:
+    """Mega cells with at least ``min_cells`` of their four sub-cells in the fine mask ``territory``."""
+    padded = pad_even(np.asarray(territory, dtype=bool), False).astype(np.int8)
+    count = padded[0::2, 0::2] + padded[0::2, 1::2] + padded[1::2, 0::2] + padded[1::2, 1::2]
+    return count >= min_cells
+
+
 @dataclass(frozen=True)
 class MegaGrid:
     """Mega-cell view of a fine free mask.

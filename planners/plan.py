@@ -46,7 +46,14 @@ from typing import Any
 import numpy as np
 
 from coverage_envs.grid_map import Cell, GridMap
-from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_lower_bound, path_timing
+from coverage_envs.metrics import (
+    T_STRAIGHT,
+    T_TURN,
+    compute_metrics,
+    makespan_lower_bound,
+    path_timing,
+    turn_lower_bound,
+)
 from planners.corridor_tour import corridor_share
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
@@ -160,7 +167,9 @@ class Plan:
             ``-1`` for obstacles and unreachable cells.
         small_cells: ``(rows, cols)`` bool: reachable free cells in no free mega cell.
         metrics: :func:`coverage_envs.metrics.compute_metrics` of the paths, plus
-            ``lower_bound`` and ``optimality_gap`` (makespan / lower bound).
+            ``lower_bound`` and ``optimality_gap`` (makespan / lower bound), and the tighter
+            ``turn_lower_bound`` (:func:`coverage_envs.metrics.turn_lower_bound`, which also
+            counts the turns no coverage avoids) with ``turn_gap``.
         diagnostics: Division and planning details (see :func:`plan`).
         planning_time: Wall-clock seconds spent in :func:`plan`.
         options: The resolved options.
@@ -411,6 +420,9 @@ def plan(
     metrics["lower_bound"] = lower
     span = max(r.time for r in robots)
     metrics["optimality_gap"] = span / lower if lower > 0 else (1.0 if span == 0 else math.inf)
+    turn_lower = turn_lower_bound(reachable, n, t_s, t_t)
+    metrics["turn_lower_bound"] = turn_lower
+    metrics["turn_gap"] = span / turn_lower if turn_lower > 0 else (1.0 if span == 0 else math.inf)
     shares = np.bincount(labels[labels >= 0], minlength=n)[:n]
     diagnostics = {
         "converged": result.converged,

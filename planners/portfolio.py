@@ -7,6 +7,9 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
 
 * ``"stc-uf"``: STC cycles plus UF spikes, return legs shortened (the paper's walk; with a
   turn-aware tree both comb orientations are tried);
+* ``"stc-full"``: the same with mega cells of three territory sub-cells in the spanning
+  trees too, their blocked sub-cell bypassed through the diagonal one (Full-STC; fewer UF
+  spikes on maps of scattered single-cell obstacles);
 * ``"greedy-warnsdorff"`` and ``"greedy-heading"``: greedy nearest-uncovered walks, each also
   with its tie-break order up, left, down, right rotated by 1-3 places (suffix ``-1`` .. ``-3``);
 * ``"tree-dfs"``: depth-first tour of the breadth-first tree, deepest branch last (optimal on
@@ -48,6 +51,7 @@ BASE_WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading")
 #: Every candidate, used for the final walks.
 WALKS = (
     "stc-uf",
+    "stc-full",
     *(f"greedy-{rule}{suffix}" for rule in ("warnsdorff", "heading") for suffix in ("", "-1", "-2", "-3")),
     "tree-dfs",
     "lookahead",
@@ -93,9 +97,17 @@ def candidate_walk(
     t_t: float = 1.5,
 ) -> list[Cell]:
     """One candidate walk (``kind`` in :data:`WALKS`) over a 4-connected territory."""
-    if kind == "stc-uf":
+    if kind in ("stc-uf", "stc-full"):
         walk = territory_walk(
-            territory, start, rng, tree=tree, compensation="uf", return_to_start=return_to_start, t_s=t_s, t_t=t_t
+            territory,
+            start,
+            rng,
+            tree=tree,
+            compensation="uf",
+            return_to_start=return_to_start,
+            t_s=t_s,
+            t_t=t_t,
+            partial=kind == "stc-full",
         )
         return shorten_returns(walk.path, territory)
     if kind.startswith("greedy-"):

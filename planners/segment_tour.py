@@ -119,14 +119,33 @@ def run_count(territory: np.ndarray, axis: int) -> int:
     return int(np.count_nonzero(t[:, :1])) + int(np.count_nonzero(t[:, 1:] & ~t[:, :-1]))
 
 
+def _run_ids(free: np.ndarray) -> tuple[np.ndarray, int]:
+    """Maximal row runs of the padded bool mask ``free``: run id per cell (-1 off the mask), count."""
+    first = free.copy()
+    first[:, 1:] &= ~free[:, :-1]
+    ids = np.cumsum(first.ravel()).reshape(free.shape) - 1
+    return np.where(free, ids, -1), int(np.count_nonzero(first))
+
+
+def _run_spans(free: np.ndarray, width: int, axis: int) -> list[tuple[int, int]]:
+    """Maximal runs of the padded mask ``free`` along ``axis`` (1: rows, 0: columns) as
+    ``(first, last)`` flat padded indices, row-major order of their first cells."""
+    ids, count = _run_ids(free if axis == 1 else free.T)
+    cells = np.flatnonzero(free.ravel())
+    run = (ids if axis == 1 else ids.T).ravel()[cells]
+    lo = np.full(count, np.iinfo(np.int64).max)
+    hi = np.full(count, -1)
+    np.minimum.at(lo, run, cells)
+    np.maximum.at(hi, run, cells)
+    order = np.argsort(lo, kind="stable")
+    return list(zip(lo[order].tolist(), hi[order].tolist(), strict=True))
+
+
 def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, budget: int = 200_000) -> list[Cell]:
     """A walk from ``start`` through every cell of the 4-connected ``territory`` (bool mask)
     that sweeps every maximal run along ``axis`` (1: rows, 0: columns) in one piece, runs in
-    the order of the module docstring; ``budget`` bounds the candidate moves examined. It
-    ends at the last cell of the last run."""
-    if axis == 0:
-        swapped = segment_order_tour(np.asarray(territory).T, (start[1], start[0]), budget=budget)
-        return [(c, r) for r, c in swapped]
+    the order of the module docstring; ``budget`` bounds the candidate moves examined. It ends at
+    the last cell of the last run."""
     turn_weight, radius, neighbours = TURN_WEIGHT, RADIUS, NEIGHBOURS
     padded = np.pad(np.asarray(territory, dtype=bool), 1)
     rows, cols = territory.shape
@@ -136,27 +155,18 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
     if not inside[s0]:
         raise ValueError(f"start {start} is not in the territory")
     offsets = (-width, -1, width, 1)
+    spans = _run_spans(padded, width, axis)
     # Runs (first cell, last cell); the start is a run of its own, first in the order.
     ends: list[tuple[int, int]] = [(s0, s0)]
-    for r in range(1, rows + 1):
-        row = padded[r]
-        c = 1
-        while c <= cols:
-            if not row[c]:
-                c += 1
-                continue
-            b = c
-            while row[b + 1]:
-                b += 1
-            lo, hi = r * width + c, r * width + b
-            if lo <= s0 <= hi:
-                if s0 > lo:
-                    ends.append((lo, s0 - 1))
-                if s0 < hi:
-                    ends.append((s0 + 1, hi))
-            else:
-                ends.append((lo, hi))
-            c = b + 1
+    for lo, hi in spans:
+        step = 1 if hi - lo < width else width
+        if lo <= s0 <= hi and (s0 - lo) % step == 0:
+            if s0 > lo:
+                ends.append((lo, s0 - step))
+            if s0 < hi:
+                ends.append((s0 + step, hi))
+        else:
+            ends.append((lo, hi))
     n = len(ends)
     at: dict[int, list[tuple[int, int]]] = {}
     for s, (lo, hi) in enumerate(ends):
@@ -171,7 +181,11 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
 
     def head(s: int, o: int) -> int:
         lo, hi = ends[s]
-        return -1 if lo == hi else (3 if o == 0 else 1)
+        if lo == hi:
+            return -1
+        if hi - lo < width:
+            return 3 if o == 0 else 1
+        return 2 if o == 0 else 0
 
     def bfs(src: int, limit: int) -> dict[int, int]:
         dist = {src: 0}
@@ -403,10 +417,11 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
         if len(walk) >= 2:
             heading = offsets.index(walk[-1] - walk[-2])
         lo, hi = ends[s]
+        step = 1 if hi - lo < width else width
         if o == 0:
-            walk.extend(range(lo + 1, hi + 1))
+            walk.extend(range(lo + step, hi + 1, step))
         else:
-            walk.extend(range(hi - 1, lo - 1, -1))
+            walk.extend(range(hi - step, lo - 1, -step))
         if hi != lo:
-            heading = 3 if o == 0 else 1
+            heading = head(s, o)
     return [(cell // width - 1, cell % width - 1) for cell in walk]

@@ -29,8 +29,8 @@ from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
 from coverage_envs.metrics import path_timing
-from planners.distances import NEIGHBOURS
-from planners.mega_grid import full_mega_cells
+from planners.distances import NEIGHBOURS, astar
+from planners.mega_grid import full_mega_cells, partial_mega_cells
 from planners.spanning_tree import spanning_tree
 from planners.stc_path import circumnavigation
 
@@ -92,6 +92,49 @@ def _unit_cycle_cropped(
     return unit_cycle(mask, local, rng, tree, t_s, t_t) + offset
 
 
+def repair_cycle(cycle: np.ndarray, territory: np.ndarray) -> np.ndarray:
+    """An STC ``cycle`` with its cells outside ``territory`` left out and each gap bridged by a
+    shortest way inside the territory (the closing gap too), so that consecutive cells are
+    4-neighbours again. ``cycle[0]`` must lie in the territory.
+
+    This is what lets a mega cell with a blocked sub-cell join a spanning tree (Full-STC,
+    Gabriely and Rimon): around a convex corner the blocked cell costs one detour step
+    through the mega cell's diagonal sub-cell instead of three UF spikes.
+    """
+    rows, cols = territory.shape
+    keep = cycle[(cycle[:, 0] < rows) & (cycle[:, 1] < cols)]
+    keep = keep[territory[keep[:, 0], keep[:, 1]]]
+    if len(keep) == len(cycle):
+        return cycle
+    out: list[np.ndarray] = []
+    nxt = np.roll(keep, -1, axis=0)
+    jumps = np.flatnonzero(np.abs(nxt - keep).sum(axis=1) > 1)
+    if len(keep) == 1:
+        return keep
+    last = 0
+    for k in jumps.tolist():
+        out.append(keep[last : k + 1])
+        a = (int(keep[k, 0]), int(keep[k, 1]))
+        b = (int(nxt[k, 0]), int(nxt[k, 1]))
+        bridge = _shortest_way(territory, a, b)
+        if bridge:
+            out.append(np.array(bridge, dtype=keep.dtype))
+        last = k + 1
+    out.append(keep[last:])
+    return np.concatenate(out)
+
+
+def _shortest_way(territory: np.ndarray, a: Cell, b: Cell) -> list[Cell]:
+    """Cells strictly between ``a`` and ``b`` on a shortest way inside ``territory``."""
+    if abs(a[0] - b[0]) == 1 and abs(a[1] - b[1]) == 1:
+        for mid in ((a[0], b[1]), (b[0], a[1])):
+            if territory[mid]:
+                return [mid]
+    way = astar(~territory, a, b)
+    assert way is not None, "the territory is not 4-connected"
+    return way[1:-1]
+
+
 def territory_walk(
     territory: np.ndarray,
     start: Cell,
@@ -102,6 +145,7 @@ def territory_walk(
     return_to_start: bool = False,
     t_s: float = 1.0,
     t_t: float = 1.5,
+    partial: bool = False,
 ) -> Walk:
     """Plan one robot's walk over its territory.
 
@@ -116,13 +160,15 @@ def territory_walk(
             newly covered cell.
         t_s: Straight move time (used to pick the cheaper turn-aware tree).
         t_t: Turn-and-move time.
+        partial: Mega cells with three sub-cells in the territory join the loop units too
+            (their blocked sub-cell is bypassed, :func:`repair_cycle`).
 
     Returns:
         A :class:`Walk`.
     """
     territory = np.asarray(territory, dtype=bool)
     rows, cols = territory.shape
-    mega = full_mega_cells(territory)
+    mega = partial_mega_cells(territory) if partial and compensation else full_mega_cells(territory)
     unit_labels, _n_units = ndimage.label(mega, structure=FOUR_CONNECTED)
     fine_units = np.repeat(np.repeat(unit_labels, 2, axis=0), 2, axis=1)[:rows, :cols] - 1
     boxes = ndimage.find_objects(unit_labels)
@@ -143,6 +189,8 @@ def territory_walk(
             stack.append([0, cell, 0, return_to])
             return
         cycle = _unit_cycle_cropped(unit_labels, boxes, unit, cell, rng, tree, t_s, t_t)
+        if partial:
+            cycle = repair_cycle(cycle, territory)
         claimed[cycle[:, 0], cycle[:, 1]] = True
         entered += 1
         stack.append([1, cycle, 0, return_to])

@@ -59,6 +59,8 @@ def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str) -> Non
         assert result.metrics[key] == value, key
     if PRESETS[method]["compensation"] == "uf":
         assert result.metrics["coverage_rate"] == 1.0
+        # A full coverage is never faster than either lower bound.
+        assert result.metrics["makespan"] >= result.metrics["turn_lower_bound"] >= result.metrics["lower_bound"]
         # The path ends at the last newly covered cell.
         for robot in result.robots:
             if len(robot.path) > 1:

@@ -83,3 +83,34 @@ def test_corridor_tour_covers_its_territory_deterministically(case: tuple[np.nda
     assert len(path) == 1 or path[-1] not in path[:-1]
     walk = candidate_walk(territory, start, "corridor", np.random.default_rng(0))
     check_walk(walk, territory, start)
+
+
+@SETTINGS
+@given(territories(), st.sampled_from(["kruskal", "turn-aware"]), st.booleans())
+def test_full_stc_walk_covers_its_territory(
+    case: tuple[np.ndarray, tuple[int, int]], tree: str, return_to_start: bool
+) -> None:
+    from planners.uf_compensation import territory_walk
+
+    territory, start = case
+    walk = territory_walk(
+        territory, start, np.random.default_rng(0), tree=tree, return_to_start=return_to_start, partial=True
+    )
+    check_walk(walk.path, territory, start)
+    if return_to_start:
+        assert walk.path[-1] == start
+    path = candidate_walk(territory, start, "stc-full", np.random.default_rng(0), return_to_start=return_to_start)
+    check_walk(path, territory, start)
+
+
+def test_repair_cycle_bypasses_a_blocked_corner_through_the_diagonal_cell() -> None:
+    from planners.uf_compensation import repair_cycle
+
+    # One mega cell with its top-right sub-cell blocked: the STC cycle TL, BL, BR, TR
+    # becomes TL, BL, BR, BL (back through the diagonal) and closes at TL.
+    territory = np.array([[True, False], [True, True]])
+    cycle = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    repaired = repair_cycle(cycle, territory)
+    assert repaired.tolist() == [[0, 0], [1, 0], [1, 1], [1, 0]]
+    closed = np.vstack([repaired, repaired[:1]])
+    assert (np.abs(np.diff(closed, axis=0)).sum(axis=1) == 1).all()
