@@ -98,26 +98,29 @@ def gaps(seeds: int) -> str:
     """Expert preset on every bundled map: makespan over the lower bound ceil(free / n) - 1."""
     lines = [
         f"`expert` preset, spread starts, mean (worst) over {seeds} seeds. Gap = makespan / "
-        "(ceil(reachable / n) - 1). Goals: <= 1.10 at ~10 % obstacles, <= 1.25 at >= 40 %.",
+        "(ceil(reachable / n) - 1). Goals: <= 1.10 at ~10 % obstacles, <= 1.25 at >= 40 %. "
+        "Turn gap = makespan / `turn_lower_bound` (which also counts the turns of the fewest "
+        "straight runs covering the map).",
         "",
-        "| map | obstacles | small cells | robots | gap mean | gap worst | Ratio | coverage | plan s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| map | obstacles | small cells | robots | gap mean | gap worst | turn gap mean | Ratio | coverage | plan s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name in bundled_map_names():
         grid = load_map(name)
         for n in (4, 8):
-            g, ratio, cov, secs = [], [], [], []
+            g, tg, ratio, cov, secs = [], [], [], [], []
             small = 0
             for seed in range(seeds):
                 result = plan(grid, spread(grid, n, seed), method="expert", seed=seed)
                 g.append(result.metrics["optimality_gap"])
+                tg.append(result.metrics["turn_gap"])
                 ratio.append(result.metrics["time_ratio"])
                 cov.append(result.metrics["coverage_rate"])
                 secs.append(result.planning_time)
                 small = int(result.small_cells.sum())
             lines.append(
                 f"| {name} | {grid.obstacle_ratio * 100:.1f}% | {small} | {n} | {np.mean(g):.3f} | {max(g):.3f} "
-                f"| {np.mean(ratio):.2f} | {min(cov) * 100:.1f}% | {np.mean(secs):.2f} |"
+                f"| {np.mean(tg):.3f} | {np.mean(ratio):.2f} | {min(cov) * 100:.1f}% | {np.mean(secs):.2f} |"
             )
     return "\n".join(lines)
 

@@ -76,6 +76,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "portfolio": False,
         "refine": 0,
         "growth": False,
+        "cover": False,
     },
     "astar-darp-uf-stc": {
         "division": "geodesic",
@@ -85,6 +86,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "portfolio": False,
         "refine": 0,
         "growth": False,
+        "cover": False,
     },
     "expert": {
         "division": "geodesic",
@@ -94,6 +96,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "portfolio": True,
         "refine": 15,
         "growth": True,
+        "cover": False,
     },
 }
 DEFAULT_METHOD = "expert"
@@ -245,6 +248,7 @@ def plan(
     portfolio: bool | None = None,
     refine: int | None = None,
     growth: bool | None = None,
+    cover: bool | None = None,
     darp_options: DarpOptions | None = None,
 ) -> Plan:
     """Plan collision-free coverage paths for robots starting at ``starts``.
@@ -273,6 +277,11 @@ def plan(
         growth: On maps where DARP divides less than half the cells, also try a division grown
             straight on the fine grid (load-balanced growth from the starts) and keep whichever
             division ends with the lower makespan.
+        cover: Finally also walk the slowest robot's territory along a minimum-turn path
+            cover (:mod:`planners.cover_tour`), then the new slowest robot's, until the slowest
+            has been tried (territories of up to 4,000 cells; with ``portfolio``). Off in
+            every preset: on the bundled maps it lowers makespans by 0-2 % for 1.2-2.6 x the
+            planning time.
         darp_options: DARP loop tuning.
 
     Returns:
@@ -295,6 +304,7 @@ def plan(
             ("portfolio", portfolio),
             ("refine", refine),
             ("growth", growth),
+            ("cover", cover),
         )
         if v is not None
     }
@@ -403,6 +413,8 @@ def plan(
                 walks[i] = full
         # Turn-saving sub-walk reversals of the final walks (same cells, same moves).
         walks = [improve_walk(w, return_to_start=return_to_start, t_s=t_s, t_t=t_t) for w in walks]
+        if options["cover"]:
+            walks = _cover_polish(labels, walks, cells, rng, options, return_to_start, t_s, t_t)
     robots = [
         RobotPlan(
             start=s,
@@ -599,6 +611,34 @@ def _refine(
             if full.time < walks[i].time - 1e-9:
                 walks[i] = full
     return labels, walks, moves_kept
+
+
+def _cover_polish(
+    labels: np.ndarray,
+    walks: list[ScoredWalk],
+    cells: list[Cell],
+    rng: np.random.Generator,
+    options: dict[str, Any],
+    return_to_start: bool,
+    t_s: float,
+    t_t: float,
+) -> list[ScoredWalk]:
+    """The slowest robot also tries the cover tour, then the new slowest, until the slowest
+    robot has tried it (only the makespan counts, so the others are left alone)."""
+    walks = list(walks)
+    tried: set[int] = set()
+    while True:
+        slowest = max(range(len(walks)), key=lambda i: (walks[i].time, -i))
+        if slowest in tried:
+            return walks
+        tried.add(slowest)
+        territory = labels == slowest
+        if int(territory.sum()) > POLISH_CELLS:
+            continue
+        walk = _walk(territory, cells[slowest], slowest, rng, options, return_to_start, t_s, t_t, kinds=("cover",))
+        walk = improve_walk(walk, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
+        if walk.time < walks[slowest].time - 1e-9:
+            walks[slowest] = walk
 
 
 def _walk(

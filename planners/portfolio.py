@@ -40,6 +40,7 @@ import numpy as np
 from coverage_envs.grid_map import Cell
 from coverage_envs.metrics import path_timing
 from planners.corridor_tour import corridor_share, corridor_tour
+from planners.cover_tour import cover_tour
 from planners.distances import astar
 from planners.fine_walks import greedy_walk, tree_walk
 from planners.segment_tour import run_count, segment_order_tour
@@ -58,6 +59,9 @@ WALKS = (
     "segment",
     "corridor",
 )
+#: Candidates run only on request (the planner's ``cover`` option): the cover tour of
+#: :mod:`planners.cover_tour` (an integer program per territory, so only for the slowest robots).
+EXTRA_WALKS = ("cover",)
 #: Candidate moves :func:`planners.segment_tour.segment_order_tour` may examine per cell.
 SEGMENT_WORK_PER_CELL = 20
 #: Share of corridor cells (two territory neighbours) below which the corridor tour is skipped.
@@ -123,6 +127,10 @@ def candidate_walk(
         budget = SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory))
         path = shorten_returns(segment_order_tour(territory, start, axis=axis, budget=budget), territory)
         return path + return_leg(path, territory) if return_to_start else path
+    if kind == "cover":
+        cover = cover_tour(territory, start, budget=SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory)))
+        path = shorten_returns(cover if cover is not None else greedy_walk(territory, start), territory)
+        return path + return_leg(path, territory) if return_to_start else path
     if kind == "corridor":
         tour = corridor_tour(territory, start) if corridor_share(territory) >= CORRIDOR_MIN_SHARE else None
         path = shorten_returns(tour if tour is not None else tree_walk(territory, start), territory)
@@ -130,7 +138,7 @@ def candidate_walk(
     if kind == "tree-dfs":
         path = shorten_returns(tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
-    raise ValueError(f"unknown walk {kind!r}; use one of {WALKS}")
+    raise ValueError(f"unknown walk {kind!r}; use one of {(*WALKS, *EXTRA_WALKS)}")
 
 
 def best_walk(

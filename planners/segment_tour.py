@@ -146,27 +146,40 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
     that sweeps every maximal run along ``axis`` (1: rows, 0: columns) in one piece, runs in
     the order of the module docstring; ``budget`` bounds the candidate moves examined. It ends at
     the last cell of the last run."""
-    turn_weight, radius, neighbours = TURN_WEIGHT, RADIUS, NEIGHBOURS
     padded = np.pad(np.asarray(territory, dtype=bool), 1)
-    rows, cols = territory.shape
-    width = cols + 2
-    inside = padded.ravel().tolist()
+    width = territory.shape[1] + 2
     s0 = (start[0] + 1) * width + start[1] + 1
-    if not inside[s0]:
+    if not padded.ravel()[s0]:
         raise ValueError(f"start {start} is not in the territory")
-    offsets = (-width, -1, width, 1)
-    spans = _run_spans(padded, width, axis)
-    # Runs (first cell, last cell); the start is a run of its own, first in the order.
-    ends: list[tuple[int, int]] = [(s0, s0)]
-    for lo, hi in spans:
+    # Runs as cell lists; the start is a run of its own, first in the order.
+    pieces: list[list[int]] = [[s0]]
+    for lo, hi in _run_spans(padded, width, axis):
         step = 1 if hi - lo < width else width
         if lo <= s0 <= hi and (s0 - lo) % step == 0:
             if s0 > lo:
-                ends.append((lo, s0 - step))
+                pieces.append(list(range(lo, s0, step)))
             if s0 < hi:
-                ends.append((s0 + step, hi))
+                pieces.append(list(range(s0 + step, hi + 1, step)))
         else:
-            ends.append((lo, hi))
+            pieces.append(list(range(lo, hi + 1, step)))
+    walk = piece_tour(padded, pieces, budget=budget)
+    return [(cell // width - 1, cell % width - 1) for cell in walk]
+
+
+def piece_tour(padded: np.ndarray, pieces: list[list[int]], *, budget: int = 200_000) -> list[int]:
+    """One walk through ``pieces`` (lists of flat indices of the padded territory mask
+    ``padded``, consecutive cells 4-neighbours, every territory cell in some piece), each
+    walked in one go either way round, ``pieces[0]`` first from its first cell; pieces are
+    ordered and joined as in the module docstring. Returns flat padded indices."""
+    turn_weight, radius, neighbours = TURN_WEIGHT, RADIUS, NEIGHBOURS
+    rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
+    width = cols + 2
+    inside = padded.ravel().tolist()
+    offsets = (-width, -1, width, 1)
+    ends: list[tuple[int, int]] = [(piece[0], piece[-1]) for piece in pieces]
+    heads: list[tuple[int, int]] = [
+        (offsets.index(p[1] - p[0]), offsets.index(p[-1] - p[-2])) if len(p) > 1 else (-1, -1) for p in pieces
+    ]
     n = len(ends)
     at: dict[int, list[tuple[int, int]]] = {}
     for s, (lo, hi) in enumerate(ends):
@@ -179,13 +192,15 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
     def exit_(s: int, o: int) -> int:
         return ends[s][1 - o]
 
-    def head(s: int, o: int) -> int:
-        lo, hi = ends[s]
-        if lo == hi:
-            return -1
-        if hi - lo < width:
-            return 3 if o == 0 else 1
-        return 2 if o == 0 else 0
+    def entry_head(s: int, o: int) -> int:
+        """Heading of the first move through piece ``s`` walked in direction ``o``."""
+        h = heads[s][o]
+        return h if o == 0 or h < 0 else (h + 2) % 4
+
+    def exit_head(s: int, o: int) -> int:
+        """Heading of the last move through piece ``s`` walked in direction ``o``."""
+        h = heads[s][1 - o]
+        return h if o == 0 or h < 0 else (h + 2) % 4
 
     def bfs(src: int, limit: int) -> dict[int, int]:
         dist = {src: 0}
@@ -210,7 +225,7 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
     cand = {x: sorted(qs, key=lambda q: (qs[q], q))[:neighbours] for x, qs in near.items()}
 
     def cost(s: int, o: int, t: int, p: int, d: int) -> float:
-        return _transition(exit_(s, o), head(s, o), entry(t, p), head(t, p), d, width, turn_weight)
+        return _transition(exit_(s, o), exit_head(s, o), entry(t, p), entry_head(t, p), d, width, turn_weight)
 
     # Greedy-edge construction: the cheapest joins of run ends that keep every run at most
     # two joins (one per end) and make no cycle, then the chains linked nearest first.
@@ -223,8 +238,7 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
                         edges.append((cost(s, 1 - e, t, f, d), s, e, t, f, d))
     edges.sort()
     partner: dict[tuple[int, int], tuple[int, int, int]] = {}
-    if ends[0][0] == ends[0][1]:
-        partner[(0, 0)] = (-1, -1, 0)  # the start is entered by nothing
+    partner[(0, 0)] = (-1, -1, 0)  # the start is entered by nothing
     chains = DisjointSet(range(n))
     work = len(edges)
     far: dict[tuple[int, int], int] = {}
@@ -408,20 +422,16 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
                 refresh()
                 work += n
                 improved = True
-    # Materialise: sweep each run, join runs by straight-first shortest paths.
-    walk = [s0]
-    heading = -1
+    # Materialise: walk each piece, join pieces by straight-first shortest paths.
+    walk = list(pieces[0])
+    heading = exit_head(0, 0)
     for s, o in order[1:]:
         y = entry(s, o)
-        walk.extend(_join(walk[-1], heading, y, head(s, o), inside, width))
+        walk.extend(_join(walk[-1], heading, y, entry_head(s, o), inside, width))
         if len(walk) >= 2:
             heading = offsets.index(walk[-1] - walk[-2])
-        lo, hi = ends[s]
-        step = 1 if hi - lo < width else width
-        if o == 0:
-            walk.extend(range(lo + step, hi + 1, step))
-        else:
-            walk.extend(range(hi - step, lo - 1, -step))
-        if hi != lo:
-            heading = head(s, o)
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+        piece = pieces[s] if o == 0 else pieces[s][::-1]
+        walk.extend(piece[1:])
+        if len(piece) > 1:
+            heading = exit_head(s, o)
+    return walk

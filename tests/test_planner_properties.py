@@ -119,3 +119,18 @@ def test_full_coverage_on_corridor_maps(name: str) -> None:
     grid = load_map(name)
     starts = resolve_starts(grid, "spread", 3, np.random.default_rng(0))
     check_plan(grid, starts, "astar-darp-uf-stc")
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps_and_starts())
+def test_cover_polish_keeps_the_plan_valid_and_never_slower(case: tuple[GridMap, list[tuple[int, int]]]) -> None:
+    grid, starts = case
+    plain = plan(grid, starts, method="expert", seed=3)
+    polished = plan(grid, starts, method="expert", seed=3, cover=True)
+    assert polished.metrics["coverage_rate"] == 1.0
+    for robot, start in zip(polished.robots, starts):
+        path = np.asarray(robot.path)
+        assert tuple(path[0]) == start
+        assert (np.abs(np.diff(path, axis=0)).sum(axis=1) == 1).all()
+    assert np.array_equal(polished.assignment, plain.assignment)
+    assert polished.metrics["makespan"] <= plain.metrics["makespan"]

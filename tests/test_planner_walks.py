@@ -114,3 +114,52 @@ def test_repair_cycle_bypasses_a_blocked_corner_through_the_diagonal_cell() -> N
     assert repaired.tolist() == [[0, 0], [1, 0], [1, 1], [1, 0]]
     closed = np.vstack([repaired, repaired[:1]])
     assert (np.abs(np.diff(closed, axis=0)).sum(axis=1) == 1).all()
+
+
+@SETTINGS
+@given(territories())
+def test_min_turn_cover_links_agree_and_the_start_is_an_end(case: tuple[np.ndarray, tuple[int, int]]) -> None:
+    from planners.cover_tour import min_turn_cover
+
+    territory, start = case
+    links = min_turn_cover(territory, start)
+    assert links is not None
+    rows, cols = territory.shape
+    assert not links[~territory].any()
+    degree = links.sum(axis=2)
+    assert (degree <= 2).all() and degree[start] <= 1
+    for r, c in np.argwhere(territory).tolist():
+        for heading, (dr, dc) in enumerate(((-1, 0), (0, -1), (1, 0), (0, 1))):
+            if links[r, c, heading]:
+                assert 0 <= r + dr < rows and 0 <= c + dc < cols and territory[r + dr, c + dc]
+                assert links[r + dr, c + dc, (heading + 2) % 4], "a link one side only"
+
+
+@SETTINGS
+@given(territories(), st.booleans())
+def test_cover_tour_covers_its_territory_deterministically(
+    case: tuple[np.ndarray, tuple[int, int]], return_to_start: bool
+) -> None:
+    from planners.cover_tour import cover_tour
+
+    territory, start = case
+    path = cover_tour(territory, start)
+    assert path is not None
+    check_walk(path, territory, start)
+    assert cover_tour(territory, start) == path
+    walk = candidate_walk(territory, start, "cover", np.random.default_rng(0), return_to_start=return_to_start)
+    check_walk(walk, territory, start)
+    if return_to_start:
+        assert walk[-1] == start
+
+
+def test_cover_tour_sweeps_an_open_rectangle_with_few_turns() -> None:
+    from planners.cover_tour import cover_tour
+
+    territory = np.ones((6, 9), dtype=bool)
+    path = cover_tour(territory, (0, 0))
+    assert path is not None
+    check_walk(path, territory, (0, 0))
+    timing = path_timing(path)
+    # A boustrophedon along the rows: 53 moves and 10 turns; the cover tour is no worse.
+    assert timing.time <= 53 + 0.5 * 10

@@ -1,0 +1,245 @@
+"""Cover tour: a minimum-turn path cover of the territory, its paths joined into one walk.
+
+A walk that visits every cell once is a Hamiltonian path, and at each cell it either goes
+straight on or turns. So the territory is first covered by vertex-disjoint paths (and cycles)
+whose number of turns and of path ends is as small as possible, an integer program solved by
+HiGHS (:func:`scipy.optimize.milp`): each cell takes one *configuration*, the pair of its
+4-neighbours it is linked to (left-right or up-down: straight; up-left, up-right, down-left,
+down-right: a turn), one neighbour (a path end) or none (a path of one cell); the links of
+neighbouring cells must agree. The start is a path end. Cost: ``turn_weight`` per turn and
+``end_weight`` per path end other than the start (an end means a way through covered cells
+later). This is the cycle-cover view of minimum-turn coverage (Arkin, Bender, Demaine, Fekete,
+Mitchell and Sethia, "Optimal covering tours with turn costs", SIAM J. Comput. 35, 2005;
+Fekete and Krupke, "Covering tours and cycle covers with turn costs", ALENEX 2019).
+
+The cycles are then merged into neighbouring paths or cycles where two of them run side by
+side (two parallel links of one 2 x 2 block swapped for the two crossing ones, cheapest in
+turns first), the cycles left are cut open, and the paths are ordered and joined by the tour
+of :func:`planners.segment_tour.piece_tour` (greedy-edge construction, 2-opt, Or-opt, joins
+by shortest ways), starting with the start's path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.cluster.hierarchy import DisjointSet
+from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components
+
+from coverage_envs.grid_map import Cell
+from planners.segment_tour import piece_tour
+
+#: Headings 0 up, 1 left, 2 down, 3 right; each configuration lists the headings it links to.
+CONFIGURATIONS: tuple[tuple[int, ...], ...] = (
+    (1, 3),
+    (0, 2),
+    (0, 1),
+    (0, 3),
+    (1, 2),
+    (2, 3),
+    (0,),
+    (1,),
+    (2,),
+    (3,),
+    (),
+)
+_TURNS = np.array([len(c) == 2 and (c[1] - c[0]) % 2 == 1 for c in CONFIGURATIONS], dtype=float)
+_ENDS = np.array([2 - len(c) for c in CONFIGURATIONS], dtype=float)
+#: Cost of a 90-degree turn (``t_t - t_s`` for the paper's times).
+TURN_WEIGHT = 0.5
+#: Cost of a path end other than the start.
+END_WEIGHT = 2.0
+#: Branch-and-bound nodes HiGHS may explore (a work bound, so the result is deterministic).
+NODE_LIMIT = 200
+
+
+def min_turn_cover(
+    territory: np.ndarray,
+    start: Cell,
+    *,
+    turn_weight: float = TURN_WEIGHT,
+    end_weight: float = END_WEIGHT,
+    node_limit: int = NODE_LIMIT,
+) -> np.ndarray | None:
+    """The links of a path cover of ``territory`` with the fewest turns and path ends.
+
+    Args:
+        territory: ``(rows, cols)`` bool mask.
+        start: A cell of the territory; it is a path end (or a path of its own).
+        turn_weight: Cost per turn.
+        end_weight: Cost per path end other than ``start``.
+        node_limit: Branch-and-bound node limit of the solver.
+
+    Returns:
+        ``(rows, cols, 4)`` bool array: for each cell, which of its four neighbours (up, left,
+        down, right) it is linked to; ``None`` if the solver found no solution.
+    """
+    territory = np.asarray(territory, dtype=bool)
+    rows, cols = territory.shape
+    padded = np.pad(territory, 1)
+    width = cols + 2
+    flat = padded.ravel()
+    cells = np.flatnonzero(flat)
+    s0 = (start[0] + 1) * width + start[1] + 1
+    if not flat[s0]:
+        raise ValueError(f"start {start} is not in the territory")
+    offsets = np.array([-width, -1, width, 1])
+    has = np.stack([flat[cells + off] for off in offsets], axis=1)  # (N, 4) neighbour inside
+    is_start = cells == s0
+    var_cell, var_cfg = [], []
+    for k, config in enumerate(CONFIGURATIONS):
+        ok = has[:, list(config)].all(axis=1) if config else np.ones(len(cells), dtype=bool)
+        if len(config) == 2:
+            ok &= ~is_start
+        idx = np.flatnonzero(ok)
+        var_cell.append(idx)
+        var_cfg.append(np.full(idx.size, k))
+    vc, vk = np.concatenate(var_cell), np.concatenate(var_cfg)
+    cost = turn_weight * _TURNS[vk] + end_weight * _ENDS[vk] - end_weight * is_start[vc]
+    # Rows: one configuration per cell; then one row per link (the right and the down link of
+    # each cell whose neighbour is inside): the two cells must agree on it.
+    n = len(cells)
+    right_id = np.cumsum(has[:, 3]) - 1 + n
+    down_id = np.cumsum(has[:, 2]) - 1 + n + int(has[:, 3].sum())
+    position = np.full(flat.size, -1)
+    position[cells] = np.arange(n)
+    entries_r, entries_c, entries_v = [vc], [np.arange(vc.size)], [np.ones(vc.size)]
+    for heading, sign in ((3, 1.0), (2, 1.0), (1, -1.0), (0, -1.0)):
+        uses = np.array([heading in CONFIGURATIONS[k] for k in range(len(CONFIGURATIONS))])[vk]
+        var = np.flatnonzero(uses)
+        owner = vc[var] if sign > 0 else position[cells[vc[var]] + offsets[heading]]
+        entries_r.append((right_id if heading in (1, 3) else down_id)[owner])
+        entries_c.append(var)
+        entries_v.append(np.full(var.size, sign))
+    n_rows = n + int(has[:, 3].sum()) + int(has[:, 2].sum())
+    matrix = csr_matrix(
+        (np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
+        shape=(n_rows, vc.size),
+    )
+    lower = np.zeros(n_rows)
+    lower[:n] = 1.0
+    result = milp(
+        cost,
+        constraints=LinearConstraint(matrix, lower, lower),
+        integrality=np.ones(vc.size),
+        bounds=Bounds(0, 1),
+        options={"node_limit": node_limit, "disp": False},
+    )
+    if result.x is None:
+        return None
+    chosen = np.flatnonzero(result.x > 0.5)
+    links = np.zeros((n, 4), dtype=bool)
+    for k, config in enumerate(CONFIGURATIONS):
+        pick = chosen[vk[chosen] == k]
+        for heading in config:
+            links[vc[pick], heading] = True
+    out = np.zeros((rows + 2, cols + 2, 4), dtype=bool)
+    out.reshape(-1, 4)[cells] = links
+    return out[1:-1, 1:-1]
+
+
+def _turns_at(adj: dict[int, set[int]], cell: int, width: int) -> int:
+    """1 if ``cell`` is linked to two neighbours at a right angle, else 0."""
+    links = adj[cell]
+    if len(links) != 2:
+        return 0
+    a, b = links
+    return 0 if (a - cell) == -(b - cell) else 1
+
+
+def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> list[Cell] | None:
+    """A walk from ``start`` through every cell of the 4-connected ``territory`` (bool mask)
+    along a minimum-turn path cover (see the module docstring), or ``None`` when the solver
+    gives no cover. ``budget`` bounds the work of the path ordering."""
+    territory = np.asarray(territory, dtype=bool)
+    cols = territory.shape[1]
+    if int(territory.sum()) == 1:
+        return [start]
+    links = min_turn_cover(territory, start)
+    if links is None:
+        return None
+    width = cols + 2
+    padded = np.pad(territory, 1)
+    offsets = (-width, -1, width, 1)
+    cells = np.flatnonzero(padded.ravel())
+    plinks = np.pad(links, ((1, 1), (1, 1), (0, 0))).reshape(-1, 4)
+    adj: dict[int, set[int]] = {int(c): {int(c) + offsets[h] for h in range(4) if plinks[c, h]} for c in cells}
+    # Components of the links.
+    src, dst = [], []
+    for c, nbs in adj.items():
+        for b in nbs:
+            src.append(c)
+            dst.append(b)
+    graph = csr_matrix((np.ones(len(src)), (src, dst)), shape=(padded.size, padded.size))
+    _, label = connected_components(graph, directed=False)
+    groups = DisjointSet(np.unique(label[cells]).tolist())
+    cyclic: dict[int, bool] = {}
+    for c in cells.tolist():
+        root = int(label[c])
+        cyclic[root] = cyclic.get(root, True) and len(adj[c]) == 2
+    # Merge cycles into their neighbours: swap two parallel links of a 2 x 2 block.
+    swaps: list[tuple[int, int, int, int, int]] = []
+    for a in cells.tolist():
+        for step, across in ((1, width), (width, 1)):
+            b, c, d = a + step, a + across, a + step + across
+            if b in adj[a] and c in adj and d in adj[c] and label[a] != label[c]:
+                before = sum(_turns_at(adj, x, width) for x in (a, b, c, d))
+                after = sum(1 for x in (a, b, c, d) if len(adj[x]) == 2 and _bent_after(adj, x, a, b, c, d))
+                swaps.append((after - before, a, b, c, d))
+    swaps.sort()
+    for _, a, b, c, d in swaps:
+        ra, rc = groups[int(label[a])], groups[int(label[c])]
+        if ra == rc or b not in adj[a] or d not in adj[c]:
+            continue
+        if not (cyclic[ra] or cyclic[rc]):
+            continue  # two paths would only trade halves
+        adj[a].discard(b)
+        adj[b].discard(a)
+        adj[c].discard(d)
+        adj[d].discard(c)
+        adj[a].add(c)
+        adj[c].add(a)
+        adj[b].add(d)
+        adj[d].add(b)
+        both = cyclic[ra] and cyclic[rc]
+        groups.merge(ra, rc)
+        cyclic[groups[ra]] = both
+    # Pieces: walk each merged group from an end (cycles cut open next to their first cell).
+    s0 = (start[0] + 1) * width + start[1] + 1
+    members: dict[int, list[int]] = {}
+    for c in cells.tolist():
+        members.setdefault(groups[int(label[c])], []).append(c)
+    pieces: list[list[int]] = []
+    for root, group in members.items():
+        if cyclic[root]:
+            a = group[0]
+            b = min(adj[a])
+            adj[a].discard(b)
+            adj[b].discard(a)
+        first = s0 if s0 in adj and root == groups[int(label[s0])] else next(c for c in group if len(adj[c]) <= 1)
+        piece = [first]
+        previous, cell = -1, first
+        while True:
+            nxt = [x for x in adj[cell] if x != previous]
+            if not nxt:
+                break
+            previous, cell = cell, nxt[0]
+            piece.append(cell)
+        assert len(piece) == len(group), "a merged group is not one path"
+        pieces.append(piece)
+    pieces.sort(key=lambda p: p[0] != s0)
+    walk = piece_tour(padded, pieces, budget=budget)
+    return [(cell // width - 1, cell % width - 1) for cell in walk]
+
+
+def _bent_after(adj: dict[int, set[int]], x: int, a: int, b: int, c: int, d: int) -> bool:
+    """Whether cell ``x`` (one of the block ``a b / c d``) turns after the swap of links
+    a-b, c-d for a-c, b-d."""
+    partner = {a: (b, c), b: (a, d), c: (d, a), d: (c, b)}
+    old, new = partner[x]
+    links = (adj[x] - {old}) | {new}
+    if len(links) != 2:
+        return False
+    p, q = links
+    return (p - x) != -(q - x)
