@@ -20,6 +20,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--return-to-start", action="store_true", help="end every path at its start")
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--no-figure", action="store_true", help="skip plan.png")
+    parser.add_argument(
+        "--certify",
+        action="store_true",
+        help="also solve the coverage relaxation: a makespan lower bound no plan can beat (certified gap)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -54,7 +59,9 @@ def run(args: argparse.Namespace) -> int:
         starts = resolve_starts(grid, parse_starts(args.starts), None, np.random.default_rng(args.seed))
     else:
         starts = resolve_starts(grid, "spread", args.robots, np.random.default_rng(args.seed))
-    result = plan(grid, starts, method=args.method, seed=args.seed, return_to_start=args.return_to_start)
+    result = plan(
+        grid, starts, method=args.method, seed=args.seed, return_to_start=args.return_to_start, certify=args.certify
+    )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     payload = result.to_dict()
@@ -65,9 +72,12 @@ def run(args: argparse.Namespace) -> int:
 
         draw_plan(grid, result, out / "plan.png")
     m = result.metrics
+    certified = (
+        f"; certified bound {m['relaxation_lower_bound']:.1f}, gap {m['relaxation_gap']:.3f}" if args.certify else ""
+    )
     print(
         f"{grid.name}: {len(starts)} robots, {args.method}: coverage {m['coverage_rate'] * 100:.1f}%, "
-        f"makespan {m['makespan']:.1f} (lower bound {m['lower_bound']:.0f}, gap {m['optimality_gap']:.3f}), "
-        f"planned in {result.planning_time:.2f} s -> {out}"
+        f"makespan {m['makespan']:.1f} (lower bound {m['lower_bound']:.0f}, gap {m['optimality_gap']:.3f}"
+        f"{certified}), planned in {result.planning_time:.2f} s -> {out}"
     )
     return 0

@@ -94,33 +94,44 @@ def table4(seeds: int) -> str:
     return "\n".join(lines)
 
 
+#: Extra :func:`planners.plan` options for the ``gaps`` table (``--cover``).
+GAPS_OPTIONS: dict[str, bool] = {}
+
+
 def gaps(seeds: int) -> str:
-    """Expert preset on every bundled map: makespan over the lower bound ceil(free / n) - 1."""
+    """Expert preset on every bundled map: makespan over the lower bounds."""
+    extra = "".join(f", {k}={v}" for k, v in GAPS_OPTIONS.items())
     lines = [
-        f"`expert` preset, spread starts, mean (worst) over {seeds} seeds. Gap = makespan / "
+        f"`expert` preset{extra}, spread starts, mean (worst) over {seeds} seeds. Gap = makespan / "
         "(ceil(reachable / n) - 1). Goals: <= 1.10 at ~10 % obstacles, <= 1.25 at >= 40 %. "
-        "Turn gap = makespan / `turn_lower_bound` (which also counts the turns of the fewest "
-        "straight runs covering the map).",
+        "Certified = `relaxation_lower_bound` (the linear relaxation of the coverage problem: no plan "
+        "of these robots has a lower makespan); bound / LB = how far above ceil(reachable / n) - 1 "
+        "every plan must be (so a gap goal below it cannot be met); certified gap = makespan / "
+        "certified bound.",
         "",
-        "| map | obstacles | small cells | robots | gap mean | gap worst | turn gap mean | Ratio | coverage | plan s |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| map | obstacles | small cells | robots | gap mean | gap worst | bound / LB | certified gap mean "
+        "| certified gap worst | Ratio | coverage | plan s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name in bundled_map_names():
         grid = load_map(name)
         for n in (4, 8):
-            g, tg, ratio, cov, secs = [], [], [], [], []
+            g, lift, cg, ratio, cov, secs = [], [], [], [], [], []
             small = 0
             for seed in range(seeds):
-                result = plan(grid, spread(grid, n, seed), method="expert", seed=seed)
-                g.append(result.metrics["optimality_gap"])
-                tg.append(result.metrics["turn_gap"])
-                ratio.append(result.metrics["time_ratio"])
-                cov.append(result.metrics["coverage_rate"])
+                result = plan(grid, spread(grid, n, seed), method="expert", seed=seed, certify=True, **GAPS_OPTIONS)
+                m = result.metrics
+                g.append(m["optimality_gap"])
+                lift.append(m["relaxation_lower_bound"] / m["lower_bound"] if m["lower_bound"] > 0 else 1.0)
+                cg.append(m["relaxation_gap"])
+                ratio.append(m["time_ratio"])
+                cov.append(m["coverage_rate"])
                 secs.append(result.planning_time)
                 small = int(result.small_cells.sum())
             lines.append(
                 f"| {name} | {grid.obstacle_ratio * 100:.1f}% | {small} | {n} | {np.mean(g):.3f} | {max(g):.3f} "
-                f"| {np.mean(tg):.3f} | {np.mean(ratio):.2f} | {min(cov) * 100:.1f}% | {np.mean(secs):.2f} |"
+                f"| {min(lift):.3f} | {np.mean(cg):.3f} | {max(cg):.3f} | {np.mean(ratio):.2f} "
+                f"| {min(cov) * 100:.1f}% | {np.mean(secs):.2f} |"
             )
     return "\n".join(lines)
 
@@ -206,7 +217,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(TABLES), help="tables to build (default all)")
     parser.add_argument("--seeds", type=int, default=5, help="start / map seeds per cell")
+    parser.add_argument("--cover", action="store_true", help="gaps table with plan(cover=True)")
     args = parser.parse_args()
+    if args.cover:
+        GAPS_OPTIONS["cover"] = True
     RESULTS.mkdir(parents=True, exist_ok=True)
     for key in args.only or list(TABLES):
         title, build = TABLES[key]

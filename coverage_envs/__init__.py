@@ -13,9 +13,10 @@ import pettingzoo
 from coverage_envs.actions import Action
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.grid_map import GridMap
+from coverage_envs.lower_bounds import rank_cover_size, relaxation_lower_bound, turn_lower_bound
 from coverage_envs.map_generators import generator_from_spec, paper_map
 from coverage_envs.map_io import MapFormatError, bundled_map_names, load_map, save_map
-from coverage_envs.metrics import compute_metrics, makespan_lower_bound, path_timing, rank_cover_size, turn_lower_bound
+from coverage_envs.metrics import compute_metrics, makespan_lower_bound, path_timing
 from coverage_envs.starts import resolve_starts
 
 __version__ = "0.1.0"
@@ -54,6 +55,7 @@ __all__ = [
     "paper_map",
     "path_timing",
     "rank_cover_size",
+    "relaxation_lower_bound",
     "resolve_starts",
     "save_map",
     "turn_lower_bound",

@@ -18,8 +18,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from coverage_envs.actions import turn_quarters
 from coverage_envs.grid_map import GridMap
@@ -162,53 +160,3 @@ def makespan_lower_bound(reachable_cells: int, n_robots: int, t_s: float = T_STR
         raise ValueError(f"n_robots must be positive, got {n_robots}")
     return float(max(0, math.ceil(reachable_cells / n_robots) - 1)) * t_s
 
-
-def rank_cover_size(cells: np.ndarray) -> int:
-    """The fewest straight *ranks* (maximal row or column runs of ``cells``) holding every cell.
-
-    Every cell lies on one row run and one column run, so the cells are the edges of a
-    bipartite graph between the row runs and the column runs, and the fewest runs covering all
-    cells are a minimum vertex cover: by Konig's theorem as many as a maximum matching
-    (Hopcroft-Karp, :func:`scipy.sparse.csgraph.maximum_bipartite_matching`).
-
-    Args:
-        cells: ``(rows, cols)`` bool mask (e.g. the reachable free cells).
-    """
-    cells = np.asarray(cells, dtype=bool)
-    if not cells.any():
-        return 0
-
-    def run_ids(mask: np.ndarray) -> tuple[np.ndarray, int]:
-        first = mask.copy()
-        first[:, 1:] &= ~mask[:, :-1]
-        return np.cumsum(first.ravel()).reshape(mask.shape) - 1, int(np.count_nonzero(first))
-
-    row_ids, n_rows = run_ids(cells)
-    col_ids_t, n_cols = run_ids(cells.T)
-    graph = csr_matrix(
-        (np.ones(int(cells.sum()), dtype=np.int8), (row_ids[cells], col_ids_t.T[cells])), shape=(n_rows, n_cols)
-    )
-    return int(np.count_nonzero(maximum_bipartite_matching(graph, perm_type="column") >= 0))
-
-
-def turn_lower_bound(cells: np.ndarray, n_robots: int, t_s: float = T_STRAIGHT, t_t: float = T_TURN) -> float:
-    """A makespan lower bound that also counts the turns no coverage can avoid.
-
-    Each robot's path splits into maximal straight stretches, each inside one row or column
-    run, so all paths together have at least ``P`` = :func:`rank_cover_size` stretches and at
-    least ``P - n`` turns; they also make at least ``N - n`` moves (``N`` cells, ``n`` starts).
-    The slowest robot takes at least the mean, and at least :func:`makespan_lower_bound`::
-
-        max(ceil(N / n) - 1) t_s, ((N - n) t_s + max(P - n, 0) (t_t - t_s)) / n)
-
-    Args:
-        cells: ``(rows, cols)`` bool mask of the cells to cover (the reachable free cells).
-        n_robots: Number of robots ``n``.
-        t_s: Straight move time.
-        t_t: Turn-and-move time.
-    """
-    n_cells = int(np.count_nonzero(cells))
-    simple = makespan_lower_bound(n_cells, n_robots, t_s)
-    ranks = rank_cover_size(cells)
-    mean = (max(n_cells - n_robots, 0) * t_s + max(ranks - n_robots, 0) * (t_t - t_s)) / n_robots
-    return max(simple, mean)

@@ -46,14 +46,8 @@ from typing import Any
 import numpy as np
 
 from coverage_envs.grid_map import Cell, GridMap
-from coverage_envs.metrics import (
-    T_STRAIGHT,
-    T_TURN,
-    compute_metrics,
-    makespan_lower_bound,
-    path_timing,
-    turn_lower_bound,
-)
+from coverage_envs.lower_bounds import relaxation_lower_bound, turn_lower_bound
+from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_lower_bound, path_timing
 from planners.corridor_tour import corridor_share
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
@@ -171,7 +165,7 @@ class Plan:
         small_cells: ``(rows, cols)`` bool: reachable free cells in no free mega cell.
         metrics: :func:`coverage_envs.metrics.compute_metrics` of the paths, plus
             ``lower_bound`` and ``optimality_gap`` (makespan / lower bound), and the tighter
-            ``turn_lower_bound`` (:func:`coverage_envs.metrics.turn_lower_bound`, which also
+            ``turn_lower_bound`` (:func:`coverage_envs.lower_bounds.turn_lower_bound`, which also
             counts the turns no coverage avoids) with ``turn_gap``.
         diagnostics: Division and planning details (see :func:`plan`).
         planning_time: Wall-clock seconds spent in :func:`plan`.
@@ -250,6 +244,7 @@ def plan(
     growth: bool | None = None,
     cover: bool | None = None,
     darp_options: DarpOptions | None = None,
+    certify: bool = False,
 ) -> Plan:
     """Plan collision-free coverage paths for robots starting at ``starts``.
 
@@ -283,6 +278,11 @@ def plan(
             every preset: on the bundled maps it lowers makespans by 0-2 % for 1.2-2.6 x the
             planning time.
         darp_options: DARP loop tuning.
+        certify: Also solve the linear relaxation of the coverage problem
+            (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, a fraction of a second
+            on 64 x 64 maps, not counted in ``planning_time``) and report its bound as
+            ``metrics["relaxation_lower_bound"]`` and ``metrics["relaxation_gap"]``: no plan
+            of these robots can have a makespan below it, so the gap is certified.
 
     Returns:
         A :class:`Plan`. Its ``diagnostics`` hold ``converged``, ``iterations``, ``fallback``,
@@ -435,6 +435,11 @@ def plan(
     turn_lower = turn_lower_bound(reachable, n, t_s, t_t)
     metrics["turn_lower_bound"] = turn_lower
     metrics["turn_gap"] = span / turn_lower if turn_lower > 0 else (1.0 if span == 0 else math.inf)
+    planning_time = time.perf_counter() - began
+    if certify:
+        relaxed = relaxation_lower_bound(reachable, cells, t_s, t_t)
+        metrics["relaxation_lower_bound"] = relaxed
+        metrics["relaxation_gap"] = span / relaxed if relaxed > 0 else (1.0 if span == 0 else math.inf)
     shares = np.bincount(labels[labels >= 0], minlength=n)[:n]
     diagnostics = {
         "converged": result.converged,
@@ -460,7 +465,7 @@ def plan(
         small_cells=division_setup["small"],
         metrics=metrics,
         diagnostics=diagnostics,
-        planning_time=time.perf_counter() - began,
+        planning_time=planning_time,
         options={**options, "seed": seed, "return_to_start": return_to_start, "t_s": t_s, "t_t": t_t},
     )
 

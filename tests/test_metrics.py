@@ -17,8 +17,6 @@ from coverage_envs import (
     load_map,
     makespan_lower_bound,
     path_timing,
-    rank_cover_size,
-    turn_lower_bound,
 )
 from coverage_envs.actions import ACTION_DELTAS, delta_to_action, turn_quarters
 from coverage_envs.metrics import path_array
@@ -279,61 +277,3 @@ def test_lower_bound_holds_for_split_serpentines(rows: int, cols: int, n: int) -
     bound = makespan_lower_bound(int(metrics["reachable_cells"]), n)  # type: ignore[call-overload]
     assert metrics["makespan"] >= bound  # type: ignore[operator]
 
-
-def _runs(mask: np.ndarray) -> list[frozenset[tuple[int, int]]]:
-    """Every maximal row and column run of ``mask`` as a set of cells (brute-force helper)."""
-    runs = []
-    for grid, flip in ((mask, False), (mask.T, True)):
-        for r, line in enumerate(grid):
-            c = 0
-            while c < len(line):
-                if not line[c]:
-                    c += 1
-                    continue
-                b = c
-                while b + 1 < len(line) and line[b + 1]:
-                    b += 1
-                runs.append(frozenset((k, r) if flip else (r, k) for k in range(c, b + 1)))
-                c = b + 1
-    return runs
-
-
-@settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 10_000), rows=st.integers(1, 5), cols=st.integers(1, 5), p=st.floats(0.0, 0.6))
-def test_rank_cover_size_is_the_fewest_runs_covering_every_cell(seed: int, rows: int, cols: int, p: float) -> None:
-    import itertools
-
-    mask = np.random.default_rng(seed).random((rows, cols)) >= p
-    cells = {tuple(c) for c in np.argwhere(mask).tolist()}
-    runs = _runs(mask)
-    best = next(
-        k
-        for k in range(len(runs) + 1)
-        if any(set().union(*combo) == cells for combo in itertools.combinations(runs, k))
-    )
-    assert rank_cover_size(mask) == best
-
-
-def test_rank_cover_size_of_simple_shapes() -> None:
-    assert rank_cover_size(np.ones((3, 7), dtype=bool)) == 3
-    assert rank_cover_size(np.ones((9, 2), dtype=bool)) == 2
-    cross = np.zeros((5, 5), dtype=bool)
-    cross[2, :] = cross[:, 2] = True
-    assert rank_cover_size(cross) == 2
-    assert rank_cover_size(np.zeros((3, 3), dtype=bool)) == 0
-
-
-@settings(max_examples=60, deadline=None)
-@given(rows=st.integers(1, 9), cols=st.integers(1, 9), n=st.integers(1, 6))
-def test_turn_lower_bound_holds_for_split_serpentines(rows: int, cols: int, n: int) -> None:
-    serpentine = [(r, c if r % 2 == 0 else cols - 1 - c) for r in range(rows) for c in range(cols)]
-    n = min(n, len(serpentine))
-    pieces = [list(piece) for piece in np.array_split(np.array(serpentine), n)]
-    metrics = compute_metrics(pieces, GridMap(np.zeros((rows, cols), dtype=bool)))
-    free = np.ones((rows, cols), dtype=bool)
-    bound = turn_lower_bound(free, n)
-    assert bound >= makespan_lower_bound(rows * cols, n)
-    assert metrics["makespan"] >= bound  # type: ignore[operator]
-    if n == 1 and min(rows, cols) >= 2:
-        # One robot: N - 1 moves and one turn per stretch after the first (min(rows, cols) stretches).
-        assert turn_lower_bound(free, 1) == (rows * cols - 1) + 0.5 * (min(rows, cols) - 1)

@@ -30,3 +30,12 @@ def test_plan_cli_explicit_starts_and_errors(tmp_path: Path) -> None:
     data = json.loads((out / "plan.json").read_text())
     assert [r["start"] for r in data["robots"]] == [[0, 0], [15, 15]]
     assert main(["plan", "--map", "empty-16-16", "--starts", "0,0;0,0", "--out", str(out)]) == 2
+
+
+def test_plan_cli_certify_reports_a_bound_no_plan_beats(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "c"
+    assert main(["plan", "--map", "room-32-32-4", "--robots", "3", "--certify", "--no-figure", "--out", str(out)]) == 0
+    metrics = json.loads((out / "plan.json").read_text())["metrics"]
+    assert metrics["lower_bound"] <= metrics["relaxation_lower_bound"] <= metrics["makespan"]
+    assert metrics["relaxation_gap"] == metrics["makespan"] / metrics["relaxation_lower_bound"]
+    assert "certified bound" in capsys.readouterr().out

@@ -40,7 +40,7 @@ def maps_and_starts(draw: st.DrawFn) -> tuple[GridMap, list[tuple[int, int]]]:
 
 
 def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str) -> None:
-    result = plan(grid, starts, method=method, seed=3)
+    result = plan(grid, starts, method=method, seed=3, certify=True)
     reachable = grid.reachable_mask(starts)
     assignment = result.assignment
     assert assignment.shape == grid.shape
@@ -59,8 +59,9 @@ def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str) -> Non
         assert result.metrics[key] == value, key
     if PRESETS[method]["compensation"] == "uf":
         assert result.metrics["coverage_rate"] == 1.0
-        # A full coverage is never faster than either lower bound.
-        assert result.metrics["makespan"] >= result.metrics["turn_lower_bound"] >= result.metrics["lower_bound"]
+        # A full coverage is never faster than any of the lower bounds.
+        m = result.metrics
+        assert m["makespan"] >= m["relaxation_lower_bound"] >= m["turn_lower_bound"] >= m["lower_bound"]
         # The path ends at the last newly covered cell.
         for robot in result.robots:
             if len(robot.path) > 1:

@@ -1,0 +1,190 @@
+"""Lower bounds on the makespan of any complete coverage, so that every plan can report how far
+from optimal it is at most.
+
+* :func:`coverage_envs.metrics.makespan_lower_bound`: ``ceil(N / n) - 1`` moves (the issue's
+  and the usual definition).
+* :func:`turn_lower_bound` adds the turns no coverage avoids: every straight stretch of a path
+  lies in one row or column run, so there are at least as many stretches as the fewest runs
+  covering the map (:func:`rank_cover_size`, Konig's theorem).
+* :func:`relaxation_lower_bound` solves a linear relaxation of the coverage problem itself
+  (HiGHS, :func:`scipy.optimize.milp`): every visit of a cell enters and leaves through two of
+  its four sides (or one: a path end), sides used must match across each link, every cell is
+  visited at least once, there are at most ``2 n`` path ends, and each visit costs its half
+  moves plus its turn. Every plan is a feasible point of it, so the optimum divided by ``n``
+  bounds the makespan; it also counts the revisits and turns that obstacles force.
+
+All three hold for every plan that covers every cell, whatever the division.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import Bounds, LinearConstraint, milp
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import maximum_bipartite_matching
+
+from coverage_envs.metrics import T_STRAIGHT, T_TURN, makespan_lower_bound
+
+
+def rank_cover_size(cells: np.ndarray) -> int:
+    """The fewest straight *ranks* (maximal row or column runs of ``cells``) holding every cell.
+
+    Every cell lies on one row run and one column run, so the cells are the edges of a
+    bipartite graph between the row runs and the column runs, and the fewest runs covering all
+    cells are a minimum vertex cover: by Konig's theorem as many as a maximum matching
+    (Hopcroft-Karp, :func:`scipy.sparse.csgraph.maximum_bipartite_matching`).
+
+    Args:
+        cells: ``(rows, cols)`` bool mask (e.g. the reachable free cells).
+    """
+    cells = np.asarray(cells, dtype=bool)
+    if not cells.any():
+        return 0
+
+    def run_ids(mask: np.ndarray) -> tuple[np.ndarray, int]:
+        first = mask.copy()
+        first[:, 1:] &= ~mask[:, :-1]
+        return np.cumsum(first.ravel()).reshape(mask.shape) - 1, int(np.count_nonzero(first))
+
+    row_ids, n_rows = run_ids(cells)
+    col_ids_t, n_cols = run_ids(cells.T)
+    graph = csr_matrix(
+        (np.ones(int(cells.sum()), dtype=np.int8), (row_ids[cells], col_ids_t.T[cells])), shape=(n_rows, n_cols)
+    )
+    return int(np.count_nonzero(maximum_bipartite_matching(graph, perm_type="column") >= 0))
+
+
+def turn_lower_bound(cells: np.ndarray, n_robots: int, t_s: float = T_STRAIGHT, t_t: float = T_TURN) -> float:
+    """A makespan lower bound that also counts the turns no coverage can avoid.
+
+    Each robot's path splits into maximal straight stretches, each inside one row or column
+    run, so all paths together have at least ``P`` = :func:`rank_cover_size` stretches and at
+    least ``P - n`` turns; they also make at least ``N - n`` moves (``N`` cells, ``n`` starts).
+    The slowest robot takes at least the mean, and at least :func:`makespan_lower_bound`::
+
+        max(ceil(N / n) - 1) t_s, ((N - n) t_s + max(P - n, 0) (t_t - t_s)) / n)
+
+    Args:
+        cells: ``(rows, cols)`` bool mask of the cells to cover (the reachable free cells).
+        n_robots: Number of robots ``n``.
+        t_s: Straight move time.
+        t_t: Turn-and-move time.
+    """
+    n_cells = int(np.count_nonzero(cells))
+    simple = makespan_lower_bound(n_cells, n_robots, t_s)
+    ranks = rank_cover_size(cells)
+    mean = (max(n_cells - n_robots, 0) * t_s + max(ranks - n_robots, 0) * (t_t - t_s)) / n_robots
+    return max(simple, mean)
+
+
+def _visit_kinds() -> list[tuple[tuple[int, ...], int]]:
+    """Visit kinds: the sides (0 up, 1 left, 2 down, 3 right) a visit uses, and its quarter turns."""
+    kinds: list[tuple[tuple[int, ...], int]] = []
+    for a in range(4):
+        for b in range(a + 1, 4):
+            kinds.append(((a, b), 0 if b - a == 2 else 1))  # through (straight) or round a corner
+    kinds += [((a, a), 2) for a in range(4)]  # in and out through one side: a reversal
+    kinds += [((a,), 0) for a in range(4)]  # a path end
+    kinds.append(((), 0))  # a robot that never moves
+    return kinds
+
+
+_KINDS = _visit_kinds()
+#: Relative slack taken off the solver's optimum, so that round-off never lifts the bound.
+_SLACK = 1e-7
+
+
+def relaxation_lower_bound(
+    cells: np.ndarray, starts: Sequence[Sequence[int]], t_s: float = T_STRAIGHT, t_t: float = T_TURN
+) -> float:
+    """A makespan lower bound from a linear relaxation of the coverage problem (module docstring).
+
+    Variables: how many times each cell is visited in each way (through, round a corner,
+    reversing, as a path end, never moving). Constraints: every cell visited, the sides used
+    agree across each link, at most ``2 n`` path ends, and each start holds a path end (or a
+    robot that never moves). Objective: ``t_s`` per move (half per side used) plus
+    ``t_t - t_s`` per quarter turn, i.e. the sum of the robots' times. The result is
+    ``max(turn_lower_bound, optimum / n)``.
+
+    Args:
+        cells: ``(rows, cols)`` bool mask of the cells to cover (the reachable free cells).
+        starts: The robots' start cells (in ``cells``).
+        t_s: Straight move time.
+        t_t: Turn-and-move time.
+
+    Raises:
+        ValueError: if a start is not in ``cells`` or there are no starts.
+        RuntimeError: if the solver fails.
+    """
+    cells = np.asarray(cells, dtype=bool)
+    n_robots = len(starts)
+    if n_robots < 1:
+        raise ValueError("relaxation_lower_bound needs at least one start")
+    rows, cols = cells.shape
+    for r, c in starts:
+        if not (0 <= r < rows and 0 <= c < cols) or not cells[r, c]:
+            raise ValueError(f"start (row={r}, col={c}) is not one of the cells to cover")
+    width = cols + 2
+    flat = np.pad(cells, 1).ravel()
+    where = np.flatnonzero(flat)
+    n = where.size
+    position = np.full(flat.size, -1)
+    position[where] = np.arange(n)
+    offsets = np.array([-width, -1, width, 1])
+    has = np.stack([flat[where + off] for off in offsets], axis=1)
+    var_cell, var_kind = [], []
+    for k, (sides, _) in enumerate(_KINDS):
+        ok = has[:, list(sides)].all(axis=1) if sides else np.ones(n, dtype=bool)
+        idx = np.flatnonzero(ok)
+        var_cell.append(idx)
+        var_kind.append(np.full(idx.size, k))
+    vc, vk = np.concatenate(var_cell), np.concatenate(var_kind)
+    uses = np.zeros((len(_KINDS), 4))
+    for k, (sides, _) in enumerate(_KINDS):
+        for side in sides:
+            uses[k, side] += 1
+    quarters = np.array([q for _, q in _KINDS], dtype=float)
+    cost = 0.5 * t_s * uses.sum(axis=1)[vk] + (t_t - t_s) * quarters[vk]
+    # Rows: coverage of each cell; agreement on each right / down link; ends; one per start.
+    n_right, n_down = int(has[:, 3].sum()), int(has[:, 2].sum())
+    right_row = np.cumsum(has[:, 3]) - 1 + n
+    down_row = np.cumsum(has[:, 2]) - 1 + n + n_right
+    ends_row = n + n_right + n_down
+    entries_r, entries_c, entries_v = [vc], [np.arange(vc.size)], [np.ones(vc.size)]
+    for side, sign in ((3, 1.0), (2, 1.0), (1, -1.0), (0, -1.0)):
+        var = np.flatnonzero(uses[vk, side] > 0)
+        owner = vc[var] if sign > 0 else position[where[vc[var]] + offsets[side]]
+        entries_r.append((right_row if side in (1, 3) else down_row)[owner])
+        entries_c.append(var)
+        entries_v.append(sign * uses[vk[var], side])
+    end_weight = np.array([{1: 1.0, 0: 2.0}.get(len(sides), 0.0) for sides, _ in _KINDS])[vk]
+    is_end = np.flatnonzero(end_weight > 0)
+    entries_r.append(np.full(is_end.size, ends_row))
+    entries_c.append(is_end)
+    entries_v.append(end_weight[is_end])
+    start_rows = []
+    for j, (r, c) in enumerate(starts):
+        mine = is_end[vc[is_end] == position[(r + 1) * width + c + 1]]
+        entries_r.append(np.full(mine.size, ends_row + 1 + j))
+        entries_c.append(mine)
+        entries_v.append(np.ones(mine.size))
+        start_rows.append(ends_row + 1 + j)
+    n_rows = ends_row + 1 + n_robots
+    matrix = csr_matrix(
+        (np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
+        shape=(n_rows, vc.size),
+    )
+    lower = np.zeros(n_rows)
+    upper = np.zeros(n_rows)
+    lower[:n] = 1.0
+    upper[:n] = np.inf
+    upper[ends_row] = 2.0 * n_robots
+    lower[ends_row + 1 :] = 1.0
+    upper[ends_row + 1 :] = np.inf
+    result = milp(cost, constraints=LinearConstraint(matrix, lower, upper), bounds=Bounds(0, np.inf))
+    if result.status != 0 or result.fun is None:
+        raise RuntimeError(f"the relaxation was not solved: {result.message}")
+    total = float(result.fun) * (1.0 - _SLACK)
+    return max(turn_lower_bound(cells, n_robots, t_s, t_t), total / n_robots)
