@@ -9,8 +9,9 @@ optional. The tour
 1. joins the components of the required chains (and lone nodes) by optional unit chains
    (Kruskal order, first found wins), so every node lies on the walked multigraph;
 2. makes the multigraph Eulerian up to the two ends (the start and a free end) by duplicating
-   shortest chain paths between odd nodes, the odd nodes paired by a greedy matching on
-   shortest-path lengths (closest pairs first; the one left over is the walk's end);
+   shortest chain paths between odd nodes, the odd nodes paired by a minimum-weight matching
+   on shortest-path lengths (closest pairs first within a search radius, the rest among
+   themselves, then 2-opt exchanges of pairs; the one left over is the walk's end);
 3. walks an Euler path from the start (Hierholzer), preferring at each node the chain whose
    first step keeps the heading.
 
@@ -23,20 +24,81 @@ on territories made mostly of corridors (:func:`corridor_share`).
 from __future__ import annotations
 
 import numpy as np
-from scipy.cluster.hierarchy import DisjointSet
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 
 from coverage_envs.grid_map import Cell
 
 #: Odd nodes beyond which :func:`corridor_tour` gives up (returns ``None``).
 MAX_ODD = 600
+#: Cells within which odd nodes look for partners first (a bounded search; the rest search on).
+PAIR_RADIUS = 12
+#: Stand-in for an infinite distance in the pair exchanges.
+UNREACHED = 1e9
 
 
 def _degrees(territory: np.ndarray) -> np.ndarray:
     t = np.pad(territory, 1).astype(np.int8)
     deg = t[:-2, 1:-1] + t[2:, 1:-1] + t[1:-1, :-2] + t[1:-1, 2:]
     return np.where(territory, deg, 0)
+
+
+def greedy_matching(dist: np.ndarray) -> list[tuple[int, int]]:
+    """Pairs of the ``k`` nodes of the distance matrix ``dist``, closest pairs first (one node is
+    left over when ``k`` is odd; nodes with no finite distance left stay unpaired)."""
+    k = len(dist)
+    iu, ju = np.nonzero(np.triu(np.isfinite(dist), 1))
+    order = np.lexsort((ju, iu, dist[iu, ju]))
+    matched = [False] * k
+    pairs: list[tuple[int, int]] = []
+    for i, j in zip(iu[order].tolist(), ju[order].tolist(), strict=True):
+        if not (matched[i] or matched[j]):
+            matched[i] = matched[j] = True
+            pairs.append((i, j))
+            if len(pairs) == k // 2:
+                break
+    return pairs
+
+
+def improve_matching(
+    dist: np.ndarray, pairs: list[tuple[int, int]], max_rounds: int | None = None
+) -> list[tuple[int, int]]:
+    """``pairs`` (a matching of the ``k`` nodes of the symmetric distance matrix ``dist``, at
+    most one node left over) after 2-opt exchanges: two pairs ``a-b, c-d`` become ``a-c, b-d``
+    or ``a-d, b-c`` (each round makes the best exchanges that touch different pairs, best
+    first), the left-over node paired with a zero-cost extra node, until none saves anything
+    or after ``max_rounds`` (default ``k``) rounds.
+    Infinite distances are never chosen."""
+    k = len(dist)
+    if k <= 3 or not pairs:
+        return pairs
+    d = np.asarray(dist, dtype=float)
+    d = np.where(np.isfinite(d), d, UNREACHED)
+    grid = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    left = np.setdiff1d(np.arange(k), grid.ravel())
+    if left.size:
+        d = np.pad(d, ((0, 1), (0, 1)))
+        grid = np.vstack([grid, [[int(left[0]), k]]])
+    for _ in range(k if max_rounds is None else max_rounds):
+        a, b = grid[:, 0], grid[:, 1]
+        now = d[a, b]
+        base = now[:, None] + now[None, :]
+        same = base - (d[a[:, None], a[None, :]] + d[b[:, None], b[None, :]])  # a-c, b-d
+        cross = base - (d[a[:, None], b[None, :]] + d[b[:, None], a[None, :]])  # a-d, b-c
+        gain = np.triu(np.maximum(same, cross), 1)
+        good = np.flatnonzero(gain > 1e-9)
+        if good.size == 0:
+            break
+        # The best exchanges of pairs not touched yet this round, all at once.
+        busy = np.zeros(len(grid), dtype=bool)
+        for flat_ij in good[np.argsort(-gain.ravel()[good], kind="stable")].tolist():
+            i, j = divmod(flat_ij, len(grid))
+            if busy[i] or busy[j]:
+                continue
+            busy[i] = busy[j] = True
+            ai, bi, aj, bj = grid[i, 0], grid[i, 1], grid[j, 0], grid[j, 1]
+            grid[i], grid[j] = ((ai, aj), (bi, bj)) if same[i, j] >= cross[i, j] else ((ai, bj), (bi, aj))
+    return [(int(min(x, y)), int(max(x, y))) for x, y in grid if x < k and y < k]
 
 
 def corridor_share(territory: np.ndarray) -> float:
@@ -46,11 +108,12 @@ def corridor_share(territory: np.ndarray) -> float:
     return float(np.count_nonzero(_degrees(territory) == 2)) / max(n, 1)
 
 
-def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
+def corridor_tour(territory: np.ndarray, start: Cell, *, improve_pairs: bool = True) -> list[Cell] | None:
     """An Euler-path coverage walk of ``territory`` from ``start`` (see the module docstring).
 
     The walk stops at its last newly covered cell. Returns ``None`` when the territory has more
-    than :data:`MAX_ODD` odd nodes.
+    than :data:`MAX_ODD` odd nodes. ``improve_pairs=False`` keeps the greedy pairing of the odd
+    nodes (no 2-opt: cheaper).
     """
     territory = np.asarray(territory, dtype=bool)
     rows, cols = territory.shape
@@ -62,53 +125,65 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     is_node = (deg.ravel() != 2) & flat
     is_node[s0] = True
     steps = (-cols, 1, cols, -1)
-
-    def neighbours(c: int) -> list[int]:
-        r, q = divmod(c, cols)
-        out = []
-        if r > 0 and flat[c - cols]:
-            out.append(c - cols)
-        if q < cols - 1 and flat[c + 1]:
-            out.append(c + 1)
-        if r < rows - 1 and flat[c + cols]:
-            out.append(c + cols)
-        if q > 0 and flat[c - 1]:
-            out.append(c - 1)
-        return out
-
-    nodes = [int(c) for c in np.flatnonzero(is_node)]
-    node_id = {c: i for i, c in enumerate(nodes)}
-    # chains: (u, v, cells from u to v inclusive), each found once
+    nodes = np.flatnonzero(is_node)
+    n = int(nodes.size)
+    node_id = np.full(flat.size, -1, dtype=np.int64)
+    node_id[nodes] = np.arange(n)
+    # Territory neighbours per cell in the order of ``steps`` (-1 for none).
+    grid = flat.reshape(rows, cols)
+    index = np.arange(flat.size).reshape(rows, cols)
+    around = np.full((rows, cols, 4), -1, dtype=np.int64)
+    around[1:, :, 0] = np.where(grid[:-1, :], index[:-1, :], -1)
+    around[:, :-1, 1] = np.where(grid[:, 1:], index[:, 1:], -1)
+    around[:-1, :, 2] = np.where(grid[1:, :], index[1:, :], -1)
+    around[:, 1:, 3] = np.where(grid[:, :-1], index[:, :-1], -1)
+    nbr = np.where(grid[..., None], around, -1).reshape(-1, 4)
+    # chains: (u, v, cells from u to v inclusive), each found once. Long chains (through
+    # corridor cells) by walking from their nodes; unit chains (two adjacent nodes) at once.
     chains: list[tuple[int, int, list[int]]] = []
-    seen_first: set[tuple[int, int]] = set()
-    for u in nodes:
-        for nb in neighbours(u):
-            if (u, nb) in seen_first:
-                continue
-            cells = [u, nb]
-            prev, cur = u, nb
-            while not is_node[cur]:
-                a, b = neighbours(cur)
-                prev, cur = cur, (b if a == prev else a)
-                cells.append(cur)
-            seen_first.add((u, nb))
-            seen_first.add((cur, prev))
-            chains.append((node_id[u], node_id[cur], cells))
-    n = len(nodes)
-    joined = DisjointSet(range(n))
-    used: list[int] = []
-    for e, (u, v, cells) in enumerate(chains):
-        if len(cells) > 2:
-            used.append(e)
-            joined.merge(u, v)
-    for e, (u, v, cells) in enumerate(chains):
-        if len(cells) == 2 and joined.merge(u, v):
-            used.append(e)
-    odd = np.zeros(n, dtype=bool)
-    for e in used:
-        u, v, _ = chains[e]
-        odd[u] ^= True
-        odd[v] ^= True
+    corridor = flat & ~is_node
+    ends = nbr[nodes]
+    into = (ends >= 0) & corridor[np.maximum(ends, 0)]
+    corridor_cells = np.flatnonzero(corridor)
+    # A corridor cell has exactly two neighbours: the two non-negative entries, sorted last.
+    links = dict(zip(corridor_cells.tolist(), np.sort(nbr[corridor_cells], axis=1)[:, 2:].tolist(), strict=True))
+    closed: set[tuple[int, int]] = set()
+    for k, h in zip(*np.nonzero(into), strict=True):
+        u, first = int(nodes[k]), int(ends[k, h])
+        if (u, first) in closed:
+            continue
+        cells = [u, first]
+        prev, cur = u, first
+        while not is_node[cur]:
+            a, b = links[cur]
+            prev, cur = cur, (b if a == prev else a)
+            cells.append(cur)
+        closed.add((cur, prev))
+        chains.append((int(k), int(node_id[cur]), cells))
+    n_long = len(chains)
+    unit = (ends >= 0) & is_node[np.maximum(ends, 0)] & (ends > nodes[:, None])
+    for k, h in zip(*np.nonzero(unit), strict=True):
+        chains.append((int(k), int(node_id[ends[k, h]]), [int(nodes[k]), int(ends[k, h])]))
+    # Required chains all, then unit chains joining what they leave apart (a spanning forest
+    # of the components, earlier chains first).
+    used = list(range(n_long))
+    ends_u = np.array([c[0] for c in chains], dtype=np.int64)
+    ends_v = np.array([c[1] for c in chains], dtype=np.int64)
+    required = csr_matrix((np.ones(n_long), (ends_u[:n_long], ends_v[:n_long])), shape=(n, n))
+    _, comp = connected_components(required, directed=False)
+    cu, cv = comp[ends_u[n_long:]], comp[ends_v[n_long:]]
+    lo, hi = np.minimum(cu, cv), np.maximum(cu, cv)
+    apart = np.flatnonzero(lo != hi)
+    if apart.size:
+        _, once = np.unique(lo[apart] * n + hi[apart], return_index=True)
+        pick = apart[np.sort(once)]
+        weight = 1.0 + np.arange(1, pick.size + 1) / (pick.size + 1.0)
+        forest = minimum_spanning_tree(
+            csr_matrix((weight, (lo[pick], hi[pick])), shape=(int(comp.max()) + 1,) * 2)
+        ).tocoo()
+        rank = np.rint((forest.data - 1.0) * (pick.size + 1.0)).astype(np.int64) - 1
+        used += sorted((n_long + pick[rank]).tolist())
+    odd = (np.bincount(ends_u[used], minlength=n) + np.bincount(ends_v[used], minlength=n)) % 2 == 1
     targets = odd.copy()
     targets[node_id[s0]] ^= True
     tnodes = [int(i) for i in np.flatnonzero(targets)]
@@ -130,21 +205,32 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
             w_cols += [v, u]
             w_vals += [w, w]
         graph = csr_matrix((w_vals, (w_rows, w_cols)), shape=(n, n))
-        dist, pred = dijkstra(graph, indices=tnodes, return_predecessors=True)
-        k = len(tnodes)
+        # Odd nodes pair up with near ones: a search PAIR_RADIUS far from each, closest pairs
+        # first; the nodes left without a partner search on and pair among themselves.
+        dist, pred = dijkstra(graph, indices=tnodes, return_predecessors=True, limit=PAIR_RADIUS)
         sub = dist[:, tnodes]
-        iu, ju = np.triu_indices(k, 1)
-        order = np.lexsort((ju, iu, sub[iu, ju]))
-        matched = np.zeros(k, dtype=bool)
-        for p in order:
-            i, j = int(iu[p]), int(ju[p])
-            if matched[i] or matched[j]:
-                continue
-            matched[i] = matched[j] = True
+        pairs = greedy_matching(sub)
+        source = {i: pred[i] for i in range(len(tnodes))}
+        taken = np.zeros(len(tnodes), dtype=bool)
+        taken[np.array(pairs, dtype=np.int64).ravel()] = True
+        rest = np.flatnonzero(~taken)
+        if rest.size > 1:
+            far, far_pred = dijkstra(graph, indices=[tnodes[i] for i in rest], return_predecessors=True)
+            sub[rest, :] = far[:, tnodes]
+            sub[:, rest] = far[:, tnodes].T
+            source.update({int(i): far_pred[r] for r, i in enumerate(rest)})
+            pairs += [(int(rest[a]), int(rest[b])) for a, b in greedy_matching(far[:, [tnodes[i] for i in rest]])]
+        if improve_pairs:
+            pairs = improve_matching(sub, pairs)
+        searched_far = set(rest.tolist())
+        for i, j in pairs:
+            if j in searched_far and i not in searched_far:
+                i, j = j, i
+            row = source[i]
             # the shortest path from tnodes[j] back to the source tnodes[i]
             x = tnodes[j]
             while x != tnodes[i]:
-                y = int(pred[i, x])
+                y = int(row[x])
                 extra.append(best_edge[(min(x, y), max(x, y))])
                 x = y
     # multigraph adjacency: (edge slot, neighbour, cells oriented away from the node)
@@ -160,21 +246,30 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
         cells = chains[slots[s]][2]
         return cells if side == 0 else cells[::-1]
 
+    # Per slot and side: the first step, the node reached and the heading on arrival.
+    first_step: list[tuple[int, int]] = []
+    reach: list[tuple[int, int]] = []
+    arrive: list[tuple[int, int]] = []
+    for e in slots:
+        u, v, cells = chains[e]
+        first_step.append((cells[1] - cells[0], cells[-2] - cells[-1]))
+        reach.append((v, u))
+        arrive.append((steps.index(cells[-1] - cells[-2]), steps.index(cells[0] - cells[1])))
     # Hierholzer from the start, preferring the chain that keeps the heading
-    stack: list[tuple[int, int]] = [(node_id[s0], -1)]  # (node, heading on arrival)
+    stack: list[tuple[int, int]] = [(int(node_id[s0]), -1)]  # (node, heading on arrival)
     arrived: list[tuple[int, int]] = []
     out: list[tuple[int, int]] = []
     while stack:
         node, heading = stack[-1]
         best = -1
         best_side = 0
+        keep = steps[heading] if heading >= 0 else 0
         for s, side in adj[node]:
             if done[s]:
                 continue
             if best < 0:
                 best, best_side = s, side
-            cells = oriented(s, side)
-            if heading >= 0 and cells[1] - cells[0] == steps[heading]:
+            if heading >= 0 and first_step[s][side] == keep:
                 best, best_side = s, side
                 break
         if best < 0:
@@ -183,17 +278,13 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
                 out.append(arrived.pop())
             continue
         done[best] = True
-        cells = oriented(best, best_side)
-        last = cells[-1] - cells[-2]
-        stack.append((node_id[cells[-1]], steps.index(last)))
+        stack.append((reach[best][best_side], arrive[best][best_side]))
         arrived.append((best, best_side))
     path = [s0]
     for s, side in reversed(out):
         path.extend(oriented(s, side)[1:])
-    seen: set[int] = set()
-    last_new = 0
-    for i, c in enumerate(path):
-        if c not in seen:
-            seen.add(c)
-            last_new = i
-    return [divmod(c, cols) for c in path[: last_new + 1]]  # type: ignore[misc]
+    flat_path = np.asarray(path, dtype=np.int64)
+    _, first_visit = np.unique(flat_path, return_index=True)
+    kept = flat_path[: int(first_visit.max()) + 1]  # up to the last newly covered cell
+    rows_of, cols_of = np.divmod(kept, cols)
+    return list(zip(rows_of.tolist(), cols_of.tolist(), strict=True))

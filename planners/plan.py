@@ -52,7 +52,7 @@ from planners.corridor_tour import corridor_share
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
 from planners.mega_grid import MegaGrid, to_fine
-from planners.portfolio import BASE_WALKS, WALKS, ScoredWalk, best_walk, improve_walk
+from planners.portfolio import BASE_WALKS, EXTRA_WALKS, WALKS, ScoredWalk, best_walk, improve_walk
 from planners.rebalance import rebalance_territories
 from planners.regions import grow, grow_balanced, repair, territories_valid
 from planners.spanning_tree import TREES
@@ -414,7 +414,7 @@ def plan(
         # Turn-saving sub-walk reversals of the final walks (same cells, same moves).
         walks = [improve_walk(w, return_to_start=return_to_start, t_s=t_s, t_t=t_t) for w in walks]
         if options["cover"]:
-            walks = _cover_polish(labels, walks, cells, rng, options, return_to_start, t_s, t_t)
+            walks = _polish_slowest(labels, walks, cells, rng, options, return_to_start, t_s, t_t, EXTRA_WALKS)
     robots = [
         RobotPlan(
             start=s,
@@ -618,7 +618,7 @@ def _refine(
     return labels, walks, moves_kept
 
 
-def _cover_polish(
+def _polish_slowest(
     labels: np.ndarray,
     walks: list[ScoredWalk],
     cells: list[Cell],
@@ -627,9 +627,10 @@ def _cover_polish(
     return_to_start: bool,
     t_s: float,
     t_t: float,
+    kinds: tuple[str, ...],
 ) -> list[ScoredWalk]:
-    """The slowest robot also tries the cover tour, then the new slowest, until the slowest
-    robot has tried it (only the makespan counts, so the others are left alone)."""
+    """The slowest robot also tries the walks ``kinds``, then the new slowest, until the
+    slowest robot has tried them (only the makespan counts, so the others are left alone)."""
     walks = list(walks)
     tried: set[int] = set()
     while True:
@@ -640,7 +641,7 @@ def _cover_polish(
         territory = labels == slowest
         if int(territory.sum()) > POLISH_CELLS:
             continue
-        walk = _walk(territory, cells[slowest], slowest, rng, options, return_to_start, t_s, t_t, kinds=("cover",))
+        walk = _walk(territory, cells[slowest], slowest, rng, options, return_to_start, t_s, t_t, kinds=kinds)
         walk = improve_walk(walk, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
         if walk.time < walks[slowest].time - 1e-9:
             walks[slowest] = walk
@@ -662,7 +663,7 @@ def _walk(
     if options["portfolio"] and options["compensation"] == "uf":
         if kinds is None:
             # Territories made largely of one-cell corridors also get the corridor tour.
-            kinds = BASE_WALKS + (("corridor",) if corridor_share(territory) >= CORRIDOR_BASE_SHARE else ())
+            kinds = BASE_WALKS + (("corridor-greedy",) if corridor_share(territory) >= CORRIDOR_BASE_SHARE else ())
         return best_walk(
             territory, start, rng, kinds=kinds, tree=options["tree"], return_to_start=return_to_start, t_s=t_s, t_t=t_t
         )

@@ -20,9 +20,11 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
   the axis with fewer runs swept in one piece, runs ordered by greedy-edge joins, 2-opt and
   Or-opt; best on territories cut by scattered single-cell obstacles);
 * ``"corridor"``: the route-inspection tour of :mod:`planners.corridor_tour` (one-cell
-  corridors as edges, odd junctions paired by a greedy matching, Euler path from the start;
+  corridors as edges, odd junctions paired by a greedy matching improved by 2-opt exchanges,
+  Euler path from the start;
   run only on territories with at least :data:`CORRIDOR_MIN_SHARE` corridor cells, else the
-  tree walk stands in).
+  tree walk stands in); ``"corridor-greedy"`` (the planner's cheaper stand-in while it
+  compares divisions) pairs the odd junctions greedily only.
 
 The planner's final walks are then improved by :func:`improve_walk` (sub-walk reversals of
 :func:`planners.walk_search.two_opt` that save turns; same cells, same moves).
@@ -44,7 +46,7 @@ from planners.cover_tour import cover_tour
 from planners.distances import astar
 from planners.fine_walks import greedy_walk, tree_walk
 from planners.segment_tour import run_count, segment_order_tour
-from planners.uf_compensation import shorten_returns, territory_walk
+from planners.uf_compensation import end_at_last_new, shorten_returns, territory_walk
 from planners.walk_search import lookahead_walk, two_opt
 
 #: The cheap core of the portfolio, used while divisions are compared.
@@ -131,14 +133,18 @@ def candidate_walk(
         cover = cover_tour(territory, start, budget=SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory)))
         path = shorten_returns(cover if cover is not None else greedy_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
-    if kind == "corridor":
-        tour = corridor_tour(territory, start) if corridor_share(territory) >= CORRIDOR_MIN_SHARE else None
+    if kind in ("corridor", "corridor-greedy"):
+        tour = (
+            corridor_tour(territory, start, improve_pairs=kind == "corridor")
+            if corridor_share(territory) >= CORRIDOR_MIN_SHARE
+            else None
+        )
         path = shorten_returns(tour if tour is not None else tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":
         path = shorten_returns(tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
-    raise ValueError(f"unknown walk {kind!r}; use one of {(*WALKS, *EXTRA_WALKS)}")
+    raise ValueError(f"unknown walk {kind!r}; use one of {(*WALKS, 'corridor-greedy', *EXTRA_WALKS)}")
 
 
 def best_walk(
@@ -176,8 +182,11 @@ def best_walk(
 
 
 def improve_walk(walk: ScoredWalk, *, return_to_start: bool = False, t_s: float = 1.0, t_t: float = 1.5) -> ScoredWalk:
-    """``walk`` after :func:`planners.walk_search.two_opt` (kept only when it is faster)."""
+    """``walk`` after :func:`planners.walk_search.two_opt` (kept only when it is faster); a
+    reversed tail that ends on a covered cell is cut back to the last newly covered one."""
     path = two_opt(walk.path, keep_end=return_to_start, budget=TWO_OPT_WORK_PER_CELL * len(walk.path))
+    if not return_to_start:
+        path = end_at_last_new(path)
     if path == walk.path:
         return walk
     timing = path_timing(path, t_s, t_t)

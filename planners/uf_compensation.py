@@ -227,8 +227,20 @@ def territory_walk(
         if frame[3] is not None:
             path.append(frame[3])
     if not return_to_start:
-        path = path[: last_new + 1]
+        # Repaired cycles (``partial``) revisit the cells they bypass through.
+        path = end_at_last_new(path[: last_new + 1])
     return Walk(path=path, n_units=entered)
+
+
+def end_at_last_new(path: list[Cell]) -> list[Cell]:
+    """``path`` up to its last newly covered cell (a tail through covered cells only costs)."""
+    seen: set[Cell] = set()
+    last = 0
+    for k, cell in enumerate(path):
+        if cell not in seen:
+            seen.add(cell)
+            last = k
+    return path[: last + 1]
 
 
 def _plain_stc(
