@@ -108,12 +108,11 @@ def corridor_share(territory: np.ndarray) -> float:
     return float(np.count_nonzero(_degrees(territory) == 2)) / max(n, 1)
 
 
-def corridor_tour(territory: np.ndarray, start: Cell, *, improve_pairs: bool = True) -> list[Cell] | None:
+def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     """An Euler-path coverage walk of ``territory`` from ``start`` (see the module docstring).
 
     The walk stops at its last newly covered cell. Returns ``None`` when the territory has more
-    than :data:`MAX_ODD` odd nodes. ``improve_pairs=False`` keeps the greedy pairing of the odd
-    nodes (no 2-opt: cheaper).
+    than :data:`MAX_ODD` odd nodes.
     """
     territory = np.asarray(territory, dtype=bool)
     rows, cols = territory.shape
@@ -220,8 +219,7 @@ def corridor_tour(territory: np.ndarray, start: Cell, *, improve_pairs: bool = T
             sub[:, rest] = far[:, tnodes].T
             source.update({int(i): far_pred[r] for r, i in enumerate(rest)})
             pairs += [(int(rest[a]), int(rest[b])) for a, b in greedy_matching(far[:, [tnodes[i] for i in rest]])]
-        if improve_pairs:
-            pairs = improve_matching(sub, pairs)
+        pairs = improve_matching(sub, pairs)
         searched_far = set(rest.tolist())
         for i, j in pairs:
             if j in searched_far and i not in searched_far:

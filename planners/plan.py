@@ -663,7 +663,7 @@ def _walk(
     if options["portfolio"] and options["compensation"] == "uf":
         if kinds is None:
             # Territories made largely of one-cell corridors also get the corridor tour.
-            kinds = BASE_WALKS + (("corridor-greedy",) if corridor_share(territory) >= CORRIDOR_BASE_SHARE else ())
+            kinds = BASE_WALKS + (("corridor",) if corridor_share(territory) >= CORRIDOR_BASE_SHARE else ())
         return best_walk(
             territory, start, rng, kinds=kinds, tree=options["tree"], return_to_start=return_to_start, t_s=t_s, t_t=t_t
         )

@@ -23,8 +23,7 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
   corridors as edges, odd junctions paired by a greedy matching improved by 2-opt exchanges,
   Euler path from the start;
   run only on territories with at least :data:`CORRIDOR_MIN_SHARE` corridor cells, else the
-  tree walk stands in); ``"corridor-greedy"`` (the planner's cheaper stand-in while it
-  compares divisions) pairs the odd junctions greedily only.
+  tree walk stands in).
 
 The planner's final walks are then improved by :func:`improve_walk` (sub-walk reversals of
 :func:`planners.walk_search.two_opt` that save turns; same cells, same moves).
@@ -133,18 +132,14 @@ def candidate_walk(
         cover = cover_tour(territory, start, budget=SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory)))
         path = shorten_returns(cover if cover is not None else greedy_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
-    if kind in ("corridor", "corridor-greedy"):
-        tour = (
-            corridor_tour(territory, start, improve_pairs=kind == "corridor")
-            if corridor_share(territory) >= CORRIDOR_MIN_SHARE
-            else None
-        )
+    if kind == "corridor":
+        tour = corridor_tour(territory, start) if corridor_share(territory) >= CORRIDOR_MIN_SHARE else None
         path = shorten_returns(tour if tour is not None else tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":
         path = shorten_returns(tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
-    raise ValueError(f"unknown walk {kind!r}; use one of {(*WALKS, 'corridor-greedy', *EXTRA_WALKS)}")
+    raise ValueError(f"unknown walk {kind!r}; use one of {(*WALKS, *EXTRA_WALKS)}")
 
 
 def best_walk(
