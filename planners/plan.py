@@ -275,8 +275,8 @@ def plan(
         cover: Finally also walk the slowest robot's territory along a minimum-turn path
             cover (:mod:`planners.cover_tour`), then the new slowest robot's, until the slowest
             has been tried (territories of up to 4,000 cells; with ``portfolio``). Off in
-            every preset: on the bundled maps it lowers makespans by 0-2 % for 1.2-2.6 x the
-            planning time.
+            every preset: on the bundled maps it lowers makespans by 0-2 % for up to about 3 x
+            the planning time (``benchmarks/planner_tables.py --only gaps --cover``).
         darp_options: DARP loop tuning.
         certify: Also solve the linear relaxation of the coverage problem
             (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, a fraction of a second
