@@ -190,20 +190,19 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
         return None
     extra: list[int] = []
     if len(tnodes) > 1:
-        w_rows, w_cols, w_vals = [], [], []
-        best_edge: dict[tuple[int, int], int] = {}
-        for e, (u, v, cells) in enumerate(chains):
-            if u == v:
-                continue
-            key = (min(u, v), max(u, v))
-            if key not in best_edge or len(cells) < len(chains[best_edge[key]][2]):
-                best_edge[key] = e
-        for (u, v), e in best_edge.items():
-            w = float(len(chains[e][2]) - 1)
-            w_rows += [u, v]
-            w_cols += [v, u]
-            w_vals += [w, w]
-        graph = csr_matrix((w_vals, (w_rows, w_cols)), shape=(n, n))
+        # The shortest chain between each pair of nodes (the first of equal ones).
+        length = np.array([len(c[2]) - 1 for c in chains], dtype=np.int64)
+        lo_end, hi_end = np.minimum(ends_u, ends_v), np.maximum(ends_u, ends_v)
+        proper = np.flatnonzero(lo_end != hi_end)
+        pair_key = lo_end[proper] * n + hi_end[proper]
+        order = proper[np.lexsort((proper, length[proper], pair_key))]
+        shortest = order[np.r_[True, np.diff(pair_key[np.searchsorted(proper, order)]) != 0]]
+        best_edge = dict(zip(zip(lo_end[shortest].tolist(), hi_end[shortest].tolist()), shortest.tolist()))
+        w = length[shortest].astype(float)
+        graph = csr_matrix(
+            (np.r_[w, w], (np.r_[lo_end[shortest], hi_end[shortest]], np.r_[hi_end[shortest], lo_end[shortest]])),
+            shape=(n, n),
+        )
         # Odd nodes pair up with near ones: a search PAIR_RADIUS far from each, closest pairs
         # first; the nodes left without a partner search on and pair among themselves.
         dist, pred = dijkstra(graph, indices=tnodes, return_predecessors=True, limit=PAIR_RADIUS)
@@ -248,11 +247,12 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     first_step: list[tuple[int, int]] = []
     reach: list[tuple[int, int]] = []
     arrive: list[tuple[int, int]] = []
+    heading_of = {step: k for k, step in enumerate(steps)}
     for e in slots:
         u, v, cells = chains[e]
         first_step.append((cells[1] - cells[0], cells[-2] - cells[-1]))
         reach.append((v, u))
-        arrive.append((steps.index(cells[-1] - cells[-2]), steps.index(cells[0] - cells[1])))
+        arrive.append((heading_of[cells[-1] - cells[-2]], heading_of[cells[0] - cells[1]]))
     # Hierholzer from the start, preferring the chain that keeps the heading
     stack: list[tuple[int, int]] = [(int(node_id[s0]), -1)]  # (node, heading on arrival)
     arrived: list[tuple[int, int]] = []
