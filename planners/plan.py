@@ -95,6 +95,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 DEFAULT_METHOD = "expert"
 
+# Key of the per-call cache of deterministic walks in the resolved options (removed before the
+# options are reported).
+WALK_CACHE = "_walk_cache"
 # Approximate walk cost of a cell that is not on a main STC loop.
 SMALL_CELL_COST = 2.0
 LOOP_CELL_COST = 1.0
@@ -311,6 +314,7 @@ def plan(
     if compensation != "default":
         overrides["compensation"] = compensation
     options = resolve_options(method, overrides)
+    options[WALK_CACHE] = {}
     if not isinstance(grid_map, GridMap):
         raise TypeError(
             f"grid_map must be a GridMap (GridMap(obstacles) for an array, coverage_envs.load_map for "
@@ -466,7 +470,13 @@ def plan(
         metrics=metrics,
         diagnostics=diagnostics,
         planning_time=planning_time,
-        options={**options, "seed": seed, "return_to_start": return_to_start, "t_s": t_s, "t_t": t_t},
+        options={
+            **{k: v for k, v in options.items() if k != WALK_CACHE},
+            "seed": seed,
+            "return_to_start": return_to_start,
+            "t_s": t_s,
+            "t_t": t_t,
+        },
     )
 
 
@@ -665,7 +675,15 @@ def _walk(
             # Territories made largely of one-cell corridors also get the corridor tour.
             kinds = BASE_WALKS + (("corridor",) if corridor_share(territory) >= CORRIDOR_BASE_SHARE else ())
         return best_walk(
-            territory, start, rng, kinds=kinds, tree=options["tree"], return_to_start=return_to_start, t_s=t_s, t_t=t_t
+            territory,
+            start,
+            rng,
+            kinds=kinds,
+            tree=options["tree"],
+            return_to_start=return_to_start,
+            t_s=t_s,
+            t_t=t_t,
+            cache=options.get(WALK_CACHE),
         )
     walk = territory_walk(
         territory,

@@ -34,6 +34,7 @@ made mostly of small cells and one-cell corridors.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,6 +49,8 @@ from planners.segment_tour import run_count, segment_order_tour
 from planners.uf_compensation import end_at_last_new, shorten_returns, territory_walk
 from planners.walk_search import lookahead_walk, two_opt
 
+#: Walks that draw from the random generator (spanning-tree tie-breaks): never cached.
+RANDOM_WALKS = ("stc-uf", "stc-full")
 #: The cheap core of the portfolio, used while divisions are compared.
 BASE_WALKS = ("stc-uf", "greedy-warnsdorff", "greedy-heading")
 #: Every candidate, used for the final walks.
@@ -152,11 +155,14 @@ def best_walk(
     return_to_start: bool = False,
     t_s: float = 1.0,
     t_t: float = 1.5,
+    cache: dict[tuple[object, ...], tuple[list[Cell], float, int, int]] | None = None,
 ) -> ScoredWalk:
     """The fastest of the ``kinds`` of walks over ``territory`` (first listed wins ties).
 
     The territory is cropped to its bounding box (aligned to the 2 x 2 mega-cell grid, so the
-    STC walk is the same as on the full map) before walking.
+    STC walk is the same as on the full map) before walking. With ``cache`` (a dict kept by the
+    caller), walks that use no randomness (all but the STC walks) are computed once per
+    territory, start and options.
     """
     territory = np.asarray(territory, dtype=bool)
     rr = np.flatnonzero(territory.any(axis=1))
@@ -165,13 +171,21 @@ def best_walk(
     local = territory[r0 : int(rr[-1]) + 1, c0 : int(cc[-1]) + 1]
     local_start = (start[0] - r0, start[1] - c0)
     best: ScoredWalk | None = None
+    digest = hashlib.blake2b(np.packbits(local).tobytes(), digest_size=16).digest() if cache is not None else b""
     for kind in kinds:
-        path = candidate_walk(
-            local, local_start, kind, rng, tree=tree, return_to_start=return_to_start, t_s=t_s, t_t=t_t
-        )
-        timing = path_timing(path, t_s, t_t)
-        if best is None or timing.time < best.time - 1e-9:
-            best = ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
+        key = (kind, digest, local.shape, local_start, tree, return_to_start, t_s, t_t)
+        hit = cache.get(key) if cache is not None and kind not in RANDOM_WALKS else None
+        if hit is None:
+            path = candidate_walk(
+                local, local_start, kind, rng, tree=tree, return_to_start=return_to_start, t_s=t_s, t_t=t_t
+            )
+            timing = path_timing(path, t_s, t_t)
+            hit = (path, timing.time, timing.moves, timing.turns)
+            if cache is not None and kind not in RANDOM_WALKS:
+                cache[key] = hit
+        path, time, moves, turns = hit
+        if best is None or time < best.time - 1e-9:
+            best = ScoredWalk(path, time, moves, turns, kind)
     assert best is not None
     return ScoredWalk([(r + r0, c + c0) for r, c in best.path], best.time, best.moves, best.turns, best.kind)
 
