@@ -163,3 +163,30 @@ def test_cover_tour_sweeps_an_open_rectangle_with_few_turns() -> None:
     timing = path_timing(path)
     # A boustrophedon along the rows: 53 moves and 10 turns; the cover tour is no worse.
     assert timing.time <= 53 + 0.5 * 10
+
+
+@SETTINGS
+@given(territories())
+def test_walk_cache_gives_the_same_walks_and_skips_repeats(case: tuple[np.ndarray, tuple[int, int]]) -> None:
+    import planners.portfolio as portfolio
+    from planners.portfolio import RANDOM_WALKS, WALKS, best_walk
+
+    territory, start = case
+    plain = best_walk(territory, start, np.random.default_rng(0))
+    cache: dict = {}
+    first = best_walk(territory, start, np.random.default_rng(0), cache=cache)
+    assert first == plain
+    calls: list[str] = []
+    original = portfolio.candidate_walk
+
+    def counting(*args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append(args[2])
+        return original(*args, **kwargs)
+
+    portfolio.candidate_walk = counting  # type: ignore[assignment]
+    try:
+        again = best_walk(territory, start, np.random.default_rng(0), cache=cache)
+    finally:
+        portfolio.candidate_walk = original  # type: ignore[assignment]
+    assert again == plain
+    assert sorted(calls) == sorted(k for k in WALKS if k in RANDOM_WALKS)
