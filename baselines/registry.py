@@ -1,6 +1,6 @@
 """Policies by name: ``make_policy("expert")``, ``make_policy("ppo:runs/x/model.zip")``.
 
-Names: the planner presets (``expert``, ``astar-darp-uf-stc``, ``darp-stc``) as
+Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
 :class:`~baselines.expert.ExpertPolicy`; ``greedy``; ``random``; ``boustrophedon``; and
 ``KIND:PATH`` for a trained model (``ppo``, ``maskable-ppo``, ``bc``), loaded by
 ``train.sb3_policy.load_policy`` (needs the ``train`` extra).

@@ -96,13 +96,16 @@ def table4(seeds: int) -> str:
 
 #: Extra :func:`planners.plan` options for the ``gaps`` table (``--cover``).
 GAPS_OPTIONS: dict[str, bool] = {}
+#: Preset of the ``gaps`` and ``timing`` tables (``--method``).
+METHOD = ["expert"]
 
 
 def gaps(seeds: int) -> str:
-    """Expert preset on every bundled map: makespan over the lower bounds."""
+    """Expert preset (or ``--method``) on every bundled map: makespan over the lower bounds."""
     extra = "".join(f", {k}={v}" for k, v in GAPS_OPTIONS.items())
+    method = METHOD[0]
     lines = [
-        f"`expert` preset{extra}, spread starts, mean (worst) over {seeds} seeds. Gap = makespan / "
+        f"`{method}` preset{extra}, spread starts, mean (worst) over {seeds} seeds. Gap = makespan / "
         "(ceil(reachable / n) - 1). Goals: <= 1.10 at ~10 % obstacles, <= 1.25 at >= 40 %. "
         "Certified = `relaxation_lower_bound` (the linear relaxation of the coverage problem: no plan "
         "of these robots has a lower makespan); bound / LB = how far above ceil(reachable / n) - 1 "
@@ -119,7 +122,7 @@ def gaps(seeds: int) -> str:
             g, lift, cg, ratio, cov, secs = [], [], [], [], [], []
             small = 0
             for seed in range(seeds):
-                result = plan(grid, spread(grid, n, seed), method="expert", seed=seed, certify=True, **GAPS_OPTIONS)
+                result = plan(grid, spread(grid, n, seed), method=method, seed=seed, certify=True, **GAPS_OPTIONS)
                 m = result.metrics
                 g.append(m["optimality_gap"])
                 lift.append(m["relaxation_lower_bound"] / m["lower_bound"] if m["lower_bound"] > 0 else 1.0)
@@ -175,10 +178,13 @@ def robustness(seeds: int) -> str:
     return "\n".join(lines)
 
 
+
+
 def timing(seeds: int) -> str:
-    """Planning time vs map size (expert preset)."""
+    """Planning time vs map size (expert preset, or ``--method``)."""
+    method = METHOD[0]
     lines = [
-        f"`expert` preset planning time in seconds on this machine, mean / worst over {seeds} seeds "
+        f"`{method}` preset planning time in seconds on this machine, mean / worst over {seeds} seeds "
         "x maps `random-S-S-10`, `random-S-S-30`, `blobs-S-S-30`. Targets: 64 x 64 with 5 robots < 1 s "
         "worst case; 256 x 256 with 8 robots < 30 s.",
         "",
@@ -197,7 +203,7 @@ def timing(seeds: int) -> str:
                     grid = make(np.random.default_rng(seed))
                     starts = spread(grid, n, seed)
                     began = time.perf_counter()
-                    result = plan(grid, starts, method="expert", seed=seed)
+                    result = plan(grid, starts, method=method, seed=seed)
                     secs.append(time.perf_counter() - began)
                     gap.append(result.metrics["optimality_gap"])
             lines.append(f"| {size} x {size} | {n} | {np.mean(secs):.2f} | {max(secs):.2f} | {np.mean(gap):.3f} |")
@@ -218,7 +224,9 @@ def main() -> None:
     parser.add_argument("--only", nargs="*", choices=sorted(TABLES), help="tables to build (default all)")
     parser.add_argument("--seeds", type=int, default=5, help="start / map seeds per cell")
     parser.add_argument("--cover", action="store_true", help="gaps table with plan(cover=True)")
+    parser.add_argument("--method", default="expert", help="preset of the gaps and timing tables")
     args = parser.parse_args()
+    METHOD[0] = args.method
     if args.cover:
         GAPS_OPTIONS["cover"] = True
     RESULTS.mkdir(parents=True, exist_ok=True)

@@ -24,10 +24,11 @@ on territories made mostly of corridors (:func:`corridor_share`).
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 
-from coverage_envs.grid_map import Cell
+from coverage_envs.grid_map import FOUR_CONNECTED, Cell
 
 #: Odd nodes beyond which :func:`corridor_tour` gives up (returns ``None``).
 MAX_ODD = 600
@@ -101,11 +102,18 @@ def improve_matching(
     return [(int(min(x, y)), int(max(x, y))) for x, y in grid if x < k and y < k]
 
 
-def corridor_share(territory: np.ndarray) -> float:
-    """Share of the territory's cells with exactly two territory neighbours."""
+def corridor_share(territory: np.ndarray, min_length: int = 1) -> float:
+    """Share of the territory's cells with exactly two territory neighbours (counting only
+    runs of such cells at least ``min_length`` long: real corridors rather than corners)."""
     territory = np.asarray(territory, dtype=bool)
     n = int(np.count_nonzero(territory))
-    return float(np.count_nonzero(_degrees(territory) == 2)) / max(n, 1)
+    corridor = _degrees(territory) == 2
+    if min_length > 1:
+        labels, _ = ndimage.label(corridor, structure=FOUR_CONNECTED)
+        sizes = np.bincount(labels.ravel())
+        sizes[0] = 0
+        corridor = sizes[labels] >= min_length
+    return float(np.count_nonzero(corridor)) / max(n, 1)
 
 
 def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:

@@ -71,6 +71,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "refine": 0,
         "growth": False,
         "cover": False,
+        "fast": False,
     },
     "astar-darp-uf-stc": {
         "division": "geodesic",
@@ -81,6 +82,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "refine": 0,
         "growth": False,
         "cover": False,
+        "fast": False,
     },
     "expert": {
         "division": "geodesic",
@@ -91,6 +93,18 @@ PRESETS: dict[str, dict[str, Any]] = {
         "refine": 15,
         "growth": True,
         "cover": False,
+        "fast": False,
+    },
+    "expert-fast": {
+        "division": "geodesic",
+        "tree": "turn-aware",
+        "compensation": "uf",
+        "rebalance": 1,
+        "portfolio": True,
+        "refine": 15,
+        "growth": True,
+        "cover": False,
+        "fast": True,
     },
 }
 DEFAULT_METHOD = "expert"
@@ -105,6 +119,8 @@ LOOP_CELL_COST = 1.0
 REFINE_CELLS_CAP = 12_000
 # Corridor-cell share from which a territory's base portfolio includes the corridor tour.
 CORRIDOR_BASE_SHARE = 0.2
+# With ``fast``, only corridors at least this many cells long count (aisles, not corners).
+CORRIDOR_MIN_LENGTH = 3
 # Territories up to this size get the whole portfolio in the final polish.
 POLISH_CELLS = 4_000
 # The fine-grid growth division is tried when DARP divides less than this share of the cells.
@@ -246,6 +262,7 @@ def plan(
     refine: int | None = None,
     growth: bool | None = None,
     cover: bool | None = None,
+    fast: bool | None = None,
     darp_options: DarpOptions | None = None,
     certify: bool = False,
 ) -> Plan:
@@ -280,6 +297,10 @@ def plan(
             has been tried (territories of up to 4,000 cells; with ``portfolio``). Off in
             every preset: on the bundled maps it lowers makespans by 0-2 % for up to about 3 x
             the planning time (``benchmarks/planner_tables.py --only gaps --cover``).
+        fast: While divisions are compared and refined, walk with the corridor tour only the
+            territories made largely of corridors at least 3 cells long (aisles), not those of
+            short corridors and corners too (maps of scattered obstacles). Faster there, with
+            longer makespans (preset ``"expert-fast"``).
         darp_options: DARP loop tuning.
         certify: Also solve the linear relaxation of the coverage problem
             (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, a fraction of a second
@@ -308,6 +329,7 @@ def plan(
             ("refine", refine),
             ("growth", growth),
             ("cover", cover),
+            ("fast", fast),
         )
         if v is not None
     }
@@ -673,7 +695,8 @@ def _walk(
     if options["portfolio"] and options["compensation"] == "uf":
         if kinds is None:
             # Territories made largely of one-cell corridors also get the corridor tour.
-            kinds = BASE_WALKS + (("corridor",) if corridor_share(territory) >= CORRIDOR_BASE_SHARE else ())
+            share = corridor_share(territory, CORRIDOR_MIN_LENGTH if options["fast"] else 1)
+            kinds = BASE_WALKS + (("corridor",) if share >= CORRIDOR_BASE_SHARE else ())
         return best_walk(
             territory,
             start,

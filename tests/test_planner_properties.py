@@ -135,3 +135,23 @@ def test_cover_polish_keeps_the_plan_valid_and_never_slower(case: tuple[GridMap,
         assert (np.abs(np.diff(path, axis=0)).sum(axis=1) == 1).all()
     assert np.array_equal(polished.assignment, plain.assignment)
     assert polished.metrics["makespan"] <= plain.metrics["makespan"]
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps_and_starts())
+def test_expert_fast_preset_is_valid_and_complete(case: tuple[GridMap, list[tuple[int, int]]]) -> None:
+    check_plan(*case, method="expert-fast")
+
+
+def test_corridor_share_counts_only_long_corridors_on_request() -> None:
+    from planners.corridor_tour import corridor_share
+
+    # A 1-wide ring of 12 cells around a 2x2 block: every cell has two neighbours.
+    ring = np.zeros((4, 4), dtype=bool)
+    ring[0, :] = ring[-1, :] = ring[:, 0] = ring[:, -1] = True
+    assert corridor_share(ring) == 1.0
+    assert corridor_share(ring, min_length=3) == 1.0
+    # An open 3x3 square: only its 4 corners have two neighbours, each a corridor of length 1.
+    square = np.ones((3, 3), dtype=bool)
+    assert corridor_share(square) == 4 / 9
+    assert corridor_share(square, min_length=3) == 0.0
