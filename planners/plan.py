@@ -95,18 +95,8 @@ PRESETS: dict[str, dict[str, Any]] = {
         "cover": False,
         "fast": False,
     },
-    "expert-fast": {
-        "division": "geodesic",
-        "tree": "turn-aware",
-        "compensation": "uf",
-        "rebalance": 1,
-        "portfolio": True,
-        "refine": 15,
-        "growth": True,
-        "cover": False,
-        "fast": True,
-    },
 }
+PRESETS["expert-fast"] = {**PRESETS["expert"], "fast": True}
 DEFAULT_METHOD = "expert"
 
 # Key of the per-call cache of deterministic walks in the resolved options (removed before the
