@@ -19,6 +19,7 @@ All three hold for every plan that covers every cell, whatever the division.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
@@ -26,6 +27,14 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from coverage_envs.metrics import T_STRAIGHT, T_TURN, makespan_lower_bound
+
+
+def row_run_ids(mask: np.ndarray) -> tuple[np.ndarray, int]:
+    """Maximal row runs of the bool ``mask``: run id per cell (meaningful on the mask only, in
+    row-major order of the runs' first cells) and the number of runs."""
+    first = mask.copy()
+    first[:, 1:] &= ~mask[:, :-1]
+    return np.cumsum(first.ravel()).reshape(mask.shape) - 1, int(np.count_nonzero(first))
 
 
 def rank_cover_size(cells: np.ndarray) -> int:
@@ -42,14 +51,8 @@ def rank_cover_size(cells: np.ndarray) -> int:
     cells = np.asarray(cells, dtype=bool)
     if not cells.any():
         return 0
-
-    def run_ids(mask: np.ndarray) -> tuple[np.ndarray, int]:
-        first = mask.copy()
-        first[:, 1:] &= ~mask[:, :-1]
-        return np.cumsum(first.ravel()).reshape(mask.shape) - 1, int(np.count_nonzero(first))
-
-    row_ids, n_rows = run_ids(cells)
-    col_ids_t, n_cols = run_ids(cells.T)
+    row_ids, n_rows = row_run_ids(cells)
+    col_ids_t, n_cols = row_run_ids(cells.T)
     graph = csr_matrix(
         (np.ones(int(cells.sum()), dtype=np.int8), (row_ids[cells], col_ids_t.T[cells])), shape=(n_rows, n_cols)
     )
@@ -96,6 +99,88 @@ _KINDS = _visit_kinds()
 _SLACK = 1e-7
 
 
+@dataclass(frozen=True)
+class VisitProgram:
+    """The variables and rows shared by the visit-kind programs over the cells of a mask (this
+    bound and the minimum-turn cover of :mod:`planners.cover_tour`).
+
+    Each variable is one kind of visit of one cell (the sides, 0 up, 1 left, 2 down, 3 right,
+    it uses; a side listed twice is used twice); a variable exists where every side it uses
+    leads to a cell of the mask. Rows ``0 .. n - 1`` sum each cell's variables; the next rows,
+    one per link between a cell and its right or lower neighbour, are zero when both cells use
+    the link equally often. Callers add their own rows after ``n_rows``.
+
+    Attributes:
+        width: Row length of the mask padded by one cell.
+        where: Flat padded index of each cell (``n`` cells).
+        position: Cell number of each flat padded index (-1 off the mask).
+        var_cell: Cell number of each variable.
+        var_kind: Kind of each variable.
+        uses: ``(kinds, 4)`` how often each kind uses each side.
+        rows, cols, vals: The coordinate entries of the rows so far.
+        n_rows: Number of those rows.
+    """
+
+    width: int
+    where: np.ndarray
+    position: np.ndarray
+    var_cell: np.ndarray
+    var_kind: np.ndarray
+    uses: np.ndarray
+    rows: list[np.ndarray]
+    cols: list[np.ndarray]
+    vals: list[np.ndarray]
+    n_rows: int
+
+    def matrix(self, n_rows: int) -> csr_matrix:
+        """All entries (the caller's appended too) as a ``(n_rows, variables)`` matrix."""
+        return csr_matrix(
+            (np.concatenate(self.vals), (np.concatenate(self.rows), np.concatenate(self.cols))),
+            shape=(n_rows, self.var_cell.size),
+        )
+
+
+def visit_program(
+    mask: np.ndarray, kinds: Sequence[Sequence[int]], allowed: np.ndarray | None = None
+) -> VisitProgram:
+    """The :class:`VisitProgram` of ``mask`` for visit ``kinds`` (side lists); ``allowed`` is an
+    optional ``(n, kinds)`` bool array that rules out further variables (cells in row-major
+    order)."""
+    mask = np.asarray(mask, dtype=bool)
+    width = mask.shape[1] + 2
+    flat = np.pad(mask, 1).ravel()
+    where = np.flatnonzero(flat)
+    n = where.size
+    position = np.full(flat.size, -1)
+    position[where] = np.arange(n)
+    offsets = np.array([-width, -1, width, 1])
+    has = np.stack([flat[where + off] for off in offsets], axis=1)
+    var_cell, var_kind = [], []
+    for k, sides in enumerate(kinds):
+        ok = has[:, list(sides)].all(axis=1) if sides else np.ones(n, dtype=bool)
+        if allowed is not None:
+            ok &= allowed[:, k]
+        idx = np.flatnonzero(ok)
+        var_cell.append(idx)
+        var_kind.append(np.full(idx.size, k))
+    vc, vk = np.concatenate(var_cell), np.concatenate(var_kind)
+    uses = np.zeros((len(kinds), 4))
+    for k, sides in enumerate(kinds):
+        for side in sides:
+            uses[k, side] += 1
+    n_right = int(has[:, 3].sum())
+    right_row = np.cumsum(has[:, 3]) - 1 + n
+    down_row = np.cumsum(has[:, 2]) - 1 + n + n_right
+    rows, cols, vals = [vc], [np.arange(vc.size)], [np.ones(vc.size)]
+    for side, sign in ((3, 1.0), (2, 1.0), (1, -1.0), (0, -1.0)):
+        var = np.flatnonzero(uses[vk, side] > 0)
+        owner = vc[var] if sign > 0 else position[where[vc[var]] + offsets[side]]
+        rows.append((right_row if side in (1, 3) else down_row)[owner])
+        cols.append(var)
+        vals.append(sign * uses[vk[var], side])
+    return VisitProgram(width, where, position, vc, vk, uses, rows, cols, vals, n + n_right + int(has[:, 2].sum()))
+
+
 def relaxation_lower_bound(
     cells: np.ndarray, starts: Sequence[Sequence[int]], t_s: float = T_STRAIGHT, t_t: float = T_TURN
 ) -> float:
@@ -126,56 +211,25 @@ def relaxation_lower_bound(
     for r, c in starts:
         if not (0 <= r < rows and 0 <= c < cols) or not cells[r, c]:
             raise ValueError(f"start (row={r}, col={c}) is not one of the cells to cover")
-    width = cols + 2
-    flat = np.pad(cells, 1).ravel()
-    where = np.flatnonzero(flat)
-    n = where.size
-    position = np.full(flat.size, -1)
-    position[where] = np.arange(n)
-    offsets = np.array([-width, -1, width, 1])
-    has = np.stack([flat[where + off] for off in offsets], axis=1)
-    var_cell, var_kind = [], []
-    for k, (sides, _) in enumerate(_KINDS):
-        ok = has[:, list(sides)].all(axis=1) if sides else np.ones(n, dtype=bool)
-        idx = np.flatnonzero(ok)
-        var_cell.append(idx)
-        var_kind.append(np.full(idx.size, k))
-    vc, vk = np.concatenate(var_cell), np.concatenate(var_kind)
-    uses = np.zeros((len(_KINDS), 4))
-    for k, (sides, _) in enumerate(_KINDS):
-        for side in sides:
-            uses[k, side] += 1
+    program = visit_program(cells, [sides for sides, _ in _KINDS])
+    vc, vk = program.var_cell, program.var_kind
     quarters = np.array([q for _, q in _KINDS], dtype=float)
-    cost = 0.5 * t_s * uses.sum(axis=1)[vk] + (t_t - t_s) * quarters[vk]
-    # Rows: coverage of each cell; agreement on each right / down link; ends; one per start.
-    n_right, n_down = int(has[:, 3].sum()), int(has[:, 2].sum())
-    right_row = np.cumsum(has[:, 3]) - 1 + n
-    down_row = np.cumsum(has[:, 2]) - 1 + n + n_right
-    ends_row = n + n_right + n_down
-    entries_r, entries_c, entries_v = [vc], [np.arange(vc.size)], [np.ones(vc.size)]
-    for side, sign in ((3, 1.0), (2, 1.0), (1, -1.0), (0, -1.0)):
-        var = np.flatnonzero(uses[vk, side] > 0)
-        owner = vc[var] if sign > 0 else position[where[vc[var]] + offsets[side]]
-        entries_r.append((right_row if side in (1, 3) else down_row)[owner])
-        entries_c.append(var)
-        entries_v.append(sign * uses[vk[var], side])
+    cost = 0.5 * t_s * program.uses.sum(axis=1)[vk] + (t_t - t_s) * quarters[vk]
+    # Rows after the program's: the path ends; one per start (it holds one).
+    n = program.where.size
+    ends_row = program.n_rows
     end_weight = np.array([{1: 1.0, 0: 2.0}.get(len(sides), 0.0) for sides, _ in _KINDS])[vk]
     is_end = np.flatnonzero(end_weight > 0)
-    entries_r.append(np.full(is_end.size, ends_row))
-    entries_c.append(is_end)
-    entries_v.append(end_weight[is_end])
-    start_rows = []
+    program.rows.append(np.full(is_end.size, ends_row))
+    program.cols.append(is_end)
+    program.vals.append(end_weight[is_end])
     for j, (r, c) in enumerate(starts):
-        mine = is_end[vc[is_end] == position[(r + 1) * width + c + 1]]
-        entries_r.append(np.full(mine.size, ends_row + 1 + j))
-        entries_c.append(mine)
-        entries_v.append(np.ones(mine.size))
-        start_rows.append(ends_row + 1 + j)
+        mine = is_end[vc[is_end] == program.position[(r + 1) * program.width + c + 1]]
+        program.rows.append(np.full(mine.size, ends_row + 1 + j))
+        program.cols.append(mine)
+        program.vals.append(np.ones(mine.size))
     n_rows = ends_row + 1 + n_robots
-    matrix = csr_matrix(
-        (np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
-        shape=(n_rows, vc.size),
-    )
+    matrix = program.matrix(n_rows)
     lower = np.zeros(n_rows)
     upper = np.zeros(n_rows)
     lower[:n] = 1.0

@@ -7,10 +7,11 @@ corridor cell must be traversed, a chain between two adjacent nodes (no corridor
 optional. The tour
 
 1. joins the components of the required chains (and lone nodes) by optional unit chains
-   (Kruskal order, first found wins), so every node lies on the walked multigraph;
+   (a spanning forest of the components, earlier chains first), so every node lies on the
+   walked multigraph;
 2. makes the multigraph Eulerian up to the two ends (the start and a free end) by duplicating
-   shortest chain paths between odd nodes, the odd nodes paired by a minimum-weight matching
-   on shortest-path lengths (closest pairs first within a search radius, the rest among
+   shortest chain paths between odd nodes, the odd nodes paired by a light matching on
+   shortest-path lengths (closest pairs first within a search radius, the rest among
    themselves, then 2-opt exchanges of pairs; the one left over is the walk's end);
 3. walks an Euler path from the start (Hierholzer), preferring at each node the chain whose
    first step keeps the heading.
@@ -29,6 +30,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
+from planners.uf_compensation import end_at_last_new
 
 #: Odd nodes beyond which :func:`corridor_tour` gives up (returns ``None``).
 MAX_ODD = 600
@@ -289,8 +291,5 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     path = [s0]
     for s, side in reversed(out):
         path.extend(oriented(s, side)[1:])
-    flat_path = np.asarray(path, dtype=np.int64)
-    _, first_visit = np.unique(flat_path, return_index=True)
-    kept = flat_path[: int(first_visit.max()) + 1]  # up to the last newly covered cell
-    rows_of, cols_of = np.divmod(kept, cols)
-    return list(zip(rows_of.tolist(), cols_of.tolist(), strict=True))
+    rows_of, cols_of = np.divmod(np.asarray(path, dtype=np.int64), cols)
+    return end_at_last_new(list(zip(rows_of.tolist(), cols_of.tolist(), strict=True)))

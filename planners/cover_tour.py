@@ -28,6 +28,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from coverage_envs.grid_map import Cell
+from coverage_envs.lower_bounds import visit_program
 from planners.segment_tour import piece_tour
 
 #: Headings 0 up, 1 left, 2 down, 3 right; each configuration lists the headings it links to.
@@ -77,47 +78,19 @@ def min_turn_cover(
     """
     territory = np.asarray(territory, dtype=bool)
     rows, cols = territory.shape
-    padded = np.pad(territory, 1)
-    width = cols + 2
-    flat = padded.ravel()
-    cells = np.flatnonzero(flat)
-    s0 = (start[0] + 1) * width + start[1] + 1
-    if not flat[s0]:
+    if not (0 <= start[0] < rows and 0 <= start[1] < cols) or not territory[start]:
         raise ValueError(f"start {start} is not in the territory")
-    offsets = np.array([-width, -1, width, 1])
-    has = np.stack([flat[cells + off] for off in offsets], axis=1)  # (N, 4) neighbour inside
-    is_start = cells == s0
-    var_cell, var_cfg = [], []
-    for k, config in enumerate(CONFIGURATIONS):
-        ok = has[:, list(config)].all(axis=1) if config else np.ones(len(cells), dtype=bool)
-        if len(config) == 2:
-            ok &= ~is_start
-        idx = np.flatnonzero(ok)
-        var_cell.append(idx)
-        var_cfg.append(np.full(idx.size, k))
-    vc, vk = np.concatenate(var_cell), np.concatenate(var_cfg)
+    # The start is a path end: no configuration with two links there.
+    program_cells = np.flatnonzero(territory.ravel())
+    is_start = program_cells == start[0] * cols + start[1]
+    allowed = np.ones((program_cells.size, len(CONFIGURATIONS)), dtype=bool)
+    allowed[np.ix_(is_start, [len(c) == 2 for c in CONFIGURATIONS])] = False
+    program = visit_program(territory, CONFIGURATIONS, allowed)
+    vc, vk = program.var_cell, program.var_kind
     cost = turn_weight * _TURNS[vk] + end_weight * _ENDS[vk] - end_weight * is_start[vc]
-    # Rows: one configuration per cell; then one row per link (the right and the down link of
-    # each cell whose neighbour is inside): the two cells must agree on it.
-    n = len(cells)
-    right_id = np.cumsum(has[:, 3]) - 1 + n
-    down_id = np.cumsum(has[:, 2]) - 1 + n + int(has[:, 3].sum())
-    position = np.full(flat.size, -1)
-    position[cells] = np.arange(n)
-    entries_r, entries_c, entries_v = [vc], [np.arange(vc.size)], [np.ones(vc.size)]
-    for heading, sign in ((3, 1.0), (2, 1.0), (1, -1.0), (0, -1.0)):
-        uses = np.array([heading in CONFIGURATIONS[k] for k in range(len(CONFIGURATIONS))])[vk]
-        var = np.flatnonzero(uses)
-        owner = vc[var] if sign > 0 else position[cells[vc[var]] + offsets[heading]]
-        entries_r.append((right_id if heading in (1, 3) else down_id)[owner])
-        entries_c.append(var)
-        entries_v.append(np.full(var.size, sign))
-    n_rows = n + int(has[:, 3].sum()) + int(has[:, 2].sum())
-    matrix = csr_matrix(
-        (np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
-        shape=(n_rows, vc.size),
-    )
-    lower = np.zeros(n_rows)
+    n = program.where.size
+    matrix = program.matrix(program.n_rows)
+    lower = np.zeros(program.n_rows)
     lower[:n] = 1.0
     result = milp(
         cost,
@@ -135,17 +108,17 @@ def min_turn_cover(
         for heading in config:
             links[vc[pick], heading] = True
     out = np.zeros((rows + 2, cols + 2, 4), dtype=bool)
-    out.reshape(-1, 4)[cells] = links
+    out.reshape(-1, 4)[program.where] = links
     return out[1:-1, 1:-1]
 
 
-def _turns_at(adj: dict[int, set[int]], cell: int, width: int) -> int:
-    """1 if ``cell`` is linked to two neighbours at a right angle, else 0."""
-    links = adj[cell]
+def _bent(links: set[int], cell: int) -> bool:
+    """Whether ``cell``, linked to the (flat index) neighbours ``links``, turns: two links at a
+    right angle."""
     if len(links) != 2:
-        return 0
+        return False
     a, b = links
-    return 0 if (a - cell) == -(b - cell) else 1
+    return (a - cell) != -(b - cell)
 
 
 def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> list[Cell] | None:
@@ -184,8 +157,10 @@ def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> 
         for step, across in ((1, width), (width, 1)):
             b, c, d = a + step, a + across, a + step + across
             if b in adj[a] and c in adj and d in adj[c] and label[a] != label[c]:
-                before = sum(_turns_at(adj, x, width) for x in (a, b, c, d))
-                after = sum(1 for x in (a, b, c, d) if len(adj[x]) == 2 and _bent_after(adj, x, a, b, c, d))
+                # The swap a-b, c-d -> a-c, b-d: each cell trades one link for another.
+                trade = {a: (b, c), b: (a, d), c: (d, a), d: (c, b)}
+                before = sum(_bent(adj[x], x) for x in trade)
+                after = sum(_bent((adj[x] - {old}) | {new}, x) for x, (old, new) in trade.items())
                 swaps.append((after - before, a, b, c, d))
     swaps.sort()
     for _, a, b, c, d in swaps:
@@ -232,14 +207,3 @@ def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> 
     walk = piece_tour(padded, pieces, budget=budget)
     return [(cell // width - 1, cell % width - 1) for cell in walk]
 
-
-def _bent_after(adj: dict[int, set[int]], x: int, a: int, b: int, c: int, d: int) -> bool:
-    """Whether cell ``x`` (one of the block ``a b / c d``) turns after the swap of links
-    a-b, c-d for a-c, b-d."""
-    partner = {a: (b, c), b: (a, d), c: (d, a), d: (c, b)}
-    old, new = partner[x]
-    links = (adj[x] - {old}) | {new}
-    if len(links) != 2:
-        return False
-    p, q = links
-    return (p - x) != -(q - x)

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.cluster.hierarchy import DisjointSet
 
 from coverage_envs.grid_map import Cell
+from coverage_envs.lower_bounds import row_run_ids
 
 _QUARTERS = (0, 1, 2, 1)
 
@@ -114,23 +115,13 @@ def _join(x: int, hx: int, y: int, hy: int, inside: list[bool], width: int) -> l
 def run_count(territory: np.ndarray, axis: int) -> int:
     """Number of maximal runs of ``territory`` along ``axis`` (1: row runs, 0: column runs)."""
     t = np.asarray(territory, dtype=bool)
-    if axis == 0:
-        t = t.T
-    return int(np.count_nonzero(t[:, :1])) + int(np.count_nonzero(t[:, 1:] & ~t[:, :-1]))
-
-
-def _run_ids(free: np.ndarray) -> tuple[np.ndarray, int]:
-    """Maximal row runs of the padded bool mask ``free``: run id per cell (-1 off the mask), count."""
-    first = free.copy()
-    first[:, 1:] &= ~free[:, :-1]
-    ids = np.cumsum(first.ravel()).reshape(free.shape) - 1
-    return np.where(free, ids, -1), int(np.count_nonzero(first))
+    return row_run_ids(t if axis == 1 else t.T)[1]
 
 
 def _run_spans(free: np.ndarray, width: int, axis: int) -> list[tuple[int, int]]:
     """Maximal runs of the padded mask ``free`` along ``axis`` (1: rows, 0: columns) as
     ``(first, last)`` flat padded indices, row-major order of their first cells."""
-    ids, count = _run_ids(free if axis == 1 else free.T)
+    ids, count = row_run_ids(free if axis == 1 else free.T)
     cells = np.flatnonzero(free.ravel())
     run = (ids if axis == 1 else ids.T).ravel()[cells]
     lo = np.full(count, np.iinfo(np.int64).max)

@@ -176,7 +176,6 @@ def territory_walk(
         return _plain_stc(territory, start, unit_labels, boxes, fine_units, rng, tree, return_to_start, t_s, t_t)
     claimed = np.zeros((rows, cols), dtype=bool)
     path: list[Cell] = [start]
-    last_new = 0
     entered = 0
     # Frames: [kind, cell-or-cycle, position, return_to]; kind 0 = branch cell, 1 = unit cycle.
     stack: list[list] = []
@@ -211,7 +210,6 @@ def territory_walk(
                 break
         if branch is not None:
             path.append(branch)
-            last_new = len(path) - 1
             enter(branch, cell)
             continue
         if frame[0] == 1:
@@ -219,7 +217,6 @@ def territory_walk(
             frame[2] += 1
             if frame[2] < len(cycle):
                 path.append((int(cycle[frame[2], 0]), int(cycle[frame[2], 1])))
-                last_new = len(path) - 1
                 continue
             if len(cycle) > 1:
                 path.append((int(cycle[0, 0]), int(cycle[0, 1])))
@@ -227,8 +224,8 @@ def territory_walk(
         if frame[3] is not None:
             path.append(frame[3])
     if not return_to_start:
-        # Repaired cycles (``partial``) revisit the cells they bypass through.
-        path = end_at_last_new(path[: last_new + 1])
+        # The returns of spikes and cycles, and the revisits of repaired cycles, come off.
+        path = end_at_last_new(path)
     return Walk(path=path, n_units=entered)
 
 
