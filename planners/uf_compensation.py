@@ -104,13 +104,11 @@ def repair_cycle(cycle: np.ndarray, territory: np.ndarray) -> np.ndarray:
     rows, cols = territory.shape
     keep = cycle[(cycle[:, 0] < rows) & (cycle[:, 1] < cols)]
     keep = keep[territory[keep[:, 0], keep[:, 1]]]
-    if len(keep) == len(cycle):
-        return cycle
-    out: list[np.ndarray] = []
+    if len(keep) == len(cycle) or len(keep) == 1:
+        return keep
     nxt = np.roll(keep, -1, axis=0)
     jumps = np.flatnonzero(np.abs(nxt - keep).sum(axis=1) > 1)
-    if len(keep) == 1:
-        return keep
+    out: list[np.ndarray] = []
     last = 0
     for k in jumps.tolist():
         out.append(keep[last : k + 1])
