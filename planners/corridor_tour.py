@@ -147,9 +147,10 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     around[:-1, :, 2] = np.where(grid[1:, :], index[1:, :], -1)
     around[:, 1:, 3] = np.where(grid[:, :-1], index[:, :-1], -1)
     nbr = np.where(grid[..., None], around, -1).reshape(-1, 4)
-    # chains: (u, v, cells from u to v inclusive), each found once. Long chains (through
-    # corridor cells) by walking from their nodes; unit chains (two adjacent nodes) at once.
-    chains: list[tuple[int, int, list[int]]] = []
+    # Chains, each found once: long chains (through corridor cells) by walking from their
+    # nodes, unit chains (two adjacent nodes) at once. Per chain: its end nodes ``u``, ``v``,
+    # its cells from ``u`` to ``v`` inclusive (``cells``; unit chains: just the two ends) and
+    # its first step from either end.
     corridor = flat & ~is_node
     ends = nbr[nodes]
     into = (ends >= 0) & corridor[np.maximum(ends, 0)]
@@ -157,27 +158,39 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     # A corridor cell has exactly two neighbours: the two non-negative entries, sorted last.
     links = dict(zip(corridor_cells.tolist(), np.sort(nbr[corridor_cells], axis=1)[:, 2:].tolist(), strict=True))
     closed: set[tuple[int, int]] = set()
+    cells_of: list[list[int]] = []
+    long_u: list[int] = []
+    long_v: list[int] = []
+    node_list = nodes.tolist()
+    node_of = node_id.tolist()
+    is_node_list = is_node.tolist()
     for k, h in zip(*np.nonzero(into), strict=True):
-        u, first = int(nodes[k]), int(ends[k, h])
+        u, first = node_list[k], int(ends[k, h])
         if (u, first) in closed:
             continue
         cells = [u, first]
         prev, cur = u, first
-        while not is_node[cur]:
+        while not is_node_list[cur]:
             a, b = links[cur]
             prev, cur = cur, (b if a == prev else a)
             cells.append(cur)
         closed.add((cur, prev))
-        chains.append((int(k), int(node_id[cur]), cells))
-    n_long = len(chains)
-    unit = (ends >= 0) & is_node[np.maximum(ends, 0)] & (ends > nodes[:, None])
-    for k, h in zip(*np.nonzero(unit), strict=True):
-        chains.append((int(k), int(node_id[ends[k, h]]), [int(nodes[k]), int(ends[k, h])]))
+        cells_of.append(cells)
+        long_u.append(int(k))
+        long_v.append(node_of[cur])
+    n_long = len(cells_of)
+    unit_k, unit_h = np.nonzero((ends >= 0) & is_node[np.maximum(ends, 0)] & (ends > nodes[:, None]))
+    unit_far = ends[unit_k, unit_h]
+    ends_u = np.concatenate([np.array(long_u, dtype=np.int64), unit_k])
+    ends_v = np.concatenate([np.array(long_v, dtype=np.int64), node_id[unit_far]])
+    head = np.array([c[0] for c in cells_of] + nodes[unit_k].tolist(), dtype=np.int64)
+    second = np.array([c[1] for c in cells_of] + unit_far.tolist(), dtype=np.int64)
+    tail = np.array([c[-1] for c in cells_of] + unit_far.tolist(), dtype=np.int64)
+    penult = np.array([c[-2] for c in cells_of] + nodes[unit_k].tolist(), dtype=np.int64)
+    length = np.array([len(c) - 1 for c in cells_of] + [1] * int(unit_k.size), dtype=np.int64)
     # Required chains all, then unit chains joining what they leave apart (a spanning forest
     # of the components, earlier chains first).
     used = list(range(n_long))
-    ends_u = np.array([c[0] for c in chains], dtype=np.int64)
-    ends_v = np.array([c[1] for c in chains], dtype=np.int64)
     required = csr_matrix((np.ones(n_long), (ends_u[:n_long], ends_v[:n_long])), shape=(n, n))
     _, comp = connected_components(required, directed=False)
     cu, cv = comp[ends_u[n_long:]], comp[ends_v[n_long:]]
@@ -201,7 +214,6 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     extra: list[int] = []
     if len(tnodes) > 1:
         # The shortest chain between each pair of nodes (the first of equal ones).
-        length = np.array([len(c[2]) - 1 for c in chains], dtype=np.int64)
         lo_end, hi_end = np.minimum(ends_u, ends_v), np.maximum(ends_u, ends_v)
         proper = np.flatnonzero(lo_end != hi_end)
         pair_key = lo_end[proper] * n + hi_end[proper]
@@ -240,31 +252,24 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
                 y = int(row[x])
                 extra.append(best_edge[(min(x, y), max(x, y))])
                 x = y
-    # multigraph adjacency: (edge slot, neighbour, cells oriented away from the node)
+    # The walked multigraph: slot s is chain slots[s]; per slot and side (0 = from u, 1 = from
+    # v) the first step, the node reached and the heading on arrival.
+    slots = np.array(used + extra, dtype=np.int64)
     adj: list[list[tuple[int, int]]] = [[] for _ in range(n)]
-    slots = used + extra
-    for s, e in enumerate(slots):
-        u, v, _ = chains[e]
+    for s, (u, v) in enumerate(zip(ends_u[slots].tolist(), ends_v[slots].tolist(), strict=True)):
         adj[u].append((s, 0))
         adj[v].append((s, 1))
     done = [False] * len(slots)
-
-    def oriented(s: int, side: int) -> list[int]:
-        cells = chains[slots[s]][2]
-        return cells if side == 0 else cells[::-1]
-
-    # Per slot and side: the first step, the node reached and the heading on arrival.
-    first_step: list[tuple[int, int]] = []
-    reach: list[tuple[int, int]] = []
-    arrive: list[tuple[int, int]] = []
-    heading_of = {step: k for k, step in enumerate(steps)}
-    for e in slots:
-        u, v, cells = chains[e]
-        first_step.append((cells[1] - cells[0], cells[-2] - cells[-1]))
-        reach.append((v, u))
-        arrive.append((heading_of[cells[-1] - cells[-2]], heading_of[cells[0] - cells[1]]))
+    heading_of = np.zeros(2 * cols + 2, dtype=np.int64)
+    for k, step in enumerate(steps):
+        heading_of[step + cols + 1] = k
+    first_step = np.stack([second[slots] - head[slots], penult[slots] - tail[slots]], axis=1).tolist()
+    reach = np.stack([ends_v[slots], ends_u[slots]], axis=1).tolist()
+    arrive = np.stack(
+        [heading_of[tail[slots] - penult[slots] + cols + 1], heading_of[head[slots] - second[slots] + cols + 1]], axis=1
+    ).tolist()
     # Hierholzer from the start, preferring the chain that keeps the heading
-    stack: list[tuple[int, int]] = [(int(node_id[s0]), -1)]  # (node, heading on arrival)
+    stack: list[tuple[int, int]] = [(node_of[s0], -1)]  # (node, heading on arrival)
     arrived: list[tuple[int, int]] = []
     out: list[tuple[int, int]] = []
     while stack:
@@ -289,7 +294,12 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
         stack.append((reach[best][best_side], arrive[best][best_side]))
         arrived.append((best, best_side))
     path = [s0]
+    chain_of = slots.tolist()
     for s, side in reversed(out):
-        path.extend(oriented(s, side)[1:])
+        e = chain_of[s]
+        if e >= n_long:
+            path.append(int(tail[e]) if side == 0 else int(head[e]))
+        else:
+            path.extend(cells_of[e][1:] if side == 0 else cells_of[e][-2::-1])
     rows_of, cols_of = np.divmod(np.asarray(path, dtype=np.int64), cols)
     return end_at_last_new(list(zip(rows_of.tolist(), cols_of.tolist(), strict=True)))

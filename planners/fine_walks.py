@@ -115,7 +115,7 @@ def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
     On a territory that is itself a tree (one-cell corridors) this is the shortest covering
     walk: every edge twice except those on the way to the farthest cell. Children are
     visited in order of subtree height (then in UF priority), and the walk ends at its last
-    newly covered cell (:func:`planners.uf_compensation.shorten_returns` then cuts returns
+    newly covered cell (:func:`planners.shortcuts.shorten_returns` then cuts returns
     through covered cells short).
     """
     rows, cols = territory.shape

@@ -55,8 +55,9 @@ from planners.mega_grid import MegaGrid, to_fine
 from planners.portfolio import BASE_WALKS, EXTRA_WALKS, WALKS, ScoredWalk, best_walk, improve_walk
 from planners.rebalance import rebalance_territories
 from planners.regions import grow, grow_balanced, repair, territories_valid
+from planners.shortcuts import shorten_returns
 from planners.spanning_tree import TREES
-from planners.uf_compensation import shorten_returns, territory_walk
+from planners.uf_compensation import territory_walk
 
 COMPENSATIONS = ("uf", None)
 

@@ -25,8 +25,8 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
   run only on territories with at least :data:`CORRIDOR_MIN_SHARE` corridor cells, else the
   tree walk stands in).
 
-The planner's final walks are then improved by :func:`improve_walk` (sub-walk reversals of
-:func:`planners.walk_search.two_opt` that save turns; same cells, same moves).
+The planner's final walks are then improved by :func:`improve_walk` (turn-aware shortcuts through
+covered cells, then sub-walk reversals of :func:`planners.walk_search.two_opt` that save turns).
 
 The STC walk is best on open territories (few turns per cell), the greedy walks on territories
 made mostly of small cells and one-cell corridors.
@@ -46,7 +46,8 @@ from planners.cover_tour import cover_tour
 from planners.distances import astar
 from planners.fine_walks import greedy_walk, tree_walk
 from planners.segment_tour import run_count, segment_order_tour
-from planners.uf_compensation import end_at_last_new, shorten_returns, territory_walk
+from planners.shortcuts import shorten_returns
+from planners.uf_compensation import end_at_last_new, territory_walk
 from planners.walk_search import lookahead_walk, two_opt
 
 #: Walks that draw from the random generator (spanning-tree tie-breaks): never cached.
@@ -191,9 +192,15 @@ def best_walk(
 
 
 def improve_walk(walk: ScoredWalk, *, return_to_start: bool = False, t_s: float = 1.0, t_t: float = 1.5) -> ScoredWalk:
-    """``walk`` after :func:`planners.walk_search.two_opt` (kept only when it is faster); a
-    reversed tail that ends on a covered cell is cut back to the last newly covered one."""
-    path = two_opt(walk.path, keep_end=return_to_start, budget=TWO_OPT_WORK_PER_CELL * len(walk.path))
+    """``walk`` after turn-aware shortcuts through the cells it has covered
+    (:func:`planners.shortcuts.shorten_returns` with ``turns=True``) and
+    :func:`planners.walk_search.two_opt` (kept only when it is faster); a reversed tail that
+    ends on a covered cell is cut back to the last newly covered one."""
+    cells = np.array(walk.path, dtype=np.int64).reshape(-1, 2)
+    covered = np.zeros((int(cells[:, 0].max()) + 1, int(cells[:, 1].max()) + 1), dtype=bool)
+    covered[cells[:, 0], cells[:, 1]] = True
+    path = shorten_returns(walk.path, covered, turns=True, t_s=t_s, t_t=t_t)
+    path = two_opt(path, keep_end=return_to_start, budget=TWO_OPT_WORK_PER_CELL * len(path))
     if not return_to_start:
         path = end_at_last_new(path)
     if path == walk.path:
