@@ -51,7 +51,7 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.corridor_tour import corridor_share
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
 from planners.distances import NEIGHBOURS, distance_to_set
-from planners.mega_grid import MegaGrid, to_fine
+from planners.mega_grid import MegaGrid, full_mega_cells, to_fine
 from planners.portfolio import BASE_WALKS, EXTRA_WALKS, WALKS, ScoredWalk, best_walk, improve_walk
 from planners.rebalance import rebalance_territories
 from planners.regions import grow, grow_balanced, repair, territories_valid
@@ -112,6 +112,10 @@ REFINE_CELLS_CAP = 12_000
 CORRIDOR_BASE_SHARE = 0.2
 # With ``fast``, only corridors at least this many cells long count (aisles, not corners).
 CORRIDOR_MIN_LENGTH = 3
+# Share of a territory's cells in its full mega cells below which the base portfolio leaves out
+# the STC walk (few, small spanning trees and many UF spikes: slow to build and never the
+# fastest there); the final polish still tries it.
+STC_BASE_SHARE = 0.5
 # Territories up to this size get the whole portfolio in the final polish.
 POLISH_CELLS = 4_000
 # The fine-grid growth division is tried when DARP divides less than this share of the cells.
@@ -421,11 +425,13 @@ def plan(
     if options["portfolio"] and options["compensation"] == "uf":
         # Polish: the rest of the portfolio (tree walk, tie-break rotations) for the final
         # territories that are small enough for it to be cheap.
-        extra = tuple(k for k in WALKS if k not in BASE_WALKS)
         for i, s in enumerate(cells):
-            if int((labels == i).sum()) > POLISH_CELLS:
+            territory = labels == i
+            if int(territory.sum()) > POLISH_CELLS:
                 continue
-            full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t, kinds=extra)
+            tried = _base_kinds(territory, options)
+            extra = tuple(k for k in WALKS if k not in tried)
+            full = _walk(territory, s, i, rng, options, return_to_start, t_s, t_t, kinds=extra)
             if full.time < walks[i].time - 1e-9:
                 walks[i] = full
         # Turn-saving sub-walk reversals of the final walks (same cells, same moves).
@@ -670,6 +676,18 @@ def _polish_slowest(
             walks[slowest] = walk
 
 
+def _base_kinds(territory: np.ndarray, options: dict[str, Any]) -> tuple[str, ...]:
+    """The walks tried while divisions are compared and refined: :data:`BASE_WALKS`, without the
+    STC walk on territories of few mega cells, with the corridor tour on territories made
+    largely of one-cell corridors."""
+    kinds: tuple[str, ...] = BASE_WALKS
+    mega_share = 4.0 * float(np.count_nonzero(full_mega_cells(territory))) / max(int(np.count_nonzero(territory)), 1)
+    if mega_share < STC_BASE_SHARE:
+        kinds = tuple(k for k in kinds if k != "stc-uf")
+    share = corridor_share(territory, CORRIDOR_MIN_LENGTH if options["fast"] else 1)
+    return kinds + (("corridor",) if share >= CORRIDOR_BASE_SHARE else ())
+
+
 def _walk(
     territory: np.ndarray,
     start: Cell,
@@ -685,9 +703,7 @@ def _walk(
     portfolio is enabled)."""
     if options["portfolio"] and options["compensation"] == "uf":
         if kinds is None:
-            # Territories made largely of one-cell corridors also get the corridor tour.
-            share = corridor_share(territory, CORRIDOR_MIN_LENGTH if options["fast"] else 1)
-            kinds = BASE_WALKS + (("corridor",) if share >= CORRIDOR_BASE_SHARE else ())
+            kinds = _base_kinds(territory, options)
         return best_walk(
             territory,
             start,

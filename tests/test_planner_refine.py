@@ -11,6 +11,7 @@ from scipy import ndimage
 from coverage_envs.grid_map import FOUR_CONNECTED
 from coverage_envs.metrics import path_timing
 from planners.fine_walks import greedy_walk
+from planners.plan import PRESETS, _base_kinds
 from planners.portfolio import WALKS, best_walk, candidate_walk
 from planners.rebalance import rebalance_territories
 from planners.regions import grow
@@ -103,3 +104,14 @@ def test_rebalancing_keeps_territories_valid_and_never_slows_down(
         check_walk(new_walks[i].path, territory, s)
         assert new_walks[i].time == pytest.approx(path_timing(new_walks[i].path).time)
     assert max(w.time for w in new_walks) <= before + 1e-9
+
+
+def test_base_portfolio_leaves_out_stc_only_where_mega_cells_are_few() -> None:
+    options = dict(PRESETS["expert"])
+    open_block = np.ones((8, 8), dtype=bool)
+    assert "stc-uf" in _base_kinds(open_block, options)
+    comb = np.zeros((9, 9), dtype=bool)  # one-cell aisles off a spine: no free mega cell
+    comb[0, :] = True
+    comb[:, ::2] = True
+    kinds = _base_kinds(comb, options)
+    assert "stc-uf" not in kinds and "corridor" in kinds
