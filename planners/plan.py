@@ -28,6 +28,10 @@ Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The 
 8. *Refinement* (``refine``, :mod:`planners.rebalance`): chunks of the slowest robots'
    territories move to faster neighbours while that lowers the pair's time; only the two
    walks are recomputed. Territories stay disjoint, 4-connected and hold their starts.
+9. *Polish* (with ``portfolio``): every final walk gets turn-aware shortcuts and turn-saving
+   reversals (:func:`planners.portfolio.improve_walk`); the slowest robot then tries the rest
+   of the portfolio, then the new slowest, until the slowest has tried it (the makespan is
+   the same as if every robot had; the others keep their walks).
 
 A robot whose territory is just its start (boxed in by other robots' starts) gets the path
 ``[start]`` and time 0.
@@ -39,7 +43,7 @@ import json
 import math
 import time
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -423,21 +427,15 @@ def plan(
     assert final is not None
     _, labels, walks, moves_kept, division_kind = final
     if options["portfolio"] and options["compensation"] == "uf":
-        # Polish: the rest of the portfolio (tree walk, tie-break rotations) for the final
-        # territories that are small enough for it to be cheap.
-        for i, s in enumerate(cells):
-            territory = labels == i
-            if int(territory.sum()) > POLISH_CELLS:
-                continue
-            tried = _base_kinds(territory, options)
-            extra = tuple(k for k in WALKS if k not in tried)
-            full = _walk(territory, s, i, rng, options, return_to_start, t_s, t_t, kinds=extra)
-            if full.time < walks[i].time - 1e-9:
-                walks[i] = full
-        # Turn-saving sub-walk reversals of the final walks (same cells, same moves).
+        # Turn-aware shortcuts and turn-saving sub-walk reversals of the final walks.
         walks = [improve_walk(w, return_to_start=return_to_start, t_s=t_s, t_t=t_t) for w in walks]
+        # Polish: the rest of the portfolio (tree walk, tie-break rotations, segment tour, ...)
+        # for the slowest robot, then the new slowest, until the slowest has been polished.
+        walks = _polish_slowest(labels, walks, cells, rng, options, return_to_start, t_s, t_t, _polish_kinds)
         if options["cover"]:
-            walks = _polish_slowest(labels, walks, cells, rng, options, return_to_start, t_s, t_t, EXTRA_WALKS)
+            walks = _polish_slowest(
+                labels, walks, cells, rng, options, return_to_start, t_s, t_t, lambda _t, _o: EXTRA_WALKS
+            )
     robots = [
         RobotPlan(
             start=s,
@@ -656,10 +654,12 @@ def _polish_slowest(
     return_to_start: bool,
     t_s: float,
     t_t: float,
-    kinds: tuple[str, ...],
+    kinds_for: Callable[[np.ndarray, dict[str, Any]], tuple[str, ...]],
 ) -> list[ScoredWalk]:
-    """The slowest robot also tries the walks ``kinds``, then the new slowest, until the
-    slowest robot has tried them (only the makespan counts, so the others are left alone)."""
+    """The slowest robot also tries the walks ``kinds_for(territory, options)``, then the new
+    slowest, until the slowest robot has tried them. Only the makespan counts: it is the same
+    as if every robot had tried them (a robot left alone is no slower than the last one tried),
+    at a fraction of the cost."""
     walks = list(walks)
     tried: set[int] = set()
     while True:
@@ -670,10 +670,17 @@ def _polish_slowest(
         territory = labels == slowest
         if int(territory.sum()) > POLISH_CELLS:
             continue
+        kinds = kinds_for(territory, options)
         walk = _walk(territory, cells[slowest], slowest, rng, options, return_to_start, t_s, t_t, kinds=kinds)
         walk = improve_walk(walk, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
         if walk.time < walks[slowest].time - 1e-9:
             walks[slowest] = walk
+
+
+def _polish_kinds(territory: np.ndarray, options: dict[str, Any]) -> tuple[str, ...]:
+    """The walks of the final polish: every one of :data:`WALKS` not in the base portfolio."""
+    tried = _base_kinds(territory, options)
+    return tuple(k for k in WALKS if k not in tried)
 
 
 def _base_kinds(territory: np.ndarray, options: dict[str, Any]) -> tuple[str, ...]:
