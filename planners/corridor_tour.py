@@ -24,13 +24,14 @@ on territories made mostly of corridors (:func:`corridor_share`).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
-from planners.uf_compensation import end_at_last_new
 
 #: Odd nodes beyond which :func:`corridor_tour` gives up (returns ``None``).
 MAX_ODD = 600
@@ -252,54 +253,65 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
                 y = int(row[x])
                 extra.append(best_edge[(min(x, y), max(x, y))])
                 x = y
-    # The walked multigraph: slot s is chain slots[s]; per slot and side (0 = from u, 1 = from
-    # v) the first step, the node reached and the heading on arrival.
+    # The walked multigraph: slot s is chain slots[s], walked from u (half-edge 2 s) or from v
+    # (2 s + 1). Per half-edge: the heading of its first step, the node reached and the
+    # heading on arrival; per node its half-edges in order (a slice of ``order``).
     slots = np.array(used + extra, dtype=np.int64)
-    adj: list[list[tuple[int, int]]] = [[] for _ in range(n)]
-    for s, (u, v) in enumerate(zip(ends_u[slots].tolist(), ends_v[slots].tolist(), strict=True)):
-        adj[u].append((s, 0))
-        adj[v].append((s, 1))
-    done = [False] * len(slots)
     heading_of = np.zeros(2 * cols + 2, dtype=np.int64)
     for k, step in enumerate(steps):
         heading_of[step + cols + 1] = k
-    first_step = np.stack([second[slots] - head[slots], penult[slots] - tail[slots]], axis=1).tolist()
-    reach = np.stack([ends_v[slots], ends_u[slots]], axis=1).tolist()
-    arrive = np.stack(
-        [heading_of[tail[slots] - penult[slots] + cols + 1], heading_of[head[slots] - second[slots] + cols + 1]], axis=1
-    ).tolist()
+    h_head, h_second, h_penult, h_tail = head[slots], second[slots], penult[slots], tail[slots]
+    leave = np.stack([heading_of[h_second - h_head + cols + 1], heading_of[h_penult - h_tail + cols + 1]], axis=1)
+    arrive = np.stack([heading_of[h_tail - h_penult + cols + 1], heading_of[h_head - h_second + cols + 1]], axis=1)
+    from_node = np.stack([ends_u[slots], ends_v[slots]], axis=1).ravel()
+    order_arr = np.argsort(from_node, kind="stable")
+    begin = np.searchsorted(from_node[order_arr], np.arange(n + 1)).tolist()
+    order = order_arr.tolist()
+    first_heading = leave.ravel().tolist()
+    reach = np.stack([ends_v[slots], ends_u[slots]], axis=1).ravel().tolist()
+    arrival = arrive.ravel().tolist()
+    done = [False] * len(slots)
     # Hierholzer from the start, preferring the chain that keeps the heading
     stack: list[tuple[int, int]] = [(node_of[s0], -1)]  # (node, heading on arrival)
-    arrived: list[tuple[int, int]] = []
-    out: list[tuple[int, int]] = []
+    arrived: list[int] = []
+    out: list[int] = []
     while stack:
         node, heading = stack[-1]
         best = -1
-        best_side = 0
-        keep = steps[heading] if heading >= 0 else 0
-        for s, side in adj[node]:
-            if done[s]:
+        for h in order[begin[node] : begin[node + 1]]:
+            if done[h >> 1]:
                 continue
             if best < 0:
-                best, best_side = s, side
-            if heading >= 0 and first_step[s][side] == keep:
-                best, best_side = s, side
+                best = h
+                if heading < 0:
+                    break
+            if first_heading[h] == heading:
+                best = h
                 break
         if best < 0:
             stack.pop()
             if arrived:
                 out.append(arrived.pop())
             continue
-        done[best] = True
-        stack.append((reach[best][best_side], arrive[best][best_side]))
-        arrived.append((best, best_side))
-    path = [s0]
-    chain_of = slots.tolist()
-    for s, side in reversed(out):
-        e = chain_of[s]
-        if e >= n_long:
-            path.append(int(tail[e]) if side == 0 else int(head[e]))
-        else:
-            path.extend(cells_of[e][1:] if side == 0 else cells_of[e][-2::-1])
-    rows_of, cols_of = np.divmod(np.asarray(path, dtype=np.int64), cols)
-    return end_at_last_new(list(zip(rows_of.tolist(), cols_of.tolist(), strict=True)))
+        done[best >> 1] = True
+        stack.append((reach[best], arrival[best]))
+        arrived.append(best)
+    # The cells of the half-edges in walking order (each without its first cell), at once.
+    walked = np.array(out[::-1], dtype=np.int64)
+    chain = slots[walked >> 1]
+    backward = (walked & 1).astype(bool)
+    offsets = np.zeros(len(cells_of) + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(c) for c in cells_of])
+    long_cells = np.fromiter(itertools.chain.from_iterable(cells_of), dtype=np.int64, count=int(offsets[-1]))
+    # Every chain as one stretch of ``stretch``: long chains' cells, then each unit chain's two ends.
+    stretch = np.concatenate([long_cells, np.stack([nodes[unit_k], unit_far], axis=1).ravel()])
+    first = np.where(chain < n_long, offsets[np.minimum(chain, n_long)], offsets[-1] + 2 * (chain - n_long))
+    count = length[chain]
+    base = np.where(backward, first + count - 1, first + 1)
+    step_sign = np.where(backward, -1, 1)
+    within = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+    walk = np.concatenate([[s0], stretch[np.repeat(base, count) + np.repeat(step_sign, count) * within]])
+    # Up to the last newly covered cell.
+    _, first_seen = np.unique(walk, return_index=True)
+    rows_of, cols_of = np.divmod(walk[: int(first_seen.max()) + 1], cols)
+    return list(zip(rows_of.tolist(), cols_of.tolist(), strict=True))
