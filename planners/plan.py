@@ -119,7 +119,7 @@ CORRIDOR_MIN_LENGTH = 3
 # Share of a territory's cells in its full mega cells below which the base portfolio leaves out
 # the STC walk (few, small spanning trees and many UF spikes: slow to build and never the
 # fastest there); the final polish still tries it.
-STC_BASE_SHARE = 0.5
+STC_BASE_SHARE = 0.25
 # Territories up to this size get the whole portfolio in the final polish.
 POLISH_CELLS = 4_000
 # The fine-grid growth division is tried when DARP divides less than this share of the cells.
