@@ -36,7 +36,7 @@ from coverage_envs.grid_map import FOUR_CONNECTED, Cell
 #: Odd nodes beyond which :func:`corridor_tour` gives up (returns ``None``).
 MAX_ODD = 600
 #: Cells within which odd nodes look for partners first (a bounded search; the rest search on).
-PAIR_RADIUS = 12
+PAIR_RADIUS = 8
 #: Stand-in for an infinite distance in the pair exchanges.
 UNREACHED = 1e9
 
