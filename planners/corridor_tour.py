@@ -119,12 +119,16 @@ def corridor_share(territory: np.ndarray, min_length: int = 1) -> float:
     return float(np.count_nonzero(corridor)) / max(n, 1)
 
 
-def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
+def corridor_tour(territory: np.ndarray, start: Cell, *, prefer: str | None = None) -> list[Cell] | None:
     """An Euler-path coverage walk of ``territory`` from ``start`` (see the module docstring).
 
     The walk stops at its last newly covered cell. Returns ``None`` when the territory has more
-    than :data:`MAX_ODD` odd nodes.
+    than :data:`MAX_ODD` odd nodes. ``prefer="rows"`` (or ``"cols"``) joins the components by
+    unit chains along rows (columns) first, which in open areas gives forests of long rows
+    (columns) and fewer turns; by default the unit chains are taken in cell order.
     """
+    if prefer not in (None, "rows", "cols"):
+        raise ValueError(f"prefer must be None, 'rows' or 'cols', got {prefer!r}")
     territory = np.asarray(territory, dtype=bool)
     rows, cols = territory.shape
     deg = _degrees(territory)
@@ -200,6 +204,9 @@ def corridor_tour(territory: np.ndarray, start: Cell) -> list[Cell] | None:
     if apart.size:
         _, once = np.unique(lo[apart] * n + hi[apart], return_index=True)
         pick = apart[np.sort(once)]
+        if prefer is not None:
+            # Unit chains run right (heading 1) or down (heading 2) from their first node.
+            pick = pick[np.lexsort((np.arange(pick.size), unit_h[pick] != (1 if prefer == "rows" else 2)))]
         weight = 1.0 + np.arange(1, pick.size + 1) / (pick.size + 1.0)
         forest = minimum_spanning_tree(
             csr_matrix((weight, (lo[pick], hi[pick])), shape=(int(comp.max()) + 1,) * 2)

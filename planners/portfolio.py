@@ -21,7 +21,8 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
   Or-opt; best on territories cut by scattered single-cell obstacles);
 * ``"corridor"``: the route-inspection tour of :mod:`planners.corridor_tour` (one-cell
   corridors as edges, odd junctions paired by a greedy matching improved by 2-opt exchanges,
-  Euler path from the start;
+  Euler path from the start; ``"corridor-rows"`` / ``"corridor-cols"`` join its components
+  along rows / columns first;
   run only on territories with at least :data:`CORRIDOR_MIN_SHARE` corridor cells, else the
   tree walk stands in).
 
@@ -63,6 +64,8 @@ WALKS = (
     "lookahead",
     "segment",
     "corridor",
+    "corridor-rows",
+    "corridor-cols",
 )
 #: Candidates run only on request (the planner's ``cover`` option): the cover tour of
 #: :mod:`planners.cover_tour` (an integer program per territory, so only for the slowest robots).
@@ -136,8 +139,10 @@ def candidate_walk(
         cover = cover_tour(territory, start, budget=SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory)))
         path = shorten_returns(cover if cover is not None else greedy_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
-    if kind == "corridor":
-        tour = corridor_tour(territory, start) if corridor_share(territory) >= CORRIDOR_MIN_SHARE else None
+    if kind in ("corridor", "corridor-rows", "corridor-cols"):
+        prefer = kind.removeprefix("corridor").removeprefix("-") or None
+        enough = corridor_share(territory) >= CORRIDOR_MIN_SHARE
+        tour = corridor_tour(territory, start, prefer=prefer) if enough else None
         path = shorten_returns(tour if tour is not None else tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from test_planner_refine import SETTINGS, check_walk, territories
@@ -71,18 +72,37 @@ def test_segment_candidates_in_the_portfolio(
 
 
 @SETTINGS
-@given(territories())
-def test_corridor_tour_covers_its_territory_deterministically(case: tuple[np.ndarray, tuple[int, int]]) -> None:
+@given(territories(), st.sampled_from([None, "rows", "cols"]))
+def test_corridor_tour_covers_its_territory_deterministically(
+    case: tuple[np.ndarray, tuple[int, int]], prefer: str | None
+) -> None:
     from planners.corridor_tour import corridor_tour
 
     territory, start = case
-    path = corridor_tour(territory, start)
+    path = corridor_tour(territory, start, prefer=prefer)
     assert path is not None
     check_walk(path, territory, start)
-    assert corridor_tour(territory, start) == path
+    assert corridor_tour(territory, start, prefer=prefer) == path
     assert len(path) == 1 or path[-1] not in path[:-1]
-    walk = candidate_walk(territory, start, "corridor", np.random.default_rng(0))
+    kind = "corridor" if prefer is None else f"corridor-{prefer}"
+    walk = candidate_walk(territory, start, kind, np.random.default_rng(0))
     check_walk(walk, territory, start)
+
+
+def test_corridor_tour_joining_rows_first_turns_less_in_open_blocks() -> None:
+    from planners.corridor_tour import corridor_tour
+
+    for shape in [(4, 6), (6, 8), (5, 9)]:
+        block = np.ones(shape, dtype=bool)
+        rows = corridor_tour(block, (0, 0), prefer="rows")
+        plain = corridor_tour(block, (0, 0))
+        assert rows is not None and plain is not None
+        check_walk(rows, block, (0, 0))
+        assert path_timing(rows).turns < path_timing(plain).turns
+        assert path_timing(rows).time < path_timing(plain).time
+    block = np.ones((4, 6), dtype=bool)
+    with pytest.raises(ValueError, match="prefer"):
+        corridor_tour(block, (0, 0), prefer="diagonal")
 
 
 @SETTINGS
