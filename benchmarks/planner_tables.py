@@ -180,9 +180,21 @@ def robustness(seeds: int) -> str:
 
 
 
+def machine_reference() -> float:
+    """Seconds for a fixed pure-Python and numpy workload (independent of this project's code),
+    so timing tables made in slow and quiet phases of a shared machine can be told apart."""
+    began = time.perf_counter()
+    total = 0
+    for i in range(3_000_000):
+        total += i * i % 7
+    np.sort(np.random.default_rng(0).random(3_000_000))
+    return time.perf_counter() - began
+
+
 def timing(seeds: int) -> str:
     """Planning time vs map size (expert preset, or ``--method``)."""
     method = METHOD[0]
+    reference_before = machine_reference()
     lines = [
         f"`{method}` preset planning time in seconds on this machine, mean / worst over {seeds} seeds "
         "x maps `random-S-S-10`, `random-S-S-30`, `blobs-S-S-30`. Targets: 64 x 64 with 5 robots < 1 s "
@@ -207,6 +219,11 @@ def timing(seeds: int) -> str:
                     secs.append(time.perf_counter() - began)
                     gap.append(result.metrics["optimality_gap"])
             lines.append(f"| {size} x {size} | {n} | {np.mean(secs):.2f} | {max(secs):.2f} | {np.mean(gap):.3f} |")
+    lines += [
+        "",
+        f"Machine reference (`machine_reference()`, a fixed Python + numpy workload): "
+        f"{reference_before:.2f} s before the table, {machine_reference():.2f} s after.",
+    ]
     return "\n".join(lines)
 
 
