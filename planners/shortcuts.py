@@ -20,6 +20,7 @@ import heapq
 
 import numpy as np
 
+from coverage_envs.actions import turn_quarters
 from coverage_envs.grid_map import Cell
 
 #: Cost slack below which a leg does not count as faster.
@@ -48,9 +49,11 @@ def shorten_returns(
     news = np.flatnonzero(first[flat] == np.arange(n)).tolist()
     elapsed: list[float] = []
     if turns:
+        # Time up to each cell, turns counted as the shared metric counts them (a reversal is two).
         step = np.diff(flat)
+        heading = np.select([step == -width, step == -1, step == width], [1, 2, 3], 4)
         move_cost = np.full(n - 1, float(t_s))
-        move_cost[1:][step[1:] != step[:-1]] = t_t
+        move_cost[1:] += (t_t - t_s) * turn_quarters(heading[:-1], heading[1:])
         elapsed = np.concatenate([[0.0], np.cumsum(move_cost)]).tolist()
     search = _Search(first.tolist(), width, float(t_s), float(t_t))
     flat_list = flat.tolist()
@@ -84,6 +87,13 @@ class _Search:
         self.steps = (-width, -1, width, 1)
         self.t_s = t_s
         self.t_t = t_t
+
+    def move_time(self, heading: int, step: int) -> float:
+        """Time of a move by ``step`` after arriving along ``heading`` (0 = none): as in
+        :func:`coverage_envs.metrics.path_timing`, a reversal is two turns."""
+        if not heading or step == heading:
+            return self.t_s
+        return self.t_t + (self.t_t - self.t_s) if step == -heading else self.t_t
 
     def by_length(self, a: int, b: int, before: int, limit: int) -> list[int] | None:
         """A path ``a`` -> ``b`` (``a`` excluded) of fewer than ``limit`` moves through cells first
@@ -124,8 +134,8 @@ class _Search:
         """A leg ``a`` -> ``b`` (``a`` excluded) through cells first visited at or before index
         ``before`` whose time, with the turn onto it (arriving at ``a`` along ``heading_in``, 0 =
         none) and the next move ``heading_out`` (0 = none), is below ``old``; or ``None``."""
-        width, first, t_s, t_t = self.width, self.first, self.t_s, self.t_t
-        turn = t_t - t_s
+        width, first, t_s = self.width, self.first, self.t_s
+        turn = self.t_t - t_s
         br, bc = divmod(b, width)
         tail = t_s if heading_out else 0.0
 
@@ -151,7 +161,7 @@ class _Search:
             if g > best[(x, heading)]:
                 continue
             if x == b:
-                total = g + ((t_t if heading != heading_out else t_s) if heading_out else 0.0)
+                total = g + (self.move_time(heading, heading_out) if heading_out else 0.0)
                 if total < bound:
                     bound, found = total, (x, heading)
                 continue
@@ -160,7 +170,7 @@ class _Search:
                 fy = first[y]
                 if fy < 0 or (fy > before and y != b):
                     continue
-                cost = g + (t_t if heading and d != heading else t_s)
+                cost = g + self.move_time(heading, d)
                 key = (y, d)
                 if cost < best.get(key, np.inf) - 1e-12:
                     best[key] = cost

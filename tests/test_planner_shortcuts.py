@@ -66,3 +66,19 @@ def test_turn_aware_shortcut_prefers_the_leg_without_turns() -> None:
     short = shorten_returns(path, territory, turns=True)
     assert short == [*cover, (0, 3)]
     assert path_timing(short).time < path_timing(path).time
+
+
+def test_turn_aware_search_times_moves_as_the_shared_metric_does() -> None:
+    # A reversal is two turns in path_timing; the leg search must cost it the same way.
+    from planners.shortcuts import _Search
+
+    width = 5
+    search = _Search([], width, 1.0, 1.5)
+    centre = (2, 2)
+    for first in ((-1, 0), (0, -1), (1, 0), (0, 1)):
+        for second in ((-1, 0), (0, -1), (1, 0), (0, 1)):
+            before = (centre[0] - first[0], centre[1] - first[1])
+            after = (centre[0] + second[0], centre[1] + second[1])
+            metric = path_timing([before, centre, after]).time - path_timing([before, centre]).time
+            heading, step = first[0] * width + first[1], second[0] * width + second[1]
+            assert search.move_time(heading, step) == metric
