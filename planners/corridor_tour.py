@@ -307,12 +307,14 @@ def corridor_tour(territory: np.ndarray, start: Cell, *, prefer: str | None = No
     walked = np.array(out[::-1], dtype=np.int64)
     chain = slots[walked >> 1]
     backward = (walked & 1).astype(bool)
-    offsets = np.zeros(len(cells_of) + 1, dtype=np.int64)
-    offsets[1:] = np.cumsum([len(c) for c in cells_of])
-    long_cells = np.fromiter(itertools.chain.from_iterable(cells_of), dtype=np.int64, count=int(offsets[-1]))
-    # Every chain as one stretch of ``stretch``: long chains' cells, then each unit chain's two ends.
+    # Every chain as one stretch of ``stretch`` (its length + 1 cells): long chains' cells, then
+    # each unit chain's two ends.
+    offsets = np.cumsum(length + 1) - (length + 1)
+    long_cells = np.fromiter(
+        itertools.chain.from_iterable(cells_of), dtype=np.int64, count=int((length[:n_long] + 1).sum())
+    )
     stretch = np.concatenate([long_cells, np.stack([nodes[unit_k], unit_far], axis=1).ravel()])
-    first = np.where(chain < n_long, offsets[np.minimum(chain, n_long)], offsets[-1] + 2 * (chain - n_long))
+    first = offsets[chain]
     count = length[chain]
     base = np.where(backward, first + count - 1, first + 1)
     step_sign = np.where(backward, -1, 1)

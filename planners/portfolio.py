@@ -70,6 +70,8 @@ WALKS = (
 #: Candidates run only on request (the planner's ``cover`` option): the cover tour of
 #: :mod:`planners.cover_tour` (an integer program per territory, so only for the slowest robots).
 EXTRA_WALKS = ("cover",)
+#: The corridor-tour candidates and the order in which each joins its components.
+CORRIDOR_PREFER: dict[str, str | None] = {"corridor": None, "corridor-rows": "rows", "corridor-cols": "cols"}
 #: Candidate moves :func:`planners.segment_tour.segment_order_tour` may examine per cell.
 SEGMENT_WORK_PER_CELL = 20
 #: Share of corridor cells (two territory neighbours) below which the corridor tour is skipped.
@@ -139,10 +141,9 @@ def candidate_walk(
         cover = cover_tour(territory, start, budget=SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory)))
         path = shorten_returns(cover if cover is not None else greedy_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
-    if kind in ("corridor", "corridor-rows", "corridor-cols"):
-        prefer = kind.removeprefix("corridor").removeprefix("-") or None
+    if kind in CORRIDOR_PREFER:
         enough = corridor_share(territory) >= CORRIDOR_MIN_SHARE
-        tour = corridor_tour(territory, start, prefer=prefer) if enough else None
+        tour = corridor_tour(territory, start, prefer=CORRIDOR_PREFER[kind]) if enough else None
         path = shorten_returns(tour if tour is not None else tree_walk(territory, start), territory)
         return path + return_leg(path, territory) if return_to_start else path
     if kind == "tree-dfs":

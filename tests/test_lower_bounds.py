@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
+from test_metrics import split_serpentine
 
 from coverage_envs import (
     GridMap,
@@ -66,9 +67,8 @@ def test_rank_cover_size_of_simple_shapes() -> None:
 @settings(max_examples=60, deadline=None)
 @given(rows=st.integers(1, 9), cols=st.integers(1, 9), n=st.integers(1, 6))
 def test_turn_lower_bound_holds_for_split_serpentines(rows: int, cols: int, n: int) -> None:
-    serpentine = [(r, c if r % 2 == 0 else cols - 1 - c) for r in range(rows) for c in range(cols)]
-    n = min(n, len(serpentine))
-    pieces = [list(piece) for piece in np.array_split(np.array(serpentine), n)]
+    pieces = split_serpentine(rows, cols, n)
+    n = len(pieces)
     metrics = compute_metrics(pieces, GridMap(np.zeros((rows, cols), dtype=bool)))
     free = np.ones((rows, cols), dtype=bool)
     bound = turn_lower_bound(free, n)

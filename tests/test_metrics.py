@@ -264,13 +264,19 @@ def test_makespan_lower_bound_needs_robots() -> None:
         makespan_lower_bound(10, 0)
 
 
+def split_serpentine(rows: int, cols: int, n: int) -> list[list[np.ndarray]]:
+    """A serpentine over an empty ``rows`` x ``cols`` map cut into ``min(n, rows * cols)`` pieces:
+    a full coverage by that many robots."""
+    serpentine = [(r, c if r % 2 == 0 else cols - 1 - c) for r in range(rows) for c in range(cols)]
+    return [list(piece) for piece in np.array_split(np.array(serpentine), min(n, len(serpentine)))]
+
+
 @settings(max_examples=60, deadline=None)
 @given(rows=st.integers(1, 9), cols=st.integers(1, 9), n=st.integers(1, 6))
 def test_lower_bound_holds_for_split_serpentines(rows: int, cols: int, n: int) -> None:
     """Cut a serpentine over an empty map into n pieces: a full coverage, never below the bound."""
-    serpentine = [(r, c if r % 2 == 0 else cols - 1 - c) for r in range(rows) for c in range(cols)]
-    n = min(n, len(serpentine))
-    pieces = [list(piece) for piece in np.array_split(np.array(serpentine), n)]
+    pieces = split_serpentine(rows, cols, n)
+    n = len(pieces)
     grid = GridMap(np.zeros((rows, cols), dtype=bool))
     metrics = compute_metrics(pieces, grid)
     assert metrics["coverage_rate"] == 1.0
