@@ -67,6 +67,16 @@ WALKS = (
     "corridor-rows",
     "corridor-cols",
 )
+#: The candidates of the planner's final polish: :data:`WALKS` without those that never gave
+#: the fastest walk of a polished robot in a survey of the bundled maps (4 and 8 robots, 3 start
+#: seeds) and the 64 x 64 timing maps (5 robots): the tree walk (the corridor tour is at least as
+#: good wherever it wins), the heading-first greedy walks with rotated tie-breaks and the first
+#: rotation of the Warnsdorff walk.
+POLISH_WALKS = tuple(
+    k
+    for k in WALKS
+    if k not in ("tree-dfs", "greedy-warnsdorff-1", "greedy-heading-1", "greedy-heading-2", "greedy-heading-3")
+)
 #: Candidates run only on request (the planner's ``cover`` option): the cover tour of
 #: :mod:`planners.cover_tour` (an integer program per territory, so only for the slowest robots).
 EXTRA_WALKS = ("cover",)
