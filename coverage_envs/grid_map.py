@@ -119,6 +119,8 @@ class GridMap:
                 obstacle or shared with another robot, or when there are more robots than
                 free cells.
         """
+        if isinstance(starts, (str, bytes)) or not isinstance(starts, Iterable):
+            raise ValueError(f"starts must be a sequence of (row, col) cells, got {starts!r}")
         cells: list[Cell] = []
         seen: dict[Cell, int] = {}
         for robot, start in enumerate(starts):

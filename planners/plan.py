@@ -246,10 +246,13 @@ def resolve_options(method: str | None, overrides: dict[str, Any]) -> dict[str, 
         raise ValueError(f"unknown tree {options['tree']!r}; use one of {TREES}")
     if options["compensation"] not in COMPENSATIONS:
         raise ValueError(f"unknown compensation {options['compensation']!r}; use 'uf' or None")
-    if int(options["rebalance"]) < 0:
-        raise ValueError(f"rebalance must be >= 0, got {options['rebalance']}")
-    if int(options["refine"]) < 0:
-        raise ValueError(f"refine must be >= 0, got {options['refine']}")
+    for key in ("rebalance", "refine"):
+        value = options[key]
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{key} must be a non-negative integer, got {value!r}")
+    for key in ("portfolio", "growth", "cover", "fast", "bisection"):
+        if not isinstance(options[key], (bool, np.bool_)):
+            raise ValueError(f"{key} must be True or False, got {options[key]!r}")
     return options
 
 
@@ -363,6 +366,13 @@ def plan(
             raise ValueError(f"{name} must be a number, got {value!r}")
         if not math.isfinite(value):
             raise ValueError(f"{name} must be finite, got {value!r}")
+    for name, flag in (("return_to_start", return_to_start), ("certify", certify)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {flag!r}")
+    if darp_options is not None and not isinstance(darp_options, DarpOptions):
+        raise ValueError(
+            f"darp_options must be a planners.DarpOptions (or None), got {type(darp_options).__name__}"
+        )
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     if grid_map.n_free == 0:

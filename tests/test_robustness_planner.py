@@ -96,11 +96,25 @@ def test_same_seed_same_plan_unequal_capacities() -> None:
         ({"t_t": float("inf")}, "t_t must be finite"),
         ({"t_s": "1"}, "t_s must be a number"),
         ({"seed": -1}, "seed must be a non-negative integer"),
+        ({"rebalance": "a"}, "rebalance must be a non-negative integer"),
+        ({"refine": 1.5}, "refine must be a non-negative integer"),
+        ({"refine": True}, "refine must be a non-negative integer"),
+        ({"growth": 1}, "growth must be True or False"),
+        ({"bisection": "no"}, "bisection must be True or False"),
+        ({"return_to_start": "no"}, "return_to_start must be True or False"),
+        ({"certify": "no"}, "certify must be True or False"),
+        ({"darp_options": {"max_iter": 1}}, "darp_options must be a planners.DarpOptions"),
     ],
 )
 def test_bad_arguments_get_a_clear_error(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         plan(EMPTY, [(0, 0), (5, 8)], **kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("starts", [None, 3, "0,0"])
+def test_starts_that_are_no_sequence_of_cells_are_rejected(starts: object) -> None:
+    with pytest.raises(ValueError, match="starts must be a sequence"):
+        plan(EMPTY, starts)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("starts", [[(True, 0)], [(0.5, 0)], [("0", "1")]])
