@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
+
+from coverage_envs.cli import non_negative_int, positive_float
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -34,14 +37,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     replay.add_argument("--policy", default="expert", help="a policy name (default: %(default)s)")
     replay.add_argument("--map", required=True, help="bundled name, map file or gen:SPEC")
     replay.add_argument("--robots", type=int, default=4, help="number of robots (default: %(default)s)")
-    replay.add_argument("--seed", type=int, default=0, help="episode seed (default: %(default)s)")
+    replay.add_argument("--seed", type=non_negative_int, default=0, help="episode seed (default: %(default)s)")
     replay.add_argument(
         "--max-frames",
         type=int,
         default=300,
         help="keep at most this many frames, evenly spaced (default: %(default)s)",
     )
-    replay.add_argument("--fps", type=float, default=20.0, help="frames per second (default: %(default)s)")
+    replay.add_argument("--fps", type=positive_float, default=20.0, help="frames per second (default: %(default)s)")
     replay.add_argument("--out", required=True, type=Path, help="output .gif path")
     replay.set_defaults(func=run_replay)
 
@@ -124,6 +127,8 @@ def run_replay(args: argparse.Namespace) -> int:
 
     if args.max_frames < 2:
         raise ValueError("--max-frames must be at least 2")
+    if not (isinstance(args.fps, (int, float)) and math.isfinite(args.fps) and args.fps > 0):
+        raise ValueError(f"--fps must be a positive number, got {args.fps}")
     _, map_kwargs = _map_kwargs(args.map)
     env = parallel_env(**map_kwargs, n_robots=args.robots, starts="spread", render_mode="rgb_array")
     policy = make_policy(args.policy)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from coverage_envs.cli import non_negative_int
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     from planners.plan import DEFAULT_METHOD, PRESETS
@@ -16,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     group.add_argument("--robots", type=int, help="number of robots, spread over the map")
     group.add_argument("--starts", help='explicit starts "r,c;r,c;..."')
     parser.add_argument("--method", default=DEFAULT_METHOD, choices=sorted(PRESETS), help="planner preset")
-    parser.add_argument("--seed", type=int, default=0, help="seed for spread starts and the planner")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed for spread starts and the planner")
     parser.add_argument("--return-to-start", action="store_true", help="end every path at its start")
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--no-figure", action="store_true", help="skip plan.png")

@@ -192,16 +192,21 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         values = np.zeros(len(self.possible_agents), dtype=np.intp)
         for agent, action in actions.items():
             index = self._agent(agent)
-            try:
-                value = np.asarray(action)
-                if value.shape != () or value.dtype.kind not in "iu":
-                    raise TypeError
-            except (TypeError, ValueError):
-                raise ValueError(f"{agent}: action {action!r} is not an integer 0..4 (Discrete(5))") from None
-            if not 0 <= int(value) <= 4:
-                raise ValueError(f"{agent}: action {int(value)} is outside 0..4 (Discrete(5))")
-            values[index] = int(value)
+            values[index] = self.check_action(agent, action)
         return values
+
+    @staticmethod
+    def check_action(agent: AgentID, action: Any) -> int:
+        """``action`` as an int, or ``ValueError`` naming ``agent`` when it is not an integer 0..4."""
+        try:
+            value = np.asarray(action)
+            if value.shape != () or value.dtype.kind not in "iu":
+                raise TypeError
+        except (TypeError, ValueError):
+            raise ValueError(f"{agent}: action {action!r} is not an integer 0..4 (Discrete(5))") from None
+        if not 0 <= int(value) <= 4:
+            raise ValueError(f"{agent}: action {int(value)} is outside 0..4 (Discrete(5))")
+        return int(value)
 
     def step(
         self, actions: dict[AgentID, Any]

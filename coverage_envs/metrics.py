@@ -46,13 +46,22 @@ def path_array(path: Sequence[Sequence[int]] | np.ndarray, robot: int = 0) -> np
     Raises:
         ValueError: naming the robot and step when the path is empty, malformed or jumps.
     """
-    array = np.asarray(path)
+    try:
+        array = np.asarray(path)
+    except ValueError:  # numpy: "inhomogeneous shape" of a ragged list
+        raise ValueError(
+            f"robot {robot}: a path is a list of (row, col) cells, got cells of different lengths"
+        ) from None
     if array.size == 0:
         raise ValueError(f"robot {robot}: the path is empty (it must start at the robot's start)")
     if array.ndim != 2 or array.shape[1] != 2:
         raise ValueError(f"robot {robot}: a path is a list of (row, col) cells, got shape {array.shape}")
     if not np.issubdtype(array.dtype, np.integer):
-        if not np.issubdtype(array.dtype, np.number) or not np.array_equal(array, np.round(array)):
+        if (
+            not np.issubdtype(array.dtype, np.number)
+            or not np.isfinite(array).all()
+            or not np.array_equal(array, np.round(array))
+        ):
             raise ValueError(f"robot {robot}: path cells must be integer (row, col) pairs")
     array = array.astype(np.int64)
     steps = np.abs(np.diff(array, axis=0)).sum(axis=1)
@@ -83,6 +92,17 @@ def path_timing(
     return PathTiming(time=float(time), moves=int(moved.size), turns=turns, waits=int(len(codes) - moved.size))
 
 
+def _check_times(t_s: float, t_t: float) -> None:
+    """``ValueError`` unless ``t_s`` and ``t_t`` are finite numbers with ``0 < t_s <= t_t`` (as in ``plan``)."""
+    for name, value in (("t_s", t_s), ("t_t", t_t)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
+    if not 0 < t_s <= t_t:
+        raise ValueError(f"need 0 < t_s <= t_t, got t_s={t_s}, t_t={t_t}")
+
+
 def compute_metrics(
     paths: Sequence[Sequence[Sequence[int]] | np.ndarray],
     grid_map: GridMap | None = None,
@@ -109,7 +129,13 @@ def compute_metrics(
         ``unreachable_cells``, ``makespan`` (max ``T_i``), ``min_time``, ``mean_time``,
         ``time_ratio`` (max / min, the paper's Ratio; ``inf`` when a robot never moves),
         per robot ``times``, ``moves``, ``turns``, and ``steps`` and ``collisions``.
+
+    Raises:
+        ValueError: for ``t_s`` / ``t_t`` that are not finite numbers with ``0 < t_s <= t_t``,
+            and (naming the robot and step) for a path that is not a list of (row, col) cells
+            joined by 4-neighbour moves or waits, or that leaves the map or enters an obstacle.
     """
+    _check_times(t_s, t_t)
     if len(paths) == 0:
         raise ValueError("at least one robot path is needed")
     arrays = [path_array(p, robot) for robot, p in enumerate(paths)]

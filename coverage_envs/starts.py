@@ -176,12 +176,23 @@ def resolve_starts(
         n_robots: Number of robots; required for the named modes, checked against an explicit
             list when given.
         rng: Random generator used by the named modes.
+
+    Raises:
+        ValueError: for an unknown mode, bad cells, or an ``n_robots`` that is not a positive
+            integer (``bool`` and ``float`` are not robot counts) or does not match the list.
+        TypeError: when a named mode gets an ``rng`` that is not a ``numpy.random.Generator``.
     """
+    if n_robots is not None and (isinstance(n_robots, (bool, np.bool_)) or not isinstance(n_robots, (int, np.integer))):
+        raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
     if isinstance(starts, str):
         if starts not in START_MODES:
             raise ValueError(f"unknown starts mode {starts!r}; use one of {START_MODES} or a list of (row, col)")
         if n_robots is None or n_robots < 1:
             raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(
+                f"rng must be a numpy.random.Generator (e.g. np.random.default_rng(seed)), got {type(rng).__name__}"
+            )
         if n_robots > grid_map.n_free:
             raise ValueError(f"{n_robots} robots but the map has only {grid_map.n_free} free cells")
         make = spread_starts if starts == "spread" else random_starts

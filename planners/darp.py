@@ -25,6 +25,7 @@ connected assignment seen, else the geodesic Voronoi split repaired for connecti
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -109,6 +110,37 @@ def _component_labels(mask: np.ndarray) -> tuple[np.ndarray, int]:
     return labels, int(count)
 
 
+def _float_array(name: str, value: object) -> np.ndarray:
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, got {reprlib.repr(value)}") from None
+
+
+def _check_seeds(free: np.ndarray, seeds: Sequence[Cell | None]) -> None:
+    """Each seed ``None`` or a distinct ``(row, col)`` True cell of ``free``; ``ValueError`` naming it."""
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, (Sequence, np.ndarray)):
+        raise ValueError(f"seeds must be a sequence of (row, col) cells or None, got {reprlib.repr(seeds)}")
+    rows, cols = free.shape
+    seen: dict[Cell, int] = {}
+    for robot, seed in enumerate(seeds):
+        if seed is None:
+            continue
+        try:
+            if len(seed) != 2 or any(isinstance(v, (bool, np.bool_)) or int(v) != v for v in seed):
+                raise ValueError
+            cell = (int(seed[0]), int(seed[1]))
+        except (TypeError, ValueError):
+            raise ValueError(f"robot {robot}: seed {seed!r} is not None or a (row, col) pair of integers") from None
+        if not (0 <= cell[0] < rows and 0 <= cell[1] < cols):
+            raise ValueError(f"robot {robot}: seed (row={cell[0]}, col={cell[1]}) is off the map of {rows} x {cols}")
+        if not free[cell]:
+            raise ValueError(f"robot {robot}: seed (row={cell[0]}, col={cell[1]}) is not a True cell of free")
+        if cell in seen:
+            raise ValueError(f"robots {seen[cell]} and {robot} share the seed (row={cell[0]}, col={cell[1]})")
+        seen[cell] = robot
+
+
 def darp(
     free: np.ndarray,
     seeds: Sequence[Cell | None],
@@ -135,17 +167,31 @@ def darp(
 
     Returns:
         A :class:`DarpResult`.
+
+    Raises:
+        ValueError: naming the argument (and robot), for a seed that is malformed, off the map,
+            not in ``free`` or shared; ``weights`` not of ``free``'s shape or negative / not
+            finite; capacities or ``initial_correction`` not ``len(seeds)`` positive finite numbers.
     """
     if division not in DIVISIONS:
         raise ValueError(f"unknown division {division!r}; use one of {DIVISIONS}")
     options = options or DarpOptions()
     free = np.asarray(free, dtype=bool)
+    if free.ndim != 2:
+        raise ValueError(f"free must be a 2-D (rows, cols) mask, got shape {free.shape}")
+    _check_seeds(free, seeds)
     n = len(seeds)
-    weights = np.ones(free.shape) if weights is None else np.asarray(weights, dtype=float)
-    caps = np.ones(n) if capacities is None else np.asarray(capacities, dtype=float)
-    if caps.shape != (n,) or (caps <= 0).any():
-        raise ValueError(f"capacities must be {n} positive numbers, got {capacities!r}")
-    correction = np.ones(n) if initial_correction is None else np.array(initial_correction, dtype=float)
+    weights = np.ones(free.shape) if weights is None else _float_array("weights", weights)
+    if weights.shape != free.shape:
+        raise ValueError(f"weights must have the shape of free {free.shape}, got {weights.shape}")
+    if not np.all(np.isfinite(weights) & (weights >= 0)):
+        raise ValueError("weights must be finite and non-negative")
+    caps = np.ones(n) if capacities is None else _float_array("capacities", capacities)
+    if caps.shape != (n,) or not np.all(np.isfinite(caps) & (caps > 0)):
+        raise ValueError(f"capacities must be {n} positive finite numbers, got {capacities!r}")
+    correction = np.ones(n) if initial_correction is None else _float_array("initial_correction", initial_correction)
+    if correction.shape != (n,) or not np.all(np.isfinite(correction) & (correction > 0)):
+        raise ValueError(f"initial_correction must be {n} positive finite numbers, got {initial_correction!r}")
     assignment = np.full(free.shape, -1, dtype=np.int64)
     targets = np.zeros(n)
     labels, count = _component_labels(free)

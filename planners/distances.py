@@ -13,6 +13,7 @@ heuristic returns a shortest path, so both agree); here that search is
 from __future__ import annotations
 
 import heapq
+import reprlib
 from collections.abc import Sequence
 
 import numpy as np
@@ -31,6 +32,51 @@ def _free_array(grid: GridMap | np.ndarray, free: bool = False) -> np.ndarray:
         return np.asarray(grid.free)
     array = np.asarray(grid, dtype=bool)
     return array if free else ~array
+
+
+def _check_2d(name: str, array: np.ndarray) -> None:
+    if array.ndim != 2:
+        raise ValueError(f"{name} must be a 2-D (rows, cols) array, got shape {array.shape}")
+
+
+def _cell(name: str, value: Sequence[int]) -> Cell:
+    """``value`` as an int ``(row, col)`` tuple, or ``ValueError`` naming it."""
+    try:
+        if len(value) != 2 or any(isinstance(v, (bool, np.bool_)) or int(v) != v for v in value):
+            raise ValueError
+        return (int(value[0]), int(value[1]))
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (row, col) pair of integers, got {value!r}") from None
+
+
+def _source_cells(sources: Sequence[Cell] | np.ndarray, shape: tuple[int, int], free: np.ndarray | None) -> np.ndarray:
+    """``sources`` as a ``(k, 2)`` int array, checked (vectorised) to be on the map and, given
+    ``free``, on free cells; ``ValueError`` naming the first bad source otherwise."""
+    try:
+        array = np.asarray(sources)
+    except ValueError:  # ragged
+        array = np.empty(0, dtype=object)
+    if array.ndim != 2 or array.shape[1] != 2 or array.dtype.kind not in "iuf" or not np.isfinite(array).all():
+        raise ValueError(f"sources must be a sequence of (row, col) cells, got {reprlib.repr(sources)}")
+    if array.dtype.kind == "f":
+        integral = array == np.round(array)
+        if not integral.all():
+            k = int(np.flatnonzero(~integral.all(axis=1))[0])
+            raise ValueError(f"source {k} {tuple(array[k].tolist())} is not a (row, col) pair of integers")
+    cells = array.astype(np.int64)
+    rows, cols = shape
+    outside = (cells[:, 0] < 0) | (cells[:, 0] >= rows) | (cells[:, 1] < 0) | (cells[:, 1] >= cols)
+    if outside.any():
+        k = int(np.flatnonzero(outside)[0])
+        raise ValueError(
+            f"source {k} (row={cells[k, 0]}, col={cells[k, 1]}) is off the map of {rows} x {cols}"
+        )
+    if free is not None:
+        blocked = ~free[cells[:, 0], cells[:, 1]]
+        if blocked.any():
+            k = int(np.flatnonzero(blocked)[0])
+            raise ValueError(f"source {k} (row={cells[k, 0]}, col={cells[k, 1]}) is not a free cell")
+    return cells
 
 
 def grid_graph(free: np.ndarray) -> csr_matrix:
@@ -62,13 +108,18 @@ def geodesic_distance_maps(free: np.ndarray, sources: Sequence[Cell], graph: csr
     Returns:
         ``(len(sources), rows, cols)`` float array; ``inf`` where a cell is blocked or not
         connected to the source.
+
+    Raises:
+        ValueError: naming the source, when one is malformed, off the map or blocked.
     """
     free = np.asarray(free, dtype=bool)
+    _check_2d("free", free)
     rows, cols = free.shape
     if len(sources) == 0:
         return np.zeros((0, rows, cols))
+    cells = _source_cells(sources, (rows, cols), free)
     graph = grid_graph(free) if graph is None else graph
-    indices = [int(r) * cols + int(c) for r, c in sources]
+    indices = (cells[:, 0] * cols + cells[:, 1]).tolist()
     # The grid graph is symmetric, so the directed search is the undirected one without
     # scipy's per-call transpose.
     dist = dijkstra(graph, directed=True, indices=indices, unweighted=True)
@@ -97,10 +148,16 @@ def distance_to_set(
 
 
 def euclidean_distance_maps(shape: tuple[int, int], sources: Sequence[Cell]) -> np.ndarray:
-    """Euclidean distance from each source to every cell, ``(len(sources), rows, cols)`` (DARP eq. 5)."""
+    """Euclidean distance from each source to every cell, ``(len(sources), rows, cols)`` (DARP eq. 5).
+
+    Raises:
+        ValueError: naming the source, when one is malformed or off the map.
+    """
     rows, cols = shape
     rr, cc = np.mgrid[0:rows, 0:cols]
-    points = np.asarray(sources, dtype=float).reshape(-1, 2)
+    if len(sources) == 0:
+        return np.zeros((0, rows, cols))
+    points = _source_cells(sources, (rows, cols), None).astype(float)
     return np.sqrt((rr[None] - points[:, 0, None, None]) ** 2 + (cc[None] - points[:, 1, None, None]) ** 2)
 
 
@@ -122,12 +179,14 @@ def astar(grid: GridMap | np.ndarray, start: Sequence[int], goal: Sequence[int])
         reached.
 
     Raises:
-        ValueError: when ``start`` or ``goal`` is off the map or blocked.
+        ValueError: when ``grid`` is not 2-D, or ``start`` or ``goal`` is not a ``(row, col)``
+            pair of integers, off the map or blocked.
     """
     free = _free_array(grid)
+    _check_2d("grid", free)
     rows, cols = free.shape
-    s: Cell = (int(start[0]), int(start[1]))
-    g: Cell = (int(goal[0]), int(goal[1]))
+    s: Cell = _cell("start", start)
+    g: Cell = _cell("goal", goal)
     for name, cell in (("start", s), ("goal", g)):
         if not (0 <= cell[0] < rows and 0 <= cell[1] < cols):
             raise ValueError(f"{name} (row={cell[0]}, col={cell[1]}) is off the map of {rows} x {cols}")

@@ -10,16 +10,20 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from coverage_envs.cli import non_negative_int, positive_float, positive_int, unit_interval
+
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--map", help="train on one map: a bundled name or a map file")
     where.add_argument("--generator", help="a new map per episode, e.g. random-16-16-10")
-    parser.add_argument("--robots", type=int, default=2, help="robots per episode (default: %(default)s)")
+    parser.add_argument("--robots", type=positive_int, default=2, help="robots per episode (default: %(default)s)")
     parser.add_argument("--out", type=Path, required=True, help="output directory (model.zip, report.md, tb/)")
     parser.add_argument("--mask", action="store_true", help="MaskablePPO: mask moves into obstacles/walls")
-    parser.add_argument("--seed", type=int, default=0, help="seed (default: %(default)s)")
-    parser.add_argument("--n-envs", type=int, default=8, help="env copies stepped together (default: %(default)s)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed (default: %(default)s)")
+    parser.add_argument(
+        "--n-envs", type=positive_int, default=8, help="env copies stepped together (default: %(default)s)"
+    )
     parser.add_argument("--arch", choices=("cnn", "mlp"), default="cnn", help="network (default: %(default)s)")
     parser.add_argument(
         "--curriculum",
@@ -27,7 +31,7 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         "(gen:SPEC or map:NAME items; each but the last ends with the timestep at which the next starts)",
     )
     parser.add_argument("--starts", default="spread", choices=("spread", "random"), help="start positions")
-    parser.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
+    parser.add_argument("--max-cycles", type=positive_int, default=None, help="episode step limit (env default)")
     parser.add_argument(
         "--reward",
         action="append",
@@ -35,25 +39,25 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         metavar="NAME=W",
         help="reward weight, e.g. time_reward=-0.1 (repeatable; names as in EnvConfig)",
     )
-    parser.add_argument("--eval-freq", type=int, default=50_000, help="timesteps between evaluations")
-    parser.add_argument("--eval-episodes", type=int, default=20, help="held-out episodes per evaluation")
-    parser.add_argument("--final-episodes", type=int, default=50, help="held-out episodes of the final report")
+    parser.add_argument("--eval-freq", type=non_negative_int, default=50_000, help="timesteps between evaluations")
+    parser.add_argument("--eval-episodes", type=positive_int, default=20, help="held-out episodes per evaluation")
+    parser.add_argument("--final-episodes", type=positive_int, default=50, help="held-out episodes of the final report")
     parser.add_argument(
         "--references",
         default="expert,greedy,random",
         help="policies scored beside the model on the held-out seeds (default: %(default)s)",
     )
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (default: %(default)s)")
+    parser.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--lr", type=float, default=3e-4, help="PPO learning rate (default: %(default)s)")
+    parser.add_argument("--lr", type=positive_float, default=3e-4, help="PPO learning rate (default: %(default)s)")
     parser.add_argument("--ent-coef", type=float, default=0.01, help="PPO entropy bonus (default: %(default)s)")
-    parser.add_argument("--n-steps", type=int, default=128, help="PPO rollout length per sub-env")
-    parser.add_argument("--batch-size", type=int, default=512, help="PPO minibatch size")
-    parser.add_argument("--n-epochs", type=int, default=4, help="PPO epochs per rollout")
-    parser.add_argument("--gamma", type=float, default=0.99, help="discount (default: %(default)s)")
-    parser.add_argument("--max-minutes", type=float, default=None, help="stop PPO after this wall-clock time")
+    parser.add_argument("--n-steps", type=positive_int, default=128, help="PPO rollout length per sub-env")
+    parser.add_argument("--batch-size", type=positive_int, default=512, help="PPO minibatch size")
+    parser.add_argument("--n-epochs", type=positive_int, default=4, help="PPO epochs per rollout")
+    parser.add_argument("--gamma", type=unit_interval, default=0.99, help="discount (default: %(default)s)")
+    parser.add_argument("--max-minutes", type=positive_float, default=None, help="stop PPO after this wall-clock time")
     parser.add_argument(
-        "--checkpoint-freq", type=int, default=100_000, help="checkpoint every N timesteps (0: none)"
+        "--checkpoint-freq", type=non_negative_int, default=100_000, help="checkpoint every N timesteps (0: none)"
     )
 
 
@@ -63,21 +67,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     commands = train.add_subparsers(dest="train_command", metavar="ALGORITHM", required=True)
     ppo = commands.add_parser("ppo", help="PPO / MaskablePPO with shared parameters over robots")
     _add_common(ppo)
-    ppo.add_argument("--timesteps", type=int, required=True, help="total robot-steps")
+    ppo.add_argument("--timesteps", type=positive_int, required=True, help="total robot-steps")
     ppo.add_argument("--init", type=Path, default=None, help="start from the weights of this model zip")
     ppo.set_defaults(func=run_ppo)
 
     bc = commands.add_parser("bc", help="behaviour cloning of the expert (or greedy), then optional PPO")
     _add_common(bc)
     bc.add_argument("--teacher", choices=("expert", "greedy"), default="expert", help="(default: %(default)s)")
-    bc.add_argument("--episodes", type=int, default=200, help="teacher episodes (default: %(default)s)")
-    bc.add_argument("--epochs", type=int, default=10, help="passes over the dataset (default: %(default)s)")
-    bc.add_argument("--bc-lr", type=float, default=1e-3, help="BC learning rate (default: %(default)s)")
-    bc.add_argument("--bc-batch-size", type=int, default=256, help="BC minibatch (default: %(default)s)")
-    bc.add_argument("--dagger-rounds", type=int, default=0, help="DAgger rounds (greedy teacher only)")
-    bc.add_argument("--dagger-episodes", type=int, default=100, help="episodes per DAgger round")
-    bc.add_argument("--finetune-timesteps", type=int, default=0, help="PPO fine-tuning timesteps (0: none)")
-    bc.add_argument("--finetune-lr", type=float, default=1e-4, help="fine-tuning learning rate")
+    bc.add_argument("--episodes", type=positive_int, default=200, help="teacher episodes (default: %(default)s)")
+    bc.add_argument("--epochs", type=positive_int, default=10, help="passes over the dataset (default: %(default)s)")
+    bc.add_argument("--bc-lr", type=positive_float, default=1e-3, help="BC learning rate (default: %(default)s)")
+    bc.add_argument("--bc-batch-size", type=positive_int, default=256, help="BC minibatch (default: %(default)s)")
+    bc.add_argument("--dagger-rounds", type=non_negative_int, default=0, help="DAgger rounds (greedy teacher only)")
+    bc.add_argument("--dagger-episodes", type=positive_int, default=100, help="episodes per DAgger round")
+    bc.add_argument(
+        "--finetune-timesteps", type=non_negative_int, default=0, help="PPO fine-tuning timesteps (0: none)"
+    )
+    bc.add_argument("--finetune-lr", type=positive_float, default=1e-4, help="fine-tuning learning rate")
     bc.add_argument("--finetune-ent-coef", type=float, default=0.001, help="fine-tuning entropy bonus")
     bc.set_defaults(func=run_bc)
 
