@@ -94,15 +94,16 @@ def table4(seeds: int) -> str:
     return "\n".join(lines)
 
 
-#: Extra :func:`planners.plan` options for the ``gaps`` table (``--cover``).
-GAPS_OPTIONS: dict[str, bool] = {}
+#: Extra :func:`planners.plan` options for the ``gaps`` and ``timing`` tables (``--cover``,
+#: ``--second-round``).
+PLAN_OPTIONS: dict[str, bool] = {}
 #: Preset of the ``gaps`` and ``timing`` tables (``--method``).
 METHOD = ["expert"]
 
 
 def gaps(seeds: int) -> str:
     """Expert preset (or ``--method``) on every bundled map: makespan over the lower bounds."""
-    extra = "".join(f", {k}={v}" for k, v in GAPS_OPTIONS.items())
+    extra = "".join(f", {k}={v}" for k, v in PLAN_OPTIONS.items())
     method = METHOD[0]
     lines = [
         f"`{method}` preset{extra}, spread starts, mean (worst) over {seeds} seeds. Gap = makespan / "
@@ -122,7 +123,7 @@ def gaps(seeds: int) -> str:
             g, lift, cg, ratio, cov, secs = [], [], [], [], [], []
             small = 0
             for seed in range(seeds):
-                result = plan(grid, spread(grid, n, seed), method=method, seed=seed, certify=True, **GAPS_OPTIONS)
+                result = plan(grid, spread(grid, n, seed), method=method, seed=seed, certify=True, **PLAN_OPTIONS)
                 m = result.metrics
                 g.append(m["optimality_gap"])
                 lift.append(m["relaxation_lower_bound"] / m["lower_bound"] if m["lower_bound"] > 0 else 1.0)
@@ -194,9 +195,10 @@ def machine_reference() -> float:
 def timing(seeds: int) -> str:
     """Planning time vs map size (expert preset, or ``--method``)."""
     method = METHOD[0]
+    extra = "".join(f", {k}={v}" for k, v in PLAN_OPTIONS.items())
     reference_before = machine_reference()
     lines = [
-        f"`{method}` preset planning time in seconds on this machine, mean / worst over {seeds} seeds "
+        f"`{method}` preset{extra} planning time in seconds on this machine, mean / worst over {seeds} seeds "
         "x maps `random-S-S-10`, `random-S-S-30`, `blobs-S-S-30`. Targets: 64 x 64 with 5 robots < 1 s "
         "worst case; 256 x 256 with 8 robots < 30 s.",
         "",
@@ -215,7 +217,7 @@ def timing(seeds: int) -> str:
                     grid = make(np.random.default_rng(seed))
                     starts = spread(grid, n, seed)
                     began = time.perf_counter()
-                    result = plan(grid, starts, method=method, seed=seed)
+                    result = plan(grid, starts, method=method, seed=seed, **PLAN_OPTIONS)
                     secs.append(time.perf_counter() - began)
                     gap.append(result.metrics["optimality_gap"])
             lines.append(f"| {size} x {size} | {n} | {np.mean(secs):.2f} | {max(secs):.2f} | {np.mean(gap):.3f} |")
@@ -240,12 +242,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="*", choices=sorted(TABLES), help="tables to build (default all)")
     parser.add_argument("--seeds", type=int, default=5, help="start / map seeds per cell")
-    parser.add_argument("--cover", action="store_true", help="gaps table with plan(cover=True)")
+    parser.add_argument("--cover", action="store_true", help="gaps and timing tables with plan(cover=True)")
+    parser.add_argument(
+        "--second-round", action="store_true", help="gaps and timing tables with plan(second_round=True)"
+    )
     parser.add_argument("--method", default="expert", help="preset of the gaps and timing tables")
     args = parser.parse_args()
     METHOD[0] = args.method
     if args.cover:
-        GAPS_OPTIONS["cover"] = True
+        PLAN_OPTIONS["cover"] = True
+    if args.second_round:
+        PLAN_OPTIONS["second_round"] = True
     RESULTS.mkdir(parents=True, exist_ok=True)
     for key in args.only or list(TABLES):
         title, build = TABLES[key]

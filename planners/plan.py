@@ -38,6 +38,11 @@ Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The 
    reversals (:func:`planners.portfolio.improve_walk`); the slowest robot then tries the rest
    of the portfolio, then the new slowest, until the slowest has tried it (the makespan is
    the same as if every robot had; the others keep their walks).
+10. *Second round* (``second_round``; by default on maps of at most
+    :data:`SECOND_ROUND_CELLS` reachable cells): every robot tries the polish walks, the
+    refinement runs again by the times of those walks (the first one judged moves by the
+    cheaper base walks, so robots with slack can now take cells from the slowest), and step 9
+    runs again; the result is kept when the makespan drops.
 
 A robot whose territory is just its start (boxed in by other robots' starts) gets the path
 ``[start]`` and time 0.
@@ -85,6 +90,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "cover": False,
         "fast": False,
         "bisection": False,
+        "second_round": False,
     },
     "astar-darp-uf-stc": {
         "division": "geodesic",
@@ -97,6 +103,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "cover": False,
         "fast": False,
         "bisection": False,
+        "second_round": False,
     },
     "expert": {
         "division": "geodesic",
@@ -109,6 +116,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "cover": False,
         "fast": False,
         "bisection": True,
+        "second_round": "auto",
     },
 }
 PRESETS["expert-fast"] = {**PRESETS["expert"], "fast": True}
@@ -132,6 +140,11 @@ CORRIDOR_MIN_LENGTH = 3
 STC_BASE_SHARE = 0.25
 # Territories up to this size get the whole portfolio in the final polish.
 POLISH_CELLS = 4_000
+# DARP's iteration cap when other candidate divisions are tried too (and ``darp_options`` is not
+# given): on the bundled maps the same mean gap as with DarpOptions' 300, for a tenth less time.
+CANDIDATE_DARP_ITERATIONS = 100
+# Maps of up to this many reachable cells get the second round (step 10).
+SECOND_ROUND_CELLS = 2_500
 # The fine-grid growth division is tried when DARP divides less than this share of the cells.
 GROWTH_BELOW = 0.5
 
@@ -253,6 +266,8 @@ def resolve_options(method: str | None, overrides: dict[str, Any]) -> dict[str, 
     for key in ("portfolio", "growth", "cover", "fast", "bisection"):
         if not isinstance(options[key], (bool, np.bool_)):
             raise ValueError(f"{key} must be True or False, got {options[key]!r}")
+    if options["second_round"] != "auto" and not isinstance(options["second_round"], (bool, np.bool_)):
+        raise ValueError(f"second_round must be True, False or 'auto', got {options['second_round']!r}")
     return options
 
 
@@ -276,6 +291,7 @@ def plan(
     cover: bool | None = None,
     fast: bool | None = None,
     bisection: bool | None = None,
+    second_round: bool | str | None = None,
     darp_options: DarpOptions | None = None,
     certify: bool = False,
 ) -> Plan:
@@ -309,6 +325,11 @@ def plan(
             bisection (:func:`planners.bisection.bisection_division`) and keep whichever
             division ends with the lowest makespan (on by default in ``expert``; on empty
             maps it cuts the makespan by about 5 %).
+        second_round: Step 10 of the module docstring (with ``portfolio``): ``True`` always,
+            ``False`` never; ``"auto"`` (the ``expert`` default) runs it on maps of at most
+            :data:`SECOND_ROUND_CELLS` reachable cells, so that 64 x 64 maps stay within the
+            planning-time target. It lowers makespans on larger maps too, for about half as
+            much planning time again.
         cover: Finally also walk the slowest robot's territory along a minimum-turn path
             cover (:mod:`planners.cover_tour`), then the new slowest robot's, until the slowest
             has been tried (territories of up to 4,000 cells; with ``portfolio``). Off in
@@ -318,7 +339,8 @@ def plan(
             territories made largely of corridors at least 3 cells long (aisles), not those of
             short corridors and corners too (maps of scattered obstacles). Faster there, with
             longer makespans (preset ``"expert-fast"``).
-        darp_options: DARP loop tuning.
+        darp_options: DARP loop tuning (default :class:`planners.darp.DarpOptions`, with
+            at most 100 iterations when other candidate divisions are tried too).
         certify: Also solve the linear relaxation of the coverage problem
             (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, a fraction of a second
             on 64 x 64 maps, not counted in ``planning_time``) and report its bound as
@@ -349,6 +371,7 @@ def plan(
             ("cover", cover),
             ("fast", fast),
             ("bisection", bisection),
+            ("second_round", second_round),
         )
         if v is not None
     }
@@ -399,6 +422,10 @@ def plan(
     mega_share = float((to_fine(division_setup["divided"], reachable.shape) & reachable).sum()) / reachable.sum()
     use_growth = bool(options["growth"]) and n > 1 and mega_share < GROWTH_BELOW
     use_bisection = bool(options["bisection"]) and n > 1
+    if darp_options is None and (use_growth or use_bisection):
+        # DARP's division is one candidate of several: a shorter run (when DARP converges at
+        # all it does so early; the rest is its fallback).
+        darp_options = DarpOptions(max_iter=CANDIDATE_DARP_ITERATIONS)
     # With the growth division in play, DARP's re-runs are not worth their time.
     darp_runs = 1 if use_growth else int(options["rebalance"]) + 1
     for _ in range(darp_runs):
@@ -474,6 +501,11 @@ def plan(
         # Polish: the rest of the portfolio (tree walk, tie-break rotations, segment tour, ...)
         # for the slowest robot, then the new slowest, until the slowest has been polished.
         walks = _polish_slowest(labels, walks, cells, rng, options, return_to_start, t_s, t_t, _polish_kinds)
+        second = options["second_round"]
+        if int(reachable.sum()) <= SECOND_ROUND_CELLS if second == "auto" else bool(second):
+            labels, walks, moves_kept = _second_round(
+                labels, walks, moves_kept, cells, caps, reachable, rng, options, return_to_start, t_s, t_t
+            )
         if options["cover"]:
             walks = _polish_slowest(
                 labels, walks, cells, rng, options, return_to_start, t_s, t_t, lambda _t, _o: EXTRA_WALKS
@@ -717,6 +749,43 @@ def _polish_slowest(
         walk = improve_walk(walk, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
         if walk.time < walks[slowest].time - 1e-9:
             walks[slowest] = walk
+
+
+def _second_round(
+    labels: np.ndarray,
+    walks: list[ScoredWalk],
+    moves_kept: int,
+    cells: list[Cell],
+    caps: np.ndarray,
+    reachable: np.ndarray,
+    rng: np.random.Generator,
+    options: dict[str, Any],
+    return_to_start: bool,
+    t_s: float,
+    t_t: float,
+) -> tuple[np.ndarray, list[ScoredWalk], int]:
+    """Step 10: every robot tries the polish walks, the refinement runs again with them (so it
+    moves cells by the times the final walks really take), and the slowest robots are polished
+    again; kept only when the makespan drops."""
+    span = max(w.time for w in walks)
+    tried = []
+    for i, start in enumerate(cells):
+        territory = labels == i
+        kinds = _polish_kinds(territory, options)
+        walk = _walk(territory, start, i, rng, options, return_to_start, t_s, t_t, kinds=kinds)
+        walk = improve_walk(walk, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
+        tried.append(walk if walk.time < walks[i].time - 1e-9 else walks[i])
+    new_labels, new_walks, moved = _refine(
+        labels, tried, cells, caps, reachable, rng, options, return_to_start, t_s, t_t
+    )
+    new_walks = [
+        w if w is tried[i] else improve_walk(w, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
+        for i, w in enumerate(new_walks)
+    ]
+    new_walks = _polish_slowest(new_labels, new_walks, cells, rng, options, return_to_start, t_s, t_t, _polish_kinds)
+    if max(w.time for w in new_walks) < span - 1e-9:
+        return new_labels, new_walks, moves_kept + moved
+    return labels, walks, moves_kept
 
 
 def _polish_kinds(territory: np.ndarray, options: dict[str, Any]) -> tuple[str, ...]:

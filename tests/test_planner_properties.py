@@ -11,7 +11,7 @@ from scipy import ndimage
 from coverage_envs.grid_map import FOUR_CONNECTED, GridMap
 from coverage_envs.map_generators import maze, rooms
 from coverage_envs.metrics import compute_metrics
-from planners import PRESETS, astar, geodesic_distance_maps, plan
+from planners import PRESETS, Plan, astar, geodesic_distance_maps, plan
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -39,8 +39,8 @@ def maps_and_starts(draw: st.DrawFn) -> tuple[GridMap, list[tuple[int, int]]]:
     return grid, [(int(free[i, 0]), int(free[i, 1])) for i in chosen]
 
 
-def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str) -> None:
-    result = plan(grid, starts, method=method, seed=3, certify=True)
+def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str, **options: object) -> Plan:
+    result = plan(grid, starts, method=method, seed=3, certify=True, **options)  # type: ignore[arg-type]
     reachable = grid.reachable_mask(starts)
     assignment = result.assignment
     assert assignment.shape == grid.shape
@@ -67,6 +67,7 @@ def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str) -> Non
             if len(robot.path) > 1:
                 assert robot.path[-1] not in robot.path[:-1]
     assert result.diagnostics["valid_territories"]
+    return result
 
 
 @SETTINGS
@@ -135,6 +136,17 @@ def test_cover_polish_keeps_the_plan_valid_and_never_slower(case: tuple[GridMap,
         assert (np.abs(np.diff(path, axis=0)).sum(axis=1) == 1).all()
     assert np.array_equal(polished.assignment, plain.assignment)
     assert polished.metrics["makespan"] <= plain.metrics["makespan"]
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps_and_starts())
+def test_second_round_keeps_the_plan_valid_and_never_slower(case: tuple[GridMap, list[tuple[int, int]]]) -> None:
+    # Everything up to the second round is the same computation, and its result is kept only
+    # when the makespan drops.
+    grid, starts = case
+    first = plan(grid, starts, method="expert", seed=3, second_round=False)
+    second = check_plan(grid, starts, "expert", second_round=True)
+    assert second.metrics["makespan"] <= first.metrics["makespan"]
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
