@@ -414,6 +414,7 @@ def plan(
     if t_s <= 0 or t_t < t_s:
         raise ValueError(f"need 0 < t_s <= t_t, got t_s={t_s}, t_t={t_t}")
     rng = np.random.default_rng(seed)
+    walker = _Walker(cells, caps, reachable, rng, options, return_to_start, t_s, t_t)
     division_setup = _prepare_division(reachable, cells)
     best: tuple[float, list[ScoredWalk], np.ndarray, DarpResult] | None = None
     passes = 0
@@ -446,7 +447,7 @@ def plan(
             base = darp_options or DarpOptions()
             darp_options = replace(base, max_iter=min(base.max_iter, 40))
         labels = _territories(result.assignment, division_setup, reachable, cells)
-        walks = [_walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t) for i, s in enumerate(cells)]
+        walks = walker.walks(labels)
         makespan = max(w.time for w in walks)
         if best is None or makespan < best[0] - 1e-9:
             best = (makespan, walks, labels, result)
@@ -469,17 +470,11 @@ def plan(
         grown = grow(grow_balanced(seeds, reachable, cost), reachable)
         if territories_valid(grown, cells):
             grown[~reachable] = -1
-            candidates.append(
-                (
-                    "growth",
-                    grown,
-                    [_walk(grown == i, s, i, rng, options, return_to_start, t_s, t_t) for i, s in enumerate(cells)],
-                )
-            )
+            candidates.append(("growth", grown, walker.walks(grown)))
     if use_bisection:
         # Near-rectangular territories (long sweeps on open maps) by recursive bisection.
         cut = bisection_division(reachable, cells, caps)
-        walks_cut = [_walk(cut == i, s, i, rng, options, return_to_start, t_s, t_t) for i, s in enumerate(cells)]
+        walks_cut = walker.walks(cut)
         if len(candidates) > 1:
             # With growth and bisection in play DARP's refined division is rarely the fastest
             # (a survey of the bundled maps: by 0.2 % on average), and refining it costs a third.
@@ -487,9 +482,7 @@ def plan(
         candidates.append(("bisection", cut, walks_cut))
     final: tuple[float, np.ndarray, list[ScoredWalk], int, str] | None = None
     for kind, labels, walks in candidates:
-        labels, walks, moves_kept = _refine(
-            labels, walks, cells, caps, reachable, rng, options, return_to_start, t_s, t_t
-        )
+        labels, walks, moves_kept = walker.refine(labels, walks)
         makespan = max(w.time for w in walks)
         if final is None or makespan < final[0] - 1e-9:
             final = (makespan, labels, walks, moves_kept, kind)
@@ -497,19 +490,15 @@ def plan(
     _, labels, walks, moves_kept, division_kind = final
     if options["portfolio"] and options["compensation"] == "uf":
         # Turn-aware shortcuts and turn-saving sub-walk reversals of the final walks.
-        walks = [improve_walk(w, return_to_start=return_to_start, t_s=t_s, t_t=t_t) for w in walks]
+        walks = [walker.improve(w) for w in walks]
         # Polish: the rest of the portfolio (tree walk, tie-break rotations, segment tour, ...)
         # for the slowest robot, then the new slowest, until the slowest has been polished.
-        walks = _polish_slowest(labels, walks, cells, rng, options, return_to_start, t_s, t_t, _polish_kinds)
+        walks = walker.polish_slowest(labels, walks, _polish_kinds)
         second = options["second_round"]
         if int(reachable.sum()) <= SECOND_ROUND_CELLS if second == "auto" else bool(second):
-            labels, walks, moves_kept = _second_round(
-                labels, walks, moves_kept, cells, caps, reachable, rng, options, return_to_start, t_s, t_t
-            )
+            labels, walks, moves_kept = walker.second_round(labels, walks, moves_kept)
         if options["cover"]:
-            walks = _polish_slowest(
-                labels, walks, cells, rng, options, return_to_start, t_s, t_t, lambda _t, _o: EXTRA_WALKS
-            )
+            walks = walker.polish_slowest(labels, walks, lambda _t, _o: EXTRA_WALKS)
     robots = [
         RobotPlan(
             start=s,
@@ -680,112 +669,129 @@ def _territories(
     return labels
 
 
-def _refine(
-    labels: np.ndarray,
-    walks: list[ScoredWalk],
-    cells: list[Cell],
-    caps: np.ndarray,
-    reachable: np.ndarray,
-    rng: np.random.Generator,
-    options: dict[str, Any],
-    return_to_start: bool,
-    t_s: float,
-    t_t: float,
-) -> tuple[np.ndarray, list[ScoredWalk], int]:
-    """Step 8: cell-moving rebalancing, then the full portfolio for the robots whose territory changed."""
-    if int(options["refine"]) <= 0 or len(cells) < 2:
-        return labels, walks, 0
-    kinds = [w.kind for w in walks]
-    before = labels.copy()
+@dataclass
+class _Walker:
+    """What every walk of one plan depends on (the starts, capacities, reachable cells, the one
+    random generator and the options), and the steps built from walks: 6, 8, 9 and 10."""
 
-    def quick_walk(territory: np.ndarray, start: Cell, robot: int) -> ScoredWalk:
-        # Candidate moves are judged by the robot's current kind of walk only (cheaper).
-        return _walk(territory, start, robot, rng, options, return_to_start, t_s, t_t, kinds=(kinds[robot],))
+    cells: list[Cell]
+    caps: np.ndarray
+    reachable: np.ndarray
+    rng: np.random.Generator
+    options: dict[str, Any]
+    return_to_start: bool
+    t_s: float
+    t_t: float
 
-    labels, walks, moves_kept = rebalance_territories(
-        labels,
-        cells,
-        walks,
-        quick_walk,
-        budget=int(options["refine"]) * min(int(reachable.sum()), REFINE_CELLS_CAP),
-        t_t=t_t,
-        capacities=caps,
-    )
-    for i, s in enumerate(cells):
-        if not np.array_equal(labels == i, before == i):
-            full = _walk(labels == i, s, i, rng, options, return_to_start, t_s, t_t)
-            if full.time < walks[i].time - 1e-9:
-                walks[i] = full
-    return labels, walks, moves_kept
+    def walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...] | None = None) -> ScoredWalk:
+        """Step 6: robot ``robot``'s walk inside ``territory`` (the fastest of ``kinds``, by
+        default the base portfolio, if the portfolio is enabled)."""
+        options, start = self.options, self.cells[robot]
+        if options["portfolio"] and options["compensation"] == "uf":
+            return best_walk(
+                territory,
+                start,
+                self.rng,
+                kinds=_base_kinds(territory, options) if kinds is None else kinds,
+                tree=options["tree"],
+                return_to_start=self.return_to_start,
+                t_s=self.t_s,
+                t_t=self.t_t,
+                cache=options.get(WALK_CACHE),
+            )
+        walk = territory_walk(
+            territory,
+            start,
+            self.rng,
+            tree=options["tree"],
+            compensation=options["compensation"],
+            return_to_start=self.return_to_start,
+            t_s=self.t_s,
+            t_t=self.t_t,
+        )
+        path = shorten_returns(walk.path, territory) if options["compensation"] else walk.path
+        timing = path_timing(path, self.t_s, self.t_t, robot=robot)
+        kind = "stc-uf" if options["compensation"] else "stc"
+        return ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
 
+    def walks(self, labels: np.ndarray) -> list[ScoredWalk]:
+        """Every robot's walk of its territory in ``labels``."""
+        return [self.walk(labels == i, i) for i in range(len(self.cells))]
 
-def _polish_slowest(
-    labels: np.ndarray,
-    walks: list[ScoredWalk],
-    cells: list[Cell],
-    rng: np.random.Generator,
-    options: dict[str, Any],
-    return_to_start: bool,
-    t_s: float,
-    t_t: float,
-    kinds_for: Callable[[np.ndarray, dict[str, Any]], tuple[str, ...]],
-) -> list[ScoredWalk]:
-    """The slowest robot also tries the walks ``kinds_for(territory, options)``, then the new
-    slowest, until the slowest robot has tried them. Only the makespan counts: it is the same
-    as if every robot had tried them (a robot left alone is no slower than the last one tried),
-    at a fraction of the cost."""
-    walks = list(walks)
-    tried: set[int] = set()
-    while True:
-        slowest = max(range(len(walks)), key=lambda i: (walks[i].time, -i))
-        if slowest in tried:
-            return walks
-        tried.add(slowest)
-        territory = labels == slowest
-        if int(territory.sum()) > POLISH_CELLS:
-            continue
-        kinds = kinds_for(territory, options)
-        walk = _walk(territory, cells[slowest], slowest, rng, options, return_to_start, t_s, t_t, kinds=kinds)
-        walk = improve_walk(walk, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
-        if walk.time < walks[slowest].time - 1e-9:
-            walks[slowest] = walk
+    def improve(self, walk: ScoredWalk) -> ScoredWalk:
+        """:func:`planners.portfolio.improve_walk` with this plan's times."""
+        return improve_walk(walk, return_to_start=self.return_to_start, t_s=self.t_s, t_t=self.t_t)
 
+    def refine(self, labels: np.ndarray, walks: list[ScoredWalk]) -> tuple[np.ndarray, list[ScoredWalk], int]:
+        """Step 8: cell-moving rebalancing, then the full base portfolio for the robots whose
+        territory changed."""
+        if int(self.options["refine"]) <= 0 or len(self.cells) < 2:
+            return labels, walks, 0
+        kinds = [w.kind for w in walks]
+        before = labels.copy()
 
-def _second_round(
-    labels: np.ndarray,
-    walks: list[ScoredWalk],
-    moves_kept: int,
-    cells: list[Cell],
-    caps: np.ndarray,
-    reachable: np.ndarray,
-    rng: np.random.Generator,
-    options: dict[str, Any],
-    return_to_start: bool,
-    t_s: float,
-    t_t: float,
-) -> tuple[np.ndarray, list[ScoredWalk], int]:
-    """Step 10: every robot tries the polish walks, the refinement runs again with them (so it
-    moves cells by the times the final walks really take), and the slowest robots are polished
-    again; kept only when the makespan drops."""
-    span = max(w.time for w in walks)
-    tried = []
-    for i, start in enumerate(cells):
-        territory = labels == i
-        kinds = _polish_kinds(territory, options)
-        walk = _walk(territory, start, i, rng, options, return_to_start, t_s, t_t, kinds=kinds)
-        walk = improve_walk(walk, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
-        tried.append(walk if walk.time < walks[i].time - 1e-9 else walks[i])
-    new_labels, new_walks, moved = _refine(
-        labels, tried, cells, caps, reachable, rng, options, return_to_start, t_s, t_t
-    )
-    new_walks = [
-        w if w is tried[i] else improve_walk(w, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
-        for i, w in enumerate(new_walks)
-    ]
-    new_walks = _polish_slowest(new_labels, new_walks, cells, rng, options, return_to_start, t_s, t_t, _polish_kinds)
-    if max(w.time for w in new_walks) < span - 1e-9:
-        return new_labels, new_walks, moves_kept + moved
-    return labels, walks, moves_kept
+        def quick_walk(territory: np.ndarray, start: Cell, robot: int) -> ScoredWalk:
+            # Candidate moves are judged by the robot's current kind of walk only (cheaper).
+            return self.walk(territory, robot, kinds=(kinds[robot],))
+
+        labels, walks, moves_kept = rebalance_territories(
+            labels,
+            self.cells,
+            walks,
+            quick_walk,
+            budget=int(self.options["refine"]) * min(int(self.reachable.sum()), REFINE_CELLS_CAP),
+            t_t=self.t_t,
+            capacities=self.caps,
+        )
+        for i in range(len(self.cells)):
+            if not np.array_equal(labels == i, before == i):
+                full = self.walk(labels == i, i)
+                if full.time < walks[i].time - 1e-9:
+                    walks[i] = full
+        return labels, walks, moves_kept
+
+    def polish_slowest(
+        self,
+        labels: np.ndarray,
+        walks: list[ScoredWalk],
+        kinds_for: Callable[[np.ndarray, dict[str, Any]], tuple[str, ...]],
+    ) -> list[ScoredWalk]:
+        """Step 9: the slowest robot also tries the walks ``kinds_for(territory, options)``, then
+        the new slowest, until the slowest robot has tried them. Only the makespan counts: it is
+        the same as if every robot had tried them (a robot left alone is no slower than the last
+        one tried), at a fraction of the cost."""
+        walks = list(walks)
+        tried: set[int] = set()
+        while True:
+            slowest = max(range(len(walks)), key=lambda i: (walks[i].time, -i))
+            if slowest in tried:
+                return walks
+            tried.add(slowest)
+            territory = labels == slowest
+            if int(territory.sum()) > POLISH_CELLS:
+                continue
+            walk = self.improve(self.walk(territory, slowest, kinds=kinds_for(territory, self.options)))
+            if walk.time < walks[slowest].time - 1e-9:
+                walks[slowest] = walk
+
+    def second_round(
+        self, labels: np.ndarray, walks: list[ScoredWalk], moves_kept: int
+    ) -> tuple[np.ndarray, list[ScoredWalk], int]:
+        """Step 10: every robot tries the polish walks, the refinement runs again with them (so
+        it moves cells by the times the final walks really take), and the slowest robots are
+        polished again; kept only when the makespan drops."""
+        span = max(w.time for w in walks)
+        tried = []
+        for i in range(len(self.cells)):
+            territory = labels == i
+            walk = self.improve(self.walk(territory, i, kinds=_polish_kinds(territory, self.options)))
+            tried.append(walk if walk.time < walks[i].time - 1e-9 else walks[i])
+        new_labels, new_walks, moved = self.refine(labels, tried)
+        new_walks = [w if w is tried[i] else self.improve(w) for i, w in enumerate(new_walks)]
+        new_walks = self.polish_slowest(new_labels, new_walks, _polish_kinds)
+        if max(w.time for w in new_walks) < span - 1e-9:
+            return new_labels, new_walks, moves_kept + moved
+        return labels, walks, moves_kept
 
 
 def _polish_kinds(territory: np.ndarray, options: dict[str, Any]) -> tuple[str, ...]:
@@ -805,46 +811,3 @@ def _base_kinds(territory: np.ndarray, options: dict[str, Any]) -> tuple[str, ..
         kinds = tuple(k for k in kinds if k != "stc-uf")
     share = corridor_share(territory, CORRIDOR_MIN_LENGTH if options["fast"] else 1)
     return kinds + (("corridor",) if share >= CORRIDOR_BASE_SHARE else ())
-
-
-def _walk(
-    territory: np.ndarray,
-    start: Cell,
-    robot: int,
-    rng: np.random.Generator,
-    options: dict[str, Any],
-    return_to_start: bool,
-    t_s: float,
-    t_t: float,
-    kinds: tuple[str, ...] | None = None,
-) -> ScoredWalk:
-    """Step 6: one robot's walk inside its territory (the fastest of ``kinds``, if the
-    portfolio is enabled)."""
-    if options["portfolio"] and options["compensation"] == "uf":
-        if kinds is None:
-            kinds = _base_kinds(territory, options)
-        return best_walk(
-            territory,
-            start,
-            rng,
-            kinds=kinds,
-            tree=options["tree"],
-            return_to_start=return_to_start,
-            t_s=t_s,
-            t_t=t_t,
-            cache=options.get(WALK_CACHE),
-        )
-    walk = territory_walk(
-        territory,
-        start,
-        rng,
-        tree=options["tree"],
-        compensation=options["compensation"],
-        return_to_start=return_to_start,
-        t_s=t_s,
-        t_t=t_t,
-    )
-    path = shorten_returns(walk.path, territory) if options["compensation"] else walk.path
-    timing = path_timing(path, t_s, t_t, robot=robot)
-    kind = "stc-uf" if options["compensation"] else "stc"
-    return ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
