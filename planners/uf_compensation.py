@@ -172,55 +172,60 @@ def territory_walk(
     boxes = ndimage.find_objects(unit_labels)
     if compensation is None:
         return _plain_stc(territory, start, unit_labels, boxes, fine_units, rng, tree, return_to_start, t_s, t_t)
-    claimed = np.zeros((rows, cols), dtype=bool)
-    path: list[Cell] = [start]
+    # The walk runs on flat indices of the territory padded by one cell (Python lists: no numpy
+    # scalar indexing per step). ``open_cells``: territory cells not claimed yet.
+    width = cols + 2
+    open_cells = np.pad(territory, 1).ravel().tolist()
+    unit_of = np.pad(fine_units, 1, constant_values=-1).ravel().tolist()
+    offsets = [dr * width + dc for dr, dc in NEIGHBOURS]
+    flat_path: list[int] = [(start[0] + 1) * width + start[1] + 1]
     entered = 0
-    # Frames: [kind, cell-or-cycle, position, return_to]; kind 0 = branch cell, 1 = unit cycle.
+    # Frames: [kind, cell-or-cycle, position, return_to]; kind 0 = branch cell, 1 = unit cycle
+    # (a list of flat indices).
     stack: list[list] = []
 
-    def enter(cell: Cell, return_to: Cell | None) -> None:
+    def enter(cell: int, return_to: int | None) -> None:
         nonlocal entered
-        unit = int(fine_units[cell])
+        unit = unit_of[cell]
         if unit < 0:
-            claimed[cell] = True
+            open_cells[cell] = False
             stack.append([0, cell, 0, return_to])
             return
-        cycle = _unit_cycle_cropped(unit_labels, boxes, unit, cell, rng, tree, t_s, t_t)
+        r, c = divmod(cell, width)
+        cycle = _unit_cycle_cropped(unit_labels, boxes, unit, (r - 1, c - 1), rng, tree, t_s, t_t)
         if partial:
             cycle = repair_cycle(cycle, territory)
-        claimed[cycle[:, 0], cycle[:, 1]] = True
+        flat = ((cycle[:, 0] + 1) * width + cycle[:, 1] + 1).tolist()
+        for k in flat:
+            open_cells[k] = False
         entered += 1
-        stack.append([1, cycle, 0, return_to])
+        stack.append([1, flat, 0, return_to])
 
-    enter(start, None)
+    enter(flat_path[0], None)
     while stack:
         frame = stack[-1]
-        if frame[0] == 0:
-            cell = frame[1]
-        else:
-            r, c = frame[1][frame[2]]
-            cell = (int(r), int(c))
-        branch = None
-        for dr, dc in NEIGHBOURS:
-            nb = (cell[0] + dr, cell[1] + dc)
-            if 0 <= nb[0] < rows and 0 <= nb[1] < cols and territory[nb] and not claimed[nb]:
-                branch = nb
+        cell = frame[1] if frame[0] == 0 else frame[1][frame[2]]
+        branch = -1
+        for off in offsets:
+            if open_cells[cell + off]:
+                branch = cell + off
                 break
-        if branch is not None:
-            path.append(branch)
+        if branch >= 0:
+            flat_path.append(branch)
             enter(branch, cell)
             continue
         if frame[0] == 1:
             cycle = frame[1]
             frame[2] += 1
             if frame[2] < len(cycle):
-                path.append((int(cycle[frame[2], 0]), int(cycle[frame[2], 1])))
+                flat_path.append(cycle[frame[2]])
                 continue
             if len(cycle) > 1:
-                path.append((int(cycle[0, 0]), int(cycle[0, 1])))
+                flat_path.append(cycle[0])
         stack.pop()
         if frame[3] is not None:
-            path.append(frame[3])
+            flat_path.append(frame[3])
+    path: list[Cell] = [(k // width - 1, k % width - 1) for k in flat_path]
     if not return_to_start:
         # The returns of spikes and cycles, and the revisits of repaired cycles, come off.
         path = end_at_last_new(path)
