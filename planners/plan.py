@@ -32,14 +32,16 @@ Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The 
    bisection (:mod:`planners.bisection`: long sweeps on open maps; with both of those in play
    DARP's division is left out). In each candidate chunks of the slowest robots' territories
    move to faster neighbours while that lowers the pair's time; only the two walks are
-   recomputed. Territories stay disjoint, 4-connected and hold their starts. The candidate
-   with the lowest refined makespan is kept (``diagnostics["division_kind"]``).
+   recomputed. Territories stay disjoint, 4-connected and hold their starts. On maps of over
+   :data:`THOROUGH_CELLS` reachable cells candidates whose initial makespan is over
+   :data:`CANDIDATE_SLACK` times the best one's are not refined. The candidate with the lowest
+   refined makespan is kept (``diagnostics["division_kind"]``).
 9. *Polish* (with ``portfolio``): every final walk gets turn-aware shortcuts and turn-saving
    reversals (:func:`planners.portfolio.improve_walk`); the slowest robot then tries the rest
    of the portfolio, then the new slowest, until the slowest has tried it (the makespan is
    the same as if every robot had; the others keep their walks).
 10. *Second round* (``second_round``; by default on maps of at most
-    :data:`SECOND_ROUND_CELLS` reachable cells): every robot tries the polish walks, the
+    :data:`THOROUGH_CELLS` reachable cells): every robot tries the polish walks, the
     refinement runs again by the times of those walks (the first one judged moves by the
     cheaper base walks, so robots with slack can now take cells from the slowest), and step 9
     runs again; the result is kept when the makespan drops.
@@ -143,8 +145,12 @@ POLISH_CELLS = 4_000
 # DARP's iteration cap when other candidate divisions are tried too (and ``darp_options`` is not
 # given): on the bundled maps the same mean gap as with DarpOptions' 300, for a tenth less time.
 CANDIDATE_DARP_ITERATIONS = 100
-# Maps of up to this many reachable cells get the second round (step 10).
-SECOND_ROUND_CELLS = 2_500
+# Maps of up to this many reachable cells get the thorough search: every candidate division is
+# refined, and the second round (step 10) runs; larger maps stay within the planning-time target.
+THOROUGH_CELLS = 2_500
+# On larger maps, candidate divisions whose initial makespan exceeds the best one's by this
+# factor are not refined.
+CANDIDATE_SLACK = 1.15
 # The fine-grid growth division is tried when DARP divides less than this share of the cells.
 GROWTH_BELOW = 0.5
 
@@ -327,7 +333,7 @@ def plan(
             maps it cuts the makespan by about 5 %).
         second_round: Step 10 of the module docstring (with ``portfolio``): ``True`` always,
             ``False`` never; ``"auto"`` (the ``expert`` default) runs it on maps of at most
-            :data:`SECOND_ROUND_CELLS` reachable cells, so that 64 x 64 maps stay within the
+            :data:`THOROUGH_CELLS` reachable cells, so that 64 x 64 maps stay within the
             planning-time target. It lowers makespans on larger maps too, for about half as
             much planning time again.
         cover: Finally also walk the slowest robot's territory along a minimum-turn path
@@ -480,6 +486,14 @@ def plan(
             # (a survey of the bundled maps: by 0.2 % on average), and refining it costs a third.
             candidates = candidates[1:]
         candidates.append(("bisection", cut, walks_cut))
+    thorough = int(reachable.sum()) <= THOROUGH_CELLS
+    if not thorough:
+        # On large maps a candidate whose walks start far slower than the best one's is not
+        # refined: the refinement rarely closes such a gap (a survey of the bundled and timing
+        # maps: 0.07 % longer makespans on average for 28 % less refinement work; but on maze
+        # and den312d maps it can, so small maps refine every candidate).
+        fastest = min(max(w.time for w in walks) for _, _, walks in candidates)
+        candidates = [c for c in candidates if max(w.time for w in c[2]) <= CANDIDATE_SLACK * fastest]
     final: tuple[float, np.ndarray, list[ScoredWalk], int, str] | None = None
     for kind, labels, walks in candidates:
         labels, walks, moves_kept = walker.refine(labels, walks)
@@ -495,7 +509,7 @@ def plan(
         # for the slowest robot, then the new slowest, until the slowest has been polished.
         walks = walker.polish_slowest(labels, walks, _polish_kinds)
         second = options["second_round"]
-        if int(reachable.sum()) <= SECOND_ROUND_CELLS if second == "auto" else bool(second):
+        if thorough if second == "auto" else bool(second):
             labels, walks, moves_kept = walker.second_round(labels, walks, moves_kept)
         if options["cover"]:
             walks = walker.polish_slowest(labels, walks, lambda _t, _o: EXTRA_WALKS)
