@@ -27,6 +27,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         action="store_true",
         help="also solve the coverage relaxation: a makespan lower bound no plan can beat (certified gap)",
     )
+    parser.add_argument(
+        "--second-round",
+        action="store_true",
+        help="run the planner's second round on any map size (by default only on maps of up to 2,500 "
+        "reachable cells): lower makespans on large maps for about twice the planning time",
+    )
     parser.set_defaults(func=run)
 
 
@@ -62,7 +68,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         starts = resolve_starts(grid, "spread", args.robots, np.random.default_rng(args.seed))
     result = plan(
-        grid, starts, method=args.method, seed=args.seed, return_to_start=args.return_to_start, certify=args.certify
+        grid,
+        starts,
+        method=args.method,
+        seed=args.seed,
+        return_to_start=args.return_to_start,
+        certify=args.certify,
+        second_round=True if args.second_round else None,
     )
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

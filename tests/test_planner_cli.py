@@ -39,3 +39,13 @@ def test_plan_cli_certify_reports_a_bound_no_plan_beats(tmp_path: Path, capsys) 
     assert metrics["lower_bound"] <= metrics["relaxation_lower_bound"] <= metrics["makespan"]
     assert metrics["relaxation_gap"] == metrics["makespan"] / metrics["relaxation_lower_bound"]
     assert "certified bound" in capsys.readouterr().out
+
+
+def test_plan_cli_second_round_flag_reaches_the_planner(tmp_path: Path) -> None:
+    for flags, expected in (([], "auto"), (["--second-round"], True)):
+        out = tmp_path / str(len(flags))
+        args = ["plan", "--map", "paper-d", "--robots", "3", "--no-figure", "--out", str(out), *flags]
+        assert main(args) == 0
+        payload = json.loads((out / "plan.json").read_text())
+        assert payload["options"]["second_round"] == expected
+        assert payload["metrics"]["coverage_rate"] == 1.0
