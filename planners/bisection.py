@@ -90,6 +90,10 @@ def bisection_division(
     Returns:
         ``(rows, cols)`` int array: the robot of each cell of ``reachable`` (-1 elsewhere); every
         territory is 4-connected and holds its start.
+
+    Raises:
+        ValueError: for no starts, a start outside ``reachable``, or a component of
+            ``reachable`` without a start.
     """
     reachable = np.asarray(reachable, dtype=bool)
     shape = reachable.shape
@@ -107,6 +111,10 @@ def bisection_division(
     components, _ = ndimage.label(reachable, structure=FOUR_CONNECTED)
     flat_components = components.ravel()
     robot_component = flat_components[where_all]
+    orphans = np.setdiff1d(np.unique(flat_components[flat_components > 0]), robot_component)
+    if orphans.size:
+        r, c = divmod(int(np.flatnonzero(flat_components == orphans[0])[0]), shape[1])
+        raise ValueError(f"the component of cell (row={r}, col={c}) holds no start: nobody can cover it")
     stack: list[tuple[np.ndarray, np.ndarray]] = [
         (np.flatnonzero(flat_components == k), np.flatnonzero(robot_component == k))
         for k in np.unique(robot_component).tolist()

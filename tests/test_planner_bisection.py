@@ -89,6 +89,10 @@ def test_bisection_rejects_a_start_outside_the_cells() -> None:
         bisection_division(reachable, [(0, 0)])
     with pytest.raises(ValueError, match="at least one start"):
         bisection_division(reachable, [])
+    split = np.ones((3, 5), dtype=bool)
+    split[:, 2] = False
+    with pytest.raises(ValueError, match=r"component of cell \(row=0, col=3\) holds no start"):
+        bisection_division(split, [(1, 0)])
 
 
 def test_open_maps_get_the_bisection_division_and_short_sweeps() -> None:
