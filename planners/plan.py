@@ -480,12 +480,7 @@ def plan(
     if use_bisection:
         # Near-rectangular territories (long sweeps on open maps) by recursive bisection.
         cut = bisection_division(reachable, cells, caps)
-        walks_cut = walker.walks(cut)
-        if len(candidates) > 1:
-            # With growth and bisection in play DARP's refined division is rarely the fastest
-            # (a survey of the bundled maps: by 0.2 % on average), and refining it costs a third.
-            candidates = candidates[1:]
-        candidates.append(("bisection", cut, walks_cut))
+        candidates.append(("bisection", cut, walker.walks(cut)))
     thorough = int(reachable.sum()) <= THOROUGH_CELLS
     if not thorough:
         # On large maps a candidate whose walks start far slower than the best one's is not
@@ -494,6 +489,10 @@ def plan(
         # and den312d maps it can, so small maps refine every candidate).
         fastest = min(max(w.time for w in walks) for _, _, walks in candidates)
         candidates = [c for c in candidates if max(w.time for w in c[2]) <= CANDIDATE_SLACK * fastest]
+    if len(candidates) == 3:
+        # With growth and bisection in play DARP's refined division is rarely the fastest
+        # (a survey of the bundled maps: by 0.2 % on average), and refining it costs a third.
+        candidates = candidates[1:]
     final: tuple[float, np.ndarray, list[ScoredWalk], int, str] | None = None
     for kind, labels, walks in candidates:
         labels, walks, moves_kept = walker.refine(labels, walks)
