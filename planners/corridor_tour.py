@@ -282,10 +282,19 @@ def corridor_tour(territory: np.ndarray, start: Cell, *, prefer: str | None = No
     stack: list[tuple[int, int]] = [(node_of[s0], -1)]  # (node, heading on arrival)
     arrived: list[int] = []
     out: list[int] = []
+    # ``first[node]``: the node's first half-edge in ``order`` that may not be walked yet (the
+    # walked ones before it are skipped once, not at every return to the node).
+    first = begin[:-1]
     while stack:
         node, heading = stack[-1]
         best = -1
-        for h in order[begin[node] : begin[node + 1]]:
+        k, end = first[node], begin[node + 1]
+        while k < end and done[order[k] >> 1]:
+            k += 1
+        first[node] = k
+        while k < end:
+            h = order[k]
+            k += 1
             if done[h >> 1]:
                 continue
             if best < 0:
