@@ -79,7 +79,9 @@ def improve_matching(
     d = np.asarray(dist, dtype=float)
     d = np.where(np.isfinite(d), d, UNREACHED)
     grid = np.array(pairs, dtype=np.int64).reshape(-1, 2)
-    left = np.setdiff1d(np.arange(k), grid.ravel())
+    unpaired = np.ones(k, dtype=bool)
+    unpaired[grid.ravel()] = False
+    left = np.flatnonzero(unpaired)
     if left.size:
         d = np.pad(d, ((0, 1), (0, 1)))
         grid = np.vstack([grid, [[int(left[0]), k]]])
