@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from coverage_envs.grid_map import GridMap
+from coverage_envs.grid_map import GridMap, as_cell
 from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.starts import START_MODES
 
@@ -136,15 +136,14 @@ class EnvConfig:
                 )
         else:
             try:
-                pairs = [tuple(cell) for cell in self.starts]
-                cells = tuple((int(r), int(c)) for r, c in pairs)
-                # int() truncates 0.5 to 0: a non-integral or boolean start must not move silently.
-                if any(isinstance(v, (bool, np.bool_)) or int(v) != v for pair in pairs for v in pair):
-                    raise ValueError
-            except (TypeError, ValueError):
+                parsed = [as_cell(tuple(cell)) for cell in self.starts]
+            except TypeError:  # not iterable
+                parsed = [None]
+            if any(cell is None for cell in parsed):
                 raise ValueError(
                     f"starts must be a mode name or a list of (row, col) pairs of integers, got {self.starts!r}"
-                ) from None
+                )
+            cells = tuple(cell for cell in parsed if cell is not None)
             if not cells:
                 raise ValueError("starts is an empty list; give at least one (row, col)")
             set_(self, "starts", cells)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -17,6 +18,17 @@ Cell = tuple[int, int]
 
 #: 4-connectivity structuring element for :func:`scipy.ndimage.label`.
 FOUR_CONNECTED = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], dtype=bool)
+
+
+def as_cell(value: Any) -> Cell | None:
+    """``value`` as an int ``(row, col)`` tuple, or ``None`` when it is not a pair of integers
+    (``int()`` would truncate 0.5 to 0, and a ``bool`` is no coordinate: neither is one)."""
+    try:
+        if len(value) != 2 or any(isinstance(v, (bool, np.bool_)) or int(v) != v for v in value):
+            return None
+        return (int(value[0]), int(value[1]))
+    except (TypeError, ValueError, OverflowError):
+        return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,12 +136,10 @@ class GridMap:
         cells: list[Cell] = []
         seen: dict[Cell, int] = {}
         for robot, start in enumerate(starts):
-            try:
-                row, col = (int(v) for v in start)
-                if len(start) != 2 or any(isinstance(v, (bool, np.bool_)) or int(v) != v for v in start):
-                    raise ValueError
-            except (TypeError, ValueError):
-                raise ValueError(f"robot {robot}: start {start!r} is not a (row, col) pair of integers") from None
+            cell = as_cell(start)
+            if cell is None:
+                raise ValueError(f"robot {robot}: start {start!r} is not a (row, col) pair of integers")
+            row, col = cell
             if not self.in_bounds((row, col)):
                 raise ValueError(
                     f"robot {robot}: start (row={row}, col={col}) is off the map "

@@ -92,7 +92,7 @@ def path_timing(
     return PathTiming(time=float(time), moves=int(moved.size), turns=turns, waits=int(len(codes) - moved.size))
 
 
-def _check_times(t_s: float, t_t: float) -> None:
+def check_times(t_s: float, t_t: float) -> None:
     """``ValueError`` unless ``t_s`` and ``t_t`` are finite numbers with ``0 < t_s <= t_t`` (as in ``plan``)."""
     for name, value in (("t_s", t_s), ("t_t", t_t)):
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -135,7 +135,7 @@ def compute_metrics(
             and (naming the robot and step) for a path that is not a list of (row, col) cells
             joined by 4-neighbour moves or waits, or that leaves the map or enters an obstacle.
     """
-    _check_times(t_s, t_t)
+    check_times(t_s, t_t)
     if len(paths) == 0:
         raise ValueError("at least one robot path is needed")
     arrays = [path_array(p, robot) for robot, p in enumerate(paths)]

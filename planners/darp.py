@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-from coverage_envs.grid_map import FOUR_CONNECTED, Cell
+from coverage_envs.grid_map import FOUR_CONNECTED, Cell, as_cell
 from planners.distances import distance_to_set, euclidean_distance_maps, geodesic_distance_maps, grid_graph
 from planners.regions import repair
 
@@ -126,12 +126,9 @@ def _check_seeds(free: np.ndarray, seeds: Sequence[Cell | None]) -> None:
     for robot, seed in enumerate(seeds):
         if seed is None:
             continue
-        try:
-            if len(seed) != 2 or any(isinstance(v, (bool, np.bool_)) or int(v) != v for v in seed):
-                raise ValueError
-            cell = (int(seed[0]), int(seed[1]))
-        except (TypeError, ValueError):
-            raise ValueError(f"robot {robot}: seed {seed!r} is not None or a (row, col) pair of integers") from None
+        cell = as_cell(seed)
+        if cell is None:
+            raise ValueError(f"robot {robot}: seed {seed!r} is not None or a (row, col) pair of integers")
         if not (0 <= cell[0] < rows and 0 <= cell[1] < cols):
             raise ValueError(f"robot {robot}: seed (row={cell[0]}, col={cell[1]}) is off the map of {rows} x {cols}")
         if not free[cell]:

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from coverage_envs.grid_map import Cell, GridMap
+from coverage_envs.grid_map import Cell, GridMap, as_cell
 
 #: UF priority order of the paper (Section 3.2): up, left, down, right, as (d_row, d_col).
 NEIGHBOURS: tuple[Cell, ...] = ((-1, 0), (0, -1), (1, 0), (0, 1))
@@ -41,12 +41,10 @@ def _check_2d(name: str, array: np.ndarray) -> None:
 
 def _cell(name: str, value: Sequence[int]) -> Cell:
     """``value`` as an int ``(row, col)`` tuple, or ``ValueError`` naming it."""
-    try:
-        if len(value) != 2 or any(isinstance(v, (bool, np.bool_)) or int(v) != v for v in value):
-            raise ValueError
-        return (int(value[0]), int(value[1]))
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a (row, col) pair of integers, got {value!r}") from None
+    cell = as_cell(value)
+    if cell is None:
+        raise ValueError(f"{name} must be a (row, col) pair of integers, got {value!r}")
+    return cell
 
 
 def _source_cells(sources: Sequence[Cell] | np.ndarray, shape: tuple[int, int], free: np.ndarray | None) -> np.ndarray:

@@ -64,7 +64,14 @@ import numpy as np
 
 from coverage_envs.grid_map import Cell, GridMap
 from coverage_envs.lower_bounds import relaxation_lower_bound, turn_lower_bound
-from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_lower_bound, path_timing
+from coverage_envs.metrics import (
+    T_STRAIGHT,
+    T_TURN,
+    check_times,
+    compute_metrics,
+    makespan_lower_bound,
+    path_timing,
+)
 from planners.bisection import bisection_division
 from planners.corridor_tour import corridor_share
 from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
@@ -334,8 +341,8 @@ def plan(
         second_round: Step 10 of the module docstring (with ``portfolio``): ``True`` always,
             ``False`` never; ``"auto"`` (the ``expert`` default) runs it on maps of at most
             :data:`THOROUGH_CELLS` reachable cells, so that 64 x 64 maps stay within the
-            planning-time target. It lowers makespans on larger maps too, for about half as
-            much planning time again.
+            planning-time target. It lowers makespans on larger maps too, for about twice the
+            planning time (README, gaps table with ``--second-round``).
         cover: Finally also walk the slowest robot's territory along a minimum-turn path
             cover (:mod:`planners.cover_tour`), then the new slowest robot's, until the slowest
             has been tried (territories of up to 4,000 cells; with ``portfolio``). Off in
@@ -390,11 +397,7 @@ def plan(
             f"grid_map must be a GridMap (GridMap(obstacles) for an array, coverage_envs.load_map for "
             f"a name or a path), got {type(grid_map).__name__}"
         )
-    for name, value in (("t_s", t_s), ("t_t", t_t)):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ValueError(f"{name} must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ValueError(f"{name} must be finite, got {value!r}")
+    check_times(t_s, t_t)
     for name, flag in (("return_to_start", return_to_start), ("certify", certify)):
         if not isinstance(flag, (bool, np.bool_)):
             raise ValueError(f"{name} must be True or False, got {flag!r}")
@@ -417,8 +420,6 @@ def plan(
         caps = np.zeros(0)
     if caps.shape != (n,) or not np.all((caps > 0) & np.isfinite(caps)):
         raise ValueError(f"capacities must be {n} positive finite numbers, got {capacities!r}")
-    if t_s <= 0 or t_t < t_s:
-        raise ValueError(f"need 0 < t_s <= t_t, got t_s={t_s}, t_t={t_t}")
     rng = np.random.default_rng(seed)
     walker = _Walker(cells, caps, reachable, rng, options, return_to_start, t_s, t_t)
     division_setup = _prepare_division(reachable, cells)
