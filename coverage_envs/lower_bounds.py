@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import maximum_bipartite_matching
+from scipy.sparse.csgraph import maximum_flow
 
 from coverage_envs.metrics import T_STRAIGHT, T_TURN, makespan_lower_bound
 
@@ -37,13 +37,68 @@ def row_run_ids(mask: np.ndarray) -> tuple[np.ndarray, int]:
     return np.cumsum(first.ravel()).reshape(mask.shape) - 1, int(np.count_nonzero(first))
 
 
+def _peel_degree_one(
+    rows: np.ndarray, cols: np.ndarray, n_rows: int, n_cols: int
+) -> tuple[int, np.ndarray, np.ndarray]:
+    """Match every vertex of degree one to its only neighbour, round after round (Karp-Sipser).
+
+    Matching a degree-one vertex with its neighbour keeps some maximum matching, and a set of
+    such edges that share no vertex can be taken in one round (each still has its degree-one end
+    when its turn comes). Returns the edges matched and the edges of the rest (the kernel).
+    """
+    matched = 0
+    while rows.size:
+        degree_r = np.bincount(rows, minlength=n_rows)
+        degree_c = np.bincount(cols, minlength=n_cols)
+        pick = np.flatnonzero((degree_r[rows] == 1) | (degree_c[cols] == 1))
+        if pick.size == 0:
+            break
+        pick = pick[np.unique(cols[pick], return_index=True)[1]]
+        pick = pick[np.unique(rows[pick], return_index=True)[1]]
+        matched += int(pick.size)
+        used_r = np.zeros(n_rows, dtype=bool)
+        used_r[rows[pick]] = True
+        used_c = np.zeros(n_cols, dtype=bool)
+        used_c[cols[pick]] = True
+        keep = ~(used_r[rows] | used_c[cols])
+        rows, cols = rows[keep], cols[keep]
+    return matched, rows, cols
+
+
+def maximum_matching_size(rows: np.ndarray, cols: np.ndarray) -> int:
+    """Size of a maximum matching of the bipartite graph with edges ``(rows[k], cols[k])``.
+
+    Degree-one vertices are matched first (:func:`_peel_degree_one`); the kernel goes to Dinic's
+    maximum flow (:func:`scipy.sparse.csgraph.maximum_flow`) from a source over the row
+    vertices and the column vertices to a sink, all capacities 1. On grids of scattered
+    obstacles this is far faster than Hopcroft-Karp
+    (:func:`~scipy.sparse.csgraph.maximum_bipartite_matching`), whose time grows steeply
+    beyond a few hundred thousand edges (``python benchmarks/lower_bound_timing.py``).
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    if rows.size == 0:
+        return 0
+    matched, rows, cols = _peel_degree_one(rows, cols, int(rows.max()) + 1, int(cols.max()) + 1)
+    if rows.size == 0:
+        return matched
+    row_ids, rows = np.unique(rows, return_inverse=True)
+    col_ids, cols = np.unique(cols, return_inverse=True)
+    n_rows, n_cols = row_ids.size, col_ids.size
+    sink = n_rows + n_cols + 1
+    tails = np.concatenate([np.zeros(n_rows, dtype=np.int64), 1 + rows, 1 + n_rows + np.arange(n_cols)])
+    heads = np.concatenate([1 + np.arange(n_rows), 1 + n_rows + cols, np.full(n_cols, sink)])
+    network = csr_matrix((np.ones(tails.size, dtype=np.int32), (tails, heads)), shape=(sink + 1, sink + 1))
+    return matched + int(maximum_flow(network, 0, sink, method="dinic").flow_value)
+
+
 def rank_cover_size(cells: np.ndarray) -> int:
     """The fewest straight *ranks* (maximal row or column runs of ``cells``) holding every cell.
 
     Every cell lies on one row run and one column run, so the cells are the edges of a
     bipartite graph between the row runs and the column runs, and the fewest runs covering all
     cells are a minimum vertex cover: by Konig's theorem as many as a maximum matching
-    (Hopcroft-Karp, :func:`scipy.sparse.csgraph.maximum_bipartite_matching`).
+    (:func:`maximum_matching_size`).
 
     Args:
         cells: ``(rows, cols)`` bool mask (e.g. the reachable free cells).
@@ -51,12 +106,9 @@ def rank_cover_size(cells: np.ndarray) -> int:
     cells = np.asarray(cells, dtype=bool)
     if not cells.any():
         return 0
-    row_ids, n_rows = row_run_ids(cells)
-    col_ids_t, n_cols = row_run_ids(cells.T)
-    graph = csr_matrix(
-        (np.ones(int(cells.sum()), dtype=np.int8), (row_ids[cells], col_ids_t.T[cells])), shape=(n_rows, n_cols)
-    )
-    return int(np.count_nonzero(maximum_bipartite_matching(graph, perm_type="column") >= 0))
+    row_ids, _ = row_run_ids(cells)
+    col_ids_t, _ = row_run_ids(cells.T)
+    return maximum_matching_size(row_ids[cells], col_ids_t.T[cells])
 
 
 def turn_lower_bound(cells: np.ndarray, n_robots: int, t_s: float = T_STRAIGHT, t_t: float = T_TURN) -> float:
