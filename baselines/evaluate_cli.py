@@ -4,33 +4,52 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
-from pathlib import Path
 from typing import Any
 
-from coverage_envs.cli import non_negative_int, positive_float
+from coverage_envs.cli import non_negative_int, output_path, positive_float
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     evaluate = subparsers.add_parser(
         "evaluate",
-        help="score policies by full env episodes; writes episodes.csv, summary.md, summary.png",
+        help="score policies by full env episodes; writes episodes.csv, summary.md, summary.png "
+        "(and leaderboard.md / leaderboard.png for a --suite)",
     )
     evaluate.add_argument(
         "--policies",
         default="expert,greedy,random",
         help="comma list: expert, astar-darp-uf-stc, darp-stc, greedy, random, "
-        "boustrophedon, ppo:DIR/model.zip, ... (default: %(default)s)",
+        "boustrophedon, learned, learned-32, ppo:DIR/model.zip, ... (default: %(default)s)",
     )
-    evaluate.add_argument(
-        "--maps", required=True, help="comma list of bundled names, map files or gen:SPEC generators"
+    where = evaluate.add_mutually_exclusive_group(required=True)
+    where.add_argument("--maps", help="comma list of bundled names, map files or gen:SPEC generators")
+    where.add_argument(
+        "--suite",
+        help="a named suite of fixed episodes (maps x robots x seeds): heldout-16, heldout-32, "
+        "validation-16, validation-32 (see docs/evaluation.md)",
     )
-    evaluate.add_argument("--robots", default="4", help="comma list of robot counts (default: %(default)s)")
-    evaluate.add_argument("--seeds", default="0-4", help="e.g. 0-9 or 0,3,7 (default: %(default)s)")
+    evaluate.add_argument("--robots", default=None, help="comma list of robot counts (default: 4)")
+    evaluate.add_argument("--seeds", default=None, help="e.g. 0-9 or 0,3,7 (default: 0-4)")
     evaluate.add_argument("--workers", type=int, default=1, help="processes (default: %(default)s)")
     evaluate.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
-    evaluate.add_argument("--out", required=True, type=Path, help="output directory")
+    evaluate.add_argument("--out", required=True, type=output_path, help="output directory")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
+    evaluate.add_argument(
+        "--leaderboard",
+        action="store_true",
+        help="also write leaderboard.md / leaderboard.png for --maps (always written for a --suite)",
+    )
+    again = evaluate.add_mutually_exclusive_group()
+    again.add_argument(
+        "--overwrite", action="store_true", help="replace the results of an earlier run in --out"
+    )
+    again.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in --out: keep its episodes.csv and play only the episodes not in it",
+    )
     evaluate.set_defaults(func=run_evaluate)
 
     replay = subparsers.add_parser("replay", help="animate one episode of a policy as a GIF")
@@ -45,8 +64,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         help="keep at most this many frames, evenly spaced (default: %(default)s)",
     )
     replay.add_argument("--fps", type=positive_float, default=20.0, help="frames per second (default: %(default)s)")
-    replay.add_argument("--out", required=True, type=Path, help="output .gif path")
+    replay.add_argument("--out", required=True, type=output_path, help="output .gif path")
     replay.set_defaults(func=run_replay)
+
+
+#: The files ``evaluate`` writes into ``--out``.
+RESULT_FILES = ("episodes.csv", "summary.md", "summary.png", "leaderboard.md", "leaderboard.png")
+
+
+class Terminated(Exception):
+    """Raised in the main thread by the SIGTERM handler of ``evaluate``."""
 
 
 def _split(text: str) -> list[str]:
@@ -85,36 +112,153 @@ def _progress_bar(quiet: bool) -> tuple[Any, Any]:
     return update, _Closer()
 
 
-def run_evaluate(args: argparse.Namespace) -> int:
-    from baselines.evaluation import evaluate, parse_seeds, summarize
-    from baselines.report import summary_markdown, write_episodes_csv, write_summary_png
+def _episodes(args: argparse.Namespace, maps: list[str]) -> list[tuple[str, int, int]]:
+    from baselines.evaluation import MAX_EPISODES, parse_seeds
 
-    policies = _split(args.policies)
-    maps = _split(args.maps)
     try:
-        robots = [int(n) for n in _split(args.robots)]
+        robots = [int(n) for n in _split(args.robots or "4")]
     except ValueError:
         raise ValueError(f"--robots must be a comma list of integers, got {args.robots!r}") from None
-    seeds = parse_seeds(args.seeds)
+    seeds = parse_seeds(args.seeds or "0-4")
+    if len(maps) * len(robots) * len(seeds) > MAX_EPISODES:
+        raise ValueError(
+            f"{len(maps)} maps x {len(robots)} robot counts x {len(seeds):,} seeds is more than "
+            f"{MAX_EPISODES:,} episodes: use fewer --seeds"
+        )
+    return [(m, n, seed) for m in maps for n in robots for seed in seeds]
+
+
+def _prepare_out(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Check ``--out`` (writable; an earlier run's files only with --overwrite / --resume) and
+    return the rows an earlier run left in its episodes.csv (with --resume)."""
+    from baselines.report import read_episodes_csv
+    from coverage_envs.cli import writable_dir
+
+    out = writable_dir(args.out)
+    present = [name for name in RESULT_FILES if (out / name).exists()]
+    if present and not (args.overwrite or args.resume):
+        raise ValueError(
+            f"--out {out} already holds the results of an earlier run ({', '.join(present)}); "
+            "pass --overwrite to replace them or --resume to continue that run"
+        )
+    if args.overwrite:
+        for name in present:
+            (out / name).unlink()
+    if args.resume and (out / "episodes.csv").is_file():
+        return read_episodes_csv(out / "episodes.csv")
+    return []
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from baselines.evaluation import evaluate_episodes, one_torch_thread, row_key, summarize
+    from baselines.leaderboard import REFERENCE, leaderboard, leaderboard_markdown, write_leaderboard_png
+    from baselines.registry import is_model_spec
+    from baselines.report import EpisodeLog, summary_markdown, write_summary_png
+    from baselines.suites import get_suite
+
+    policies = _split(args.policies)
+    families: dict[str, str] = {}
+    if args.suite is not None:
+        if args.robots is not None or args.seeds is not None:
+            raise ValueError(f"--suite {args.suite} fixes the maps, robots and seeds: drop --robots / --seeds")
+        suite = get_suite(args.suite)
+        episodes = suite.episodes()
+        families = suite.families()
+        title = f"suite {suite.name} ({suite.description})"
+    else:
+        maps = _split(args.maps)
+        episodes = _episodes(args, maps)
+        title = f"{', '.join(maps)}; robots {args.robots or '4'}; seeds {args.seeds or '0-4'}"
+    with_leaderboard = args.suite is not None or args.leaderboard
+    reference_added = with_leaderboard and REFERENCE not in policies
+    run_policies = [*policies, REFERENCE] if reference_added else policies
     env_kwargs = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
-    args.out.mkdir(parents=True, exist_ok=True)
+    kept = _prepare_out(args)
+    wanted = {
+        (policy, label, n, seed)
+        for policy in run_policies
+        for label, n, seed in ((_map_label(m), n, seed) for m, n, seed in episodes)
+    }
+    kept = [row for row in kept if row_key(row) in wanted]
+    if any(is_model_spec(p) for p in run_policies):
+        import importlib.util
+
+        if importlib.util.find_spec("torch") is not None:
+            import torch  # noqa: F401  (one thread per episode process is the fastest here)
+
+            one_torch_thread()
+    csv_path = args.out / "episodes.csv"
     progress, bar = _progress_bar(args.quiet)
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_sigterm(signum: int, frame: Any) -> None:
+        raise Terminated
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    log = EpisodeLog(csv_path, append=args.resume)
     try:
-        rows = evaluate(policies, maps, robots, seeds, env_kwargs, workers=args.workers, progress=progress)
-    finally:
+        new_rows = evaluate_episodes(
+            run_policies,
+            episodes,
+            env_kwargs,
+            workers=args.workers,
+            progress=progress,
+            on_row=log.append,
+            skip={row_key(row) for row in kept},
+        )
+    except (KeyboardInterrupt, Terminated) as stop:
         if bar is not None:
             bar.close()
+        log.close()
+        what = "interrupted" if isinstance(stop, KeyboardInterrupt) else "terminated (SIGTERM)"
+        print(
+            f"coverage-envs evaluate: {what}: kept {log.written} episodes of this run"
+            + (f" and {len(kept)} earlier ones" if kept else "")
+            + f" in {csv_path}; run the same command with --resume to play the rest",
+            file=sys.stderr,
+        )
+        return 130 if isinstance(stop, KeyboardInterrupt) else 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if bar is not None:
+            bar.close()
+        log.close()
+    rows = _in_job_order([*kept, *new_rows], run_policies, episodes)
     summary = summarize(rows)
-    csv_path = write_episodes_csv(rows, args.out / "episodes.csv")
     md_path = args.out / "summary.md"
-    md_path.write_text(
-        f"# Evaluation: {', '.join(policies)} on {', '.join(maps)}; robots {args.robots}; "
-        f"seeds {args.seeds}\n\n" + summary_markdown(summary)
-    )
+    md_path.write_text(f"# Evaluation: {', '.join(run_policies)} on {title}\n\n" + summary_markdown(summary))
     png_path = write_summary_png(summary, args.out / "summary.png")
     print(summary_markdown(summary))
-    print(f"wrote {csv_path}, {md_path}, {png_path}")
+    written = [csv_path, md_path, png_path]
+    if with_leaderboard:
+        entries = leaderboard(rows)
+        text = leaderboard_markdown(entries, title, reference_added=reference_added, families=families)
+        board_path = args.out / "leaderboard.md"
+        board_path.write_text(text)
+        written += [board_path, write_leaderboard_png(entries, args.out / "leaderboard.png", args.suite or "maps")]
+        print(text)
+    if kept:
+        print(f"resumed: {len(kept)} episodes from the earlier run, {len(new_rows)} played now")
+    print(f"wrote {', '.join(str(path) for path in written)}")
     return 0
+
+
+def _map_label(map_spec: str) -> str:
+    from baselines.evaluation import _map_kwargs
+
+    return _map_kwargs(map_spec)[0]
+
+
+def _in_job_order(
+    rows: list[dict[str, Any]], policies: list[str], episodes: list[tuple[str, int, int]]
+) -> list[dict[str, Any]]:
+    from baselines.evaluation import row_key
+
+    order = {
+        (policy, _map_label(m), n, seed): k
+        for k, (policy, (m, n, seed)) in enumerate((p, e) for p in policies for e in episodes)
+    }
+    return sorted(rows, key=lambda row: order[row_key(row)])
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -123,12 +267,14 @@ def run_replay(args: argparse.Namespace) -> int:
 
     from baselines.evaluation import _map_kwargs
     from baselines.registry import make_policy
+    from coverage_envs.cli import writable_file
     from coverage_envs.grid_coverage_v0 import parallel_env
 
     if args.max_frames < 2:
         raise ValueError("--max-frames must be at least 2")
     if not (isinstance(args.fps, (int, float)) and math.isfinite(args.fps) and args.fps > 0):
         raise ValueError(f"--fps must be a positive number, got {args.fps}")
+    writable_file(args.out, (".gif",))  # before the episode runs
     _, map_kwargs = _map_kwargs(args.map)
     env = parallel_env(**map_kwargs, n_robots=args.robots, starts="spread", render_mode="rgb_array")
     policy = make_policy(args.policy)
@@ -145,7 +291,6 @@ def run_replay(args: argparse.Namespace) -> int:
             frames = frames[::2]
             every *= 2
     env.close()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     images = [Image.fromarray(frame) for frame in frames]
     duration = max(20, int(1000 / args.fps))
     images[0].save(args.out, save_all=True, append_images=images[1:], duration=duration, loop=0)

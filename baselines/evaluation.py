@@ -7,15 +7,19 @@ expert, the scripted peers and trained models are compared on the same maps, sta
 
 from __future__ import annotations
 
+import contextlib
 import math
+import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable, Collection, Generator, Iterable, Sequence
 from typing import Any
 
 from baselines.policy import Policy
-from baselines.registry import make_policy
+from baselines.registry import is_model_spec, make_policy, model_file
 from coverage_envs.grid_map import GridMap
 from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.map_io import load_map
@@ -41,7 +45,17 @@ ROW_KEYS = (
     "reachable_cells",
     "planning_seconds",
     "episode_seconds",
+    "unreachable_cells",
 )
+
+#: At most this many episodes per :func:`evaluate` call (and ``--seeds`` values per run), so a
+#: typo such as ``--seeds 0-1000000000`` is an error, not a list that fills the memory.
+MAX_EPISODES = 100_000
+
+#: One episode: ``(map, robots, seed)`` (the map a name, path, ``gen:SPEC`` or GridMap).
+Episode = tuple["str | GridMap", int, int]
+#: What identifies a result row: ``(policy, map, robots, seed)`` (labels as in the rows).
+RowKey = tuple[str, str, int, int]
 
 
 def _map_kwargs(map_spec: str | GridMap) -> tuple[str, dict[str, Any]]:
@@ -93,15 +107,48 @@ def run_episode(policy: Policy, env: Any, seed: int, label: str = "", map_label:
         "reachable_cells": int(metrics.get("reachable_cells", 0)),
         "planning_seconds": planning_seconds,
         "episode_seconds": episode_seconds,
+        "unreachable_cells": int(metrics.get("unreachable_cells", 0)),
     }
 
 
-def _run_job(job: tuple[str | Policy, str | GridMap, int, int, dict[str, Any]]) -> dict[str, Any]:
+def row_key(row: dict[str, Any]) -> RowKey:
+    """The ``(policy, map, robots, seed)`` of a result row."""
+    return str(row["policy"]), str(row["map"]), int(row["robots"]), int(row["seed"])
+
+
+Job = tuple["str | Policy", "str | GridMap", int, int, dict[str, Any]]
+
+# Model policies (a zip to load, torch to import) are built once per process and reset per
+# episode; scripted ones are cheap to build fresh.
+_MODEL_POLICIES: dict[str, Policy] = {}
+_IN_WORKER = False
+
+
+def _policy_for(spec: str | Policy) -> Policy:
+    if not isinstance(spec, str):
+        return spec
+    if not is_model_spec(spec):
+        return make_policy(spec)
+    if spec not in _MODEL_POLICIES:
+        _MODEL_POLICIES[spec] = make_policy(spec)
+        if _IN_WORKER:  # one episode per process: one torch thread each (oversubscription is 8x slower)
+            one_torch_thread()
+    return _MODEL_POLICIES[spec]
+
+
+def one_torch_thread() -> None:
+    """``torch.set_num_threads(1)`` if torch is loaded (the fastest setting for inference here)."""
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(1)
+
+
+def _run_job(job: Job) -> dict[str, Any]:
     from coverage_envs.grid_coverage_v0 import parallel_env
 
     policy_spec, map_spec, n_robots, seed, env_kwargs = job
     map_label, map_kwargs = _map_kwargs(map_spec)
-    policy = make_policy(policy_spec) if isinstance(policy_spec, str) else policy_spec
+    policy = _policy_for(policy_spec)
     kwargs = {"starts": "spread", **env_kwargs, **map_kwargs, "n_robots": n_robots}
     env = parallel_env(**kwargs)
     try:
@@ -111,26 +158,49 @@ def _run_job(job: tuple[str | Policy, str | GridMap, int, int, dict[str, Any]]) 
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``"0-9"``, ``"0,3,7"`` or ``"0-4,10-12"`` as a list of ints."""
-    seeds: list[int] = []
+    """``"0-9"``, ``"0,3,7"`` or ``"0-4,10-12"`` as a list of ints (at most :data:`MAX_EPISODES`,
+    counted before the list is built)."""
+    ranges: list[range] = []
     for part in text.split(","):
         part = part.strip()
         if not part:
             continue
         low, sep, high = part.partition("-")
         try:
-            if sep:
-                first, last = int(low), int(high)
-                if last < first:
-                    raise ValueError
-                seeds.extend(range(first, last + 1))
-            else:
-                seeds.append(int(part))
+            first, last = (int(low), int(high)) if sep else (int(part), int(part))
+            if last < first or first < 0:
+                raise ValueError
         except ValueError:
-            raise ValueError(f"bad seed range {part!r}: use N, A-B (A <= B) or a comma list") from None
-    if not seeds:
+            raise ValueError(
+                f"bad seed range {part!r}: use N, A-B (0 <= A <= B) or a comma list"
+            ) from None
+        ranges.append(range(first, last + 1))
+    total = sum(len(r) for r in ranges)
+    if not total:
         raise ValueError(f"no seeds in {text!r}")
-    return seeds
+    if total > MAX_EPISODES:
+        raise ValueError(
+            f"--seeds {text!r} asks for {total:,} seeds; at most {MAX_EPISODES:,} episodes per run "
+            "(split the range over several runs into separate --out directories)"
+        )
+    return [seed for r in ranges for seed in r]
+
+
+def _check_inputs(policies: Sequence[str | Policy], maps: Iterable[str | GridMap]) -> None:
+    """Fail fast on unknown policy names, absent model files and unknown maps / generator specs."""
+    for spec in policies:
+        if not isinstance(spec, str):
+            continue
+        if is_model_spec(spec):
+            model_file(spec)  # a known kind and an existing file; loading waits for the episodes
+        else:
+            make_policy(spec)
+    for map_spec in dict.fromkeys(maps):
+        _, map_kwargs = _map_kwargs(map_spec)
+        if "map" in map_kwargs:
+            load_map(map_kwargs["map"])
+        else:
+            generator_from_spec(map_kwargs["generator"])
 
 
 def evaluate(
@@ -147,7 +217,7 @@ def evaluate(
 
     Args:
         policies: Policy names for :func:`baselines.make_policy` (``"expert"``, ``"greedy"``,
-            ``"ppo:DIR/model.zip"``, ...) or policy objects.
+            ``"learned"``, ``"ppo:DIR/model.zip"``, ...) or policy objects.
         maps: Bundled map names, map file paths, ``"gen:SPEC"`` generator specs (a new map per
             seed, see :func:`coverage_envs.generator_from_spec`) or :class:`GridMap` objects.
         robot_counts: Numbers of robots.
@@ -161,44 +231,126 @@ def evaluate(
         One dict per episode with the keys of :data:`ROW_KEYS`, in job order.
     """
     counts = [int(n) for n in robot_counts]
+    if isinstance(seeds, Collection) and len(seeds) > MAX_EPISODES:
+        raise ValueError(f"{len(seeds):,} seeds: at most {MAX_EPISODES:,} episodes per evaluate call")
     seed_list = [int(s) for s in seeds]
-    if not policies or not maps or not counts or not seed_list:
+    if not maps or not counts or not seed_list:
         raise ValueError("evaluate needs at least one policy, map, robot count and seed")
-    if any(n < 1 for n in counts):
-        raise ValueError(f"robot counts must be positive, got {counts}")
+    if len(maps) * len(counts) * len(seed_list) * max(1, len(policies)) > MAX_EPISODES:
+        raise ValueError(
+            f"{len(policies)} policies x {len(maps)} maps x {len(counts)} robot counts x {len(seed_list)} seeds "
+            f"is more than {MAX_EPISODES:,} episodes: use fewer --seeds"
+        )
+    episodes = [(map_spec, n, seed) for map_spec in maps for n in counts for seed in seed_list]
+    return evaluate_episodes(policies, episodes, env_kwargs, workers=workers, progress=progress)
+
+
+def evaluate_episodes(
+    policies: Sequence[str | Policy],
+    episodes: Sequence[Episode],
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+    skip: Collection[RowKey] = (),
+) -> list[dict[str, Any]]:
+    """Run every policy on every ``(map, robots, seed)`` episode (see :func:`evaluate`).
+
+    Args:
+        policies: As for :func:`evaluate`.
+        episodes: ``(map, robots, seed)`` triples, e.g. :meth:`baselines.suites.Suite.episodes`.
+        env_kwargs: As for :func:`evaluate`.
+        workers: Processes (1 runs the episodes here, in order). Worker processes ignore
+            Ctrl-C (the caller's ``KeyboardInterrupt`` stops the pool) and die with this process
+            (``PR_SET_PDEATHSIG`` on Linux, a watchdog thread elsewhere).
+        progress: Called as ``progress(done, total)`` after each episode.
+        on_row: Called with each row as soon as its episode ends (in completion order), e.g. to
+            append it to ``episodes.csv``, so an interrupted run keeps the finished episodes.
+        skip: ``(policy, map, robots, seed)`` keys (see :func:`row_key`) not to run again.
+
+    Returns:
+        The rows of the episodes run (not the skipped ones), in job order.
+    """
+    if not policies:
+        raise ValueError("evaluate needs at least one policy, map, robot count and seed")
+    if not episodes:
+        raise ValueError("evaluate needs at least one episode")
+    if len(policies) * len(episodes) > MAX_EPISODES:
+        raise ValueError(f"{len(policies) * len(episodes):,} episodes: at most {MAX_EPISODES:,} per run")
+    if any(int(n) < 1 for _, n, _ in episodes):
+        raise ValueError(f"robot counts must be positive, got {sorted({int(n) for _, n, _ in episodes})}")
     if int(workers) < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
-    for spec in policies:  # fail fast on unknown names, before any episode runs
-        if isinstance(spec, str) and ":" not in spec:
-            make_policy(spec)
-    for map_spec in maps:  # and on unknown maps / generator specs
-        _, map_kwargs = _map_kwargs(map_spec)
-        if "map" in map_kwargs:
-            load_map(map_kwargs["map"])
-        else:
-            generator_from_spec(map_kwargs["generator"])
-    jobs = [
-        (policy, map_spec, n, seed, dict(env_kwargs or {}))
-        for policy in policies
-        for map_spec in maps
-        for n in counts
-        for seed in seed_list
-    ]
-    rows: list[dict[str, Any]] = []
-    if workers <= 1:
-        for job in jobs:
-            rows.append(_run_job(job))
-            if progress:
-                progress(len(rows), len(jobs))
-        return rows
-    if any(not isinstance(job[0], str) for job in jobs):
+    _check_inputs(policies, (map_spec for map_spec, _, _ in episodes))
+    done = set(skip)
+    jobs: list[Job] = []
+    for policy in policies:
+        for map_spec, n, seed in episodes:
+            key = (_policy_label(policy), _map_kwargs(map_spec)[0], int(n), int(seed))
+            if key not in done:
+                jobs.append((policy, map_spec, int(n), int(seed), dict(env_kwargs or {})))
+    if workers > 1 and any(not isinstance(job[0], str) for job in jobs):
         raise ValueError("workers > 1 needs policies given by name (policy objects are not shipped)")
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for row in pool.map(_run_job, jobs):
-            rows.append(row)
+    rows: list[dict[str, Any] | None] = [None] * len(jobs)
+    with contextlib.closing(_run_jobs(jobs, workers)) as finished_jobs:  # closing ends the pool
+        for finished, (index, row) in enumerate(finished_jobs, start=1):
+            rows[index] = row
+            if on_row:
+                on_row(row)
             if progress:
-                progress(len(rows), len(jobs))
-    return rows
+                progress(finished, len(jobs))
+    return [row for row in rows if row is not None]
+
+
+def _run_jobs(jobs: list[Job], workers: int) -> Generator[tuple[int, dict[str, Any]], None, None]:
+    """``(job index, row)`` as episodes finish (in order with one worker)."""
+    if workers <= 1 or len(jobs) <= 1:
+        for index, job in enumerate(jobs):
+            yield index, _run_job(job)
+        return
+    context = multiprocessing.get_context()
+    with context.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(os.getpid(),)) as pool:
+        # Leaving the block by an error, Ctrl-C or a SIGTERM handler's exception terminates the pool.
+        yield from pool.imap_unordered(_run_indexed_job, list(enumerate(jobs)))
+
+
+def _run_indexed_job(item: tuple[int, Job]) -> tuple[int, dict[str, Any]]:
+    return item[0], _run_job(item[1])
+
+
+def _init_worker(parent_pid: int) -> None:
+    """Pool worker set-up: Ctrl-C is the parent's to handle, SIGTERM kills, and the worker dies
+    with its parent."""
+    global _IN_WORKER
+    _IN_WORKER = True
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    die_with_parent(parent_pid)
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """End this process when ``parent_pid`` (its parent) dies: ``prctl(PR_SET_PDEATHSIG,
+    SIGTERM)`` on Linux, otherwise a daemon thread that polls the parent id every second."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            pr_set_pdeathsig = 1
+            if libc.prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0) == 0:
+                if os.getppid() != parent_pid:  # the parent died before prctl took effect
+                    os._exit(1)
+                return
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
 
 
 def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -229,6 +381,7 @@ def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         ):
             entry[key], entry[f"{key}_std"] = stats([float(r[key]) for r in group])
         entry["complete"] = sum(r["coverage_rate"] >= 1.0 for r in group) / len(group)
+        entry["unreachable_cells"] = stats([float(r.get("unreachable_cells", 0)) for r in group])[0]
         entry["planning_seconds"] = stats([r["planning_seconds"] for r in group])[0]
         entry["episode_seconds"] = stats([r["episode_seconds"] for r in group])[0]
         summary.append(entry)

@@ -3,8 +3,19 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
-from coverage_envs.cli import non_negative_int
+from coverage_envs.cli import non_negative_int, output_path
+
+if TYPE_CHECKING:
+    from coverage_envs.grid_map import GridMap
+
+#: ``plan`` says on stderr how long it expects to take on maps of more reachable cells than this.
+LARGE_MAP_CELLS = 100_000
+#: The planning time that estimate scales from: a 400 x 400 map with 10 % single-cell obstacles
+#: (144,000 cells), 4 robots, the default preset, measured at 292 s on the 2-core development
+#: machine under load (December 2026), scaled as ``cells ** 1.5``.
+REFERENCE_PLAN = (144_000, 292.0)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -20,7 +31,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     parser.add_argument("--method", default=DEFAULT_METHOD, choices=sorted(PRESETS), help="planner preset")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="seed for spread starts and the planner")
     parser.add_argument("--return-to-start", action="store_true", help="end every path at its start")
-    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument("--out", required=True, type=output_path, help="output directory")
     parser.add_argument("--no-figure", action="store_true", help="skip plan.png")
     parser.add_argument(
         "--certify",
@@ -52,21 +63,49 @@ def parse_starts(text: str) -> list[tuple[int, int]]:
     return starts
 
 
+def estimated_plan_seconds(cells: int) -> float:
+    """A rough planning time for a map of ``cells`` reachable cells (see :data:`REFERENCE_PLAN`)."""
+    reference_cells, reference_seconds = REFERENCE_PLAN
+    return reference_seconds * (cells / reference_cells) ** 1.5
+
+
+def reachable_cells(grid: GridMap, starts: list[tuple[int, int]]) -> int:
+    """Free cells 4-connected to any start."""
+    import numpy as np
+    from scipy import ndimage
+
+    from coverage_envs.grid_map import FOUR_CONNECTED
+
+    labels, _ = ndimage.label(~grid.obstacles, structure=FOUR_CONNECTED)
+    start_labels = np.unique([labels[r, c] for r, c in starts])
+    return int(np.isin(labels, start_labels[start_labels > 0]).sum())
+
+
 def run(args: argparse.Namespace) -> int:
     import json
-    from pathlib import Path
+    import sys
 
     import numpy as np
 
+    from coverage_envs.cli import writable_dir
     from coverage_envs.map_io import load_map
     from coverage_envs.starts import resolve_starts
     from planners import plan
 
+    out = writable_dir(args.out)  # before the planning
     grid = load_map(args.map)
     if args.starts is not None:
         starts = resolve_starts(grid, parse_starts(args.starts), None, np.random.default_rng(args.seed))
     else:
         starts = resolve_starts(grid, "spread", args.robots, np.random.default_rng(args.seed))
+    cells = reachable_cells(grid, starts)
+    if cells > LARGE_MAP_CELLS:
+        print(
+            f"coverage-envs plan: planning a map of {cells:,} cells; expect about "
+            f"{estimated_plan_seconds(cells):,.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
     result = plan(
         grid,
         starts,
@@ -76,8 +115,6 @@ def run(args: argparse.Namespace) -> int:
         certify=args.certify,
         second_round=True if args.second_round else None,
     )
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     payload = result.to_dict()
     payload["map"] = {"name": grid.name, "rows": grid.rows, "cols": grid.cols}
     (out / "plan.json").write_text(json.dumps(payload, indent=1))
@@ -89,9 +126,15 @@ def run(args: argparse.Namespace) -> int:
     certified = (
         f"; certified bound {m['relaxation_lower_bound']:.1f}, gap {m['relaxation_gap']:.3f}" if args.certify else ""
     )
+    unreachable = int(m.get("unreachable_cells", grid.n_free - cells))
+    unreached = (
+        f"; {unreachable:,} of {grid.n_free:,} free cells are unreachable from the starts (not counted)"
+        if unreachable
+        else ""
+    )
     print(
         f"{grid.name}: {len(starts)} robots, {args.method}: coverage {m['coverage_rate'] * 100:.1f}%, "
         f"makespan {m['makespan']:.1f} (lower bound {m['lower_bound']:.0f}, gap {m['optimality_gap']:.3f}"
-        f"{certified}), planned in {result.planning_time:.2f} s -> {out}"
+        f"{certified}), planned in {result.planning_time:.2f} s{unreached} -> {out}"
     )
     return 0

@@ -1,9 +1,10 @@
 """Policies by name: ``make_policy("expert")``, ``make_policy("ppo:runs/x/model.zip")``.
 
 Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
-:class:`~baselines.expert.ExpertPolicy`; ``greedy``; ``random``; ``boustrophedon``; and
-``KIND:PATH`` for a trained model (``ppo``, ``maskable-ppo``, ``bc``), loaded by
-``train.sb3_policy.load_policy`` (needs the ``train`` extra).
+:class:`~baselines.expert.ExpertPolicy`; ``greedy``; ``random``; ``boustrophedon``; the shipped
+learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
+trained model (``ppo``, ``maskable-ppo``, ``bc``), loaded by ``train.sb3_policy.load_policy``
+(needs the ``train`` extra).
 """
 
 from __future__ import annotations
@@ -11,6 +12,8 @@ from __future__ import annotations
 import functools
 import importlib
 from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
 
 from baselines.policy import Policy
 
@@ -19,6 +22,41 @@ MODEL_KINDS = {
     "ppo": "train.sb3_policy:load_policy",
     "maskable-ppo": "train.sb3_policy:load_policy",
     "bc": "train.sb3_policy:load_policy",
+}
+
+#: The source checkout: shipped models live under its ``docs/training/``.
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class ShippedModel:
+    """A trained model shipped with the repository, usable by name.
+
+    Attributes:
+        kind: A key of :data:`MODEL_KINDS`.
+        path: The model zip, relative to the repository root.
+        note: What it is (trained on what, by which recipe).
+    """
+
+    kind: str
+    path: str
+    note: str
+
+
+#: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
+#: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
+#: 16 x 16 recipe model (its observation does not depend on the map size) until one does.
+LEARNED_MODELS: dict[str, ShippedModel] = {
+    "learned": ShippedModel(
+        "maskable-ppo",
+        "docs/training/recipe/model.zip",
+        "BC of greedy + 2 DAgger rounds, random-16-16-10, 2 robots (benchmarks/train_recipe.py)",
+    ),
+    "learned-32": ShippedModel(
+        "maskable-ppo",
+        "docs/training/recipe/model.zip",
+        "no 32 x 32 model ships yet: the 16 x 16 recipe model of 'learned'",
+    ),
 }
 
 
@@ -36,25 +74,56 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
 
 def policy_names() -> list[str]:
     """Names :func:`make_policy` accepts (besides ``KIND:PATH`` model specs)."""
-    return [*_scripted(), *(f"{kind}:PATH" for kind in MODEL_KINDS)]
+    return [*_scripted(), *LEARNED_MODELS, *(f"{kind}:PATH" for kind in MODEL_KINDS)]
+
+
+def is_model_spec(spec: str) -> bool:
+    """Whether ``spec`` names a trained model (``KIND:PATH`` or a :data:`LEARNED_MODELS` name)."""
+    return ":" in spec or spec in LEARNED_MODELS
+
+
+def model_file(spec: str) -> tuple[str, Path]:
+    """The kind and model zip a model spec names (``KIND:PATH`` or a :data:`LEARNED_MODELS`
+    name), checked: a known kind and an existing file, else a :class:`ValueError` naming it."""
+    if spec in LEARNED_MODELS:
+        shipped = LEARNED_MODELS[spec]
+        path = REPO_ROOT / shipped.path
+        if not path.is_file():
+            raise ValueError(
+                f"policy {spec!r} is the shipped model {shipped.path}, which is not here ({path}): the shipped "
+                "models come with the source checkout (docs/training/); pass KIND:PATH to a model file instead"
+            )
+        return shipped.kind, path
+    kind, _, path_text = spec.partition(":")
+    if kind not in MODEL_KINDS:
+        raise ValueError(f"unknown model kind {kind!r} in {spec!r}; kinds: {', '.join(MODEL_KINDS)}")
+    if not path_text:
+        raise ValueError(f"policy spec {spec!r} needs a model path after '{kind}:'")
+    if not Path(path_text).is_file():
+        raise ValueError(f"policy {spec!r}: no model file {path_text}")
+    return kind, Path(path_text)
+
+
+def _load_model(spec: str, kind: str, path: str | Path) -> Policy:
+    module_name, _, function = MODEL_KINDS[kind].partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as error:
+        raise ValueError(
+            f"loading {spec!r} needs the training extra: pip install 'coverage-envs[train]' ({error})"
+        ) from None
+    policy: Policy = getattr(module, function)(path, kind)
+    return policy
 
 
 def make_policy(spec: str) -> Policy:
     """A fresh policy from its name (see the module docstring)."""
-    kind, sep, path = spec.partition(":")
-    if sep:
-        if kind not in MODEL_KINDS:
-            raise ValueError(f"unknown model kind {kind!r} in {spec!r}; kinds: {', '.join(MODEL_KINDS)}")
-        if not path:
-            raise ValueError(f"policy spec {spec!r} needs a model path after '{kind}:'")
-        module_name, _, function = MODEL_KINDS[kind].partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as error:
-            raise ValueError(
-                f"loading {spec!r} needs the training extra: pip install 'coverage-envs[train]' ({error})"
-            ) from None
-        policy: Policy = getattr(module, function)(path, kind)
+    if is_model_spec(spec):
+        kind, path = model_file(spec)
+        # A KIND:PATH model keeps the path it was given (its label); a shipped one its name.
+        policy = _load_model(spec, kind, path if spec in LEARNED_MODELS else spec.partition(":")[2])
+        if spec in LEARNED_MODELS:
+            policy.name = spec
         return policy
     table = _scripted()
     if spec not in table:

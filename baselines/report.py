@@ -6,20 +6,89 @@ import csv
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from types import TracebackType
 from typing import Any
 
 from baselines.evaluation import ROW_KEYS
 
+_INT_KEYS = frozenset(
+    ("robots", "seed", "turns", "moves", "collisions", "steps", "covered_cells", "reachable_cells", "unreachable_cells")
+)
+_BOOL_KEYS = frozenset(("terminated", "truncated"))
+_TEXT_KEYS = frozenset(("policy", "map"))
+
 
 def write_episodes_csv(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
     """One line per episode, columns :data:`~baselines.evaluation.ROW_KEYS`."""
-    target = Path(path)
-    with target.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(ROW_KEYS))
-        writer.writeheader()
+    with EpisodeLog(path, append=False) as log:
         for row in rows:
-            writer.writerow({key: row[key] for key in ROW_KEYS})
-    return target
+            log.append(row)
+    return log.path
+
+
+class EpisodeLog:
+    """``episodes.csv`` written one row at a time, flushed after each, so an interrupted run
+    keeps every finished episode. With ``append`` an existing file of the same columns is
+    continued (the header is written only to a new or empty file)."""
+
+    def __init__(self, path: str | Path, append: bool = False) -> None:
+        self.path = Path(path)
+        existing = append and self.path.is_file() and self.path.stat().st_size > 0
+        if existing:
+            with self.path.open(newline="") as handle:
+                header = next(csv.reader(handle), [])
+            if header != list(ROW_KEYS):
+                raise ValueError(
+                    f"{self.path} has other columns than this version writes; use --overwrite to start it anew"
+                )
+        self._handle = self.path.open("a" if existing else "w", newline="")
+        self._writer = csv.DictWriter(self._handle, fieldnames=list(ROW_KEYS))
+        if not existing:
+            self._writer.writeheader()
+            self._handle.flush()
+        self.written = 0
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Write one row and flush it to the file."""
+        self._writer.writerow({key: row[key] for key in ROW_KEYS})
+        self._handle.flush()
+        self.written += 1
+
+    def close(self) -> None:
+        self._handle.close()
+
+    def __enter__(self) -> EpisodeLog:
+        return self
+
+    def __exit__(
+        self, kind: type[BaseException] | None, error: BaseException | None, trace: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+def _typed(key: str, text: str) -> Any:
+    if key in _TEXT_KEYS:
+        return text
+    if key in _BOOL_KEYS:
+        return text == "True"
+    if key in _INT_KEYS:
+        return int(text)
+    return float(text)
+
+
+def read_episodes_csv(path: str | Path) -> list[dict[str, Any]]:
+    """The rows of an ``episodes.csv`` with their types (as :func:`~baselines.evaluate` returns
+    them). A row cut short by an interruption (the last line) is left out."""
+    rows: list[dict[str, Any]] = []
+    with Path(path).open(newline="") as handle:
+        for line, record in enumerate(csv.DictReader(handle), start=2):
+            if any(record.get(key) in (None, "") for key in ROW_KEYS):
+                continue
+            try:
+                rows.append({key: _typed(key, record[key]) for key in ROW_KEYS})
+            except ValueError:
+                raise ValueError(f"{path}, line {line}: not an episodes.csv row") from None
+    return rows
 
 
 def _fmt(value: float, digits: int = 1) -> str:
@@ -53,6 +122,18 @@ def summary_markdown(summary: Sequence[dict[str, Any]]) -> str:
         lines.append(
             f"| {e['map']} | {e['robots']} | {e['policy']} | {100 * e['coverage_rate']:.2f} % | "
             f"{100 * e['complete']:.0f} % | {e['planning_seconds']:.3f} | {e['episode_seconds']:.2f} |"
+        )
+    unreachable: dict[tuple[str, int], float] = {}
+    for e in summary:  # the same maps and starts for every policy: one line per map x robots
+        if e.get("unreachable_cells", 0) > 0:
+            key = (e["map"], e["robots"])
+            unreachable[key] = max(unreachable.get(key, 0.0), e["unreachable_cells"])
+    if unreachable:
+        lines.append("")
+    for (map_name, robots), cells in sorted(unreachable.items()):
+        lines.append(
+            f"- {map_name}, {robots} robots: {_fmt(cells, 0)} free cells (mean per episode) are unreachable "
+            "from the starts; coverage counts the reachable cells only"
         )
     return "\n".join(lines) + "\n"
 

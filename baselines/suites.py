@@ -1,0 +1,140 @@
+"""Named evaluation suites: fixed episodes on maps that no training default draws.
+
+A suite is a fixed list of episodes, each ``(map, robots, seed)``: map families (the generator
+specs of :func:`coverage_envs.generator_from_spec`, a new map per seed) and bundled maps (new
+spread starts per seed) x robot counts x episode seeds. ``coverage-envs evaluate --suite NAME``
+plays every policy on all of them.
+
+Seeds come from reserved ranges: :data:`HELDOUT_SEEDS` for the held-out suites that results are
+quoted on, :data:`VALIDATION_SEEDS` for the ``validation-*`` suites that recipes are chosen on.
+Both ranges are disjoint from every seed the training defaults use (``train/``: the vector env's
+episode streams, behaviour-cloning data and the periodic evaluation; tested in
+``tests/test_suites.py``). An episode seed fixes the map (generators) and the starts, so a suite
+gives the same episodes on every run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: Seeds reserved for the held-out suites (``heldout-16``, ``heldout-32``).
+HELDOUT_SEEDS = range(20_000_000, 21_000_000)
+#: Seeds reserved for the validation suites (``validation-16``, ``validation-32``), disjoint from
+#: :data:`HELDOUT_SEEDS`: choose recipes, hyper-parameters and checkpoints on these.
+VALIDATION_SEEDS = range(10_000_000, 11_000_000)
+
+#: Map families of the 16 x 16 suites: ``(family, map)``, ``map`` a ``gen:SPEC`` or bundled name.
+FAMILIES_16 = (
+    ("single-cell obstacles 10 %", "gen:random-16-16-10"),
+    ("rectangles 12 %", "gen:blobs-16-16-12"),
+    ("rooms with doors (side 5)", "gen:rooms-16-16-5"),
+    ("corridor maze (width 2)", "gen:maze-16-16-2"),
+)
+#: Map families of the 32 x 32 suites, then the bundled 32 x 32 maps (MovingAI benchmarks and
+#: the paper's maps d and e; new spread starts per seed).
+FAMILIES_32 = (
+    ("single-cell obstacles 10 %", "gen:random-32-32-10"),
+    ("rectangles 12 %", "gen:blobs-32-32-12"),
+    ("rooms with doors (side 7)", "gen:rooms-32-32-7"),
+    ("corridor maze (width 2)", "gen:maze-32-32-2"),
+    ("bundled: random-32-32-20", "random-32-32-20"),
+    ("bundled: room-32-32-4", "room-32-32-4"),
+    ("bundled: maze-32-32-2", "maze-32-32-2"),
+    ("bundled: paper-d", "paper-d"),
+    ("bundled: paper-e", "paper-e"),
+)
+
+
+@dataclass(frozen=True)
+class SuiteEntry:
+    """One map family (or bundled map) of a suite, with its robot counts and episode seeds."""
+
+    family: str
+    map: str
+    robots: tuple[int, ...]
+    seeds: range
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named, fixed list of evaluation episodes."""
+
+    name: str
+    description: str
+    entries: tuple[SuiteEntry, ...]
+
+    def episodes(self) -> list[tuple[str, int, int]]:
+        """Every ``(map, robots, seed)`` of the suite, in a fixed order."""
+        return [(e.map, n, seed) for e in self.entries for n in e.robots for seed in e.seeds]
+
+    def families(self) -> dict[str, str]:
+        """``map -> family`` label (the map column of the results is the map spec)."""
+        return {e.map: e.family for e in self.entries}
+
+    def seed_span(self) -> range:
+        """The smallest range holding every seed of the suite."""
+        low = min(e.seeds.start for e in self.entries)
+        high = max(e.seeds.stop for e in self.entries)
+        return range(low, high)
+
+
+def _suite(
+    name: str,
+    description: str,
+    families: tuple[tuple[str, str], ...],
+    robots: tuple[int, ...],
+    first_seed: int,
+    episodes: int,
+) -> Suite:
+    seeds = range(first_seed, first_seed + episodes)
+    return Suite(name, description, tuple(SuiteEntry(family, spec, robots, seeds) for family, spec in families))
+
+
+#: Episodes per family x robot count.
+EPISODES_16 = 8
+EPISODES_32 = 8
+
+SUITES: dict[str, Suite] = {
+    suite.name: suite
+    for suite in (
+        _suite(
+            "heldout-16",
+            "16 x 16, four map families, 2, 3 and 4 robots",
+            FAMILIES_16,
+            (2, 3, 4),
+            HELDOUT_SEEDS.start,
+            EPISODES_16,
+        ),
+        _suite(
+            "heldout-32",
+            "32 x 32, four map families and five bundled maps, 4 robots",
+            FAMILIES_32,
+            (4,),
+            HELDOUT_SEEDS.start + 100_000,
+            EPISODES_32,
+        ),
+        _suite(
+            "validation-16",
+            "as heldout-16 on validation seeds (choose recipes here)",
+            FAMILIES_16,
+            (2, 3, 4),
+            VALIDATION_SEEDS.start,
+            EPISODES_16,
+        ),
+        _suite(
+            "validation-32",
+            "as heldout-32 on validation seeds (choose recipes here)",
+            FAMILIES_32,
+            (4,),
+            VALIDATION_SEEDS.start + 100_000,
+            EPISODES_32,
+        ),
+    )
+}
+
+
+def get_suite(name: str) -> Suite:
+    """The suite called ``name`` (a clear error naming the known suites otherwise)."""
+    if name not in SUITES:
+        raise ValueError(f"unknown suite {name!r} for --suite; suites: {', '.join(SUITES)}")
+    return SUITES[name]
