@@ -1,0 +1,241 @@
+"""``evaluate`` / ``replay`` / ``plan`` keep the user's work: --out checked first, episodes
+appended as they finish, --resume / --overwrite, Ctrl-C and SIGTERM, no leftover workers."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+import baselines.evaluation as evaluation
+from baselines.registry import LEARNED_MODELS, make_policy
+from coverage_envs.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = ["evaluate", "--policies", "greedy", "--maps", "gen:empty-8-8", "--robots", "2", "--quiet"]
+
+
+def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = int(exit_.code or 0)
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def _csv_rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _no_episodes(monkeypatch: pytest.MonkeyPatch) -> None:
+    def fail(job: Any) -> dict[str, Any]:
+        raise AssertionError("an episode ran before the bad --out was reported")
+
+    monkeypatch.setattr(evaluation, "_run_job", fail)
+
+
+def test_out_under_a_file_fails_before_any_episode(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    _no_episodes(monkeypatch)
+    code, _, err = _run([*QUICK, "--seeds", "0", "--out", str(blocker / "sub")], capsys)
+    assert code == 2 and f"{blocker} is a file, not a directory" in err
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only directories")
+def test_read_only_out_fails_before_any_episode(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    _no_episodes(monkeypatch)
+    code, _, err = _run([*QUICK, "--seeds", "0", "--out", str(locked)], capsys)
+    assert code == 2 and "not a writable directory" in err
+
+
+def test_episodes_are_appended_as_they_finish_and_ctrl_c_keeps_them(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "run"
+    real = evaluation._run_job
+    calls: list[Any] = []
+
+    def interrupt_third(job: Any) -> dict[str, Any]:
+        calls.append(job)
+        if len(calls) == 3:
+            # The two finished episodes are already in the file when the third starts.
+            assert len(_csv_rows(out / "episodes.csv")) == 2
+            raise KeyboardInterrupt
+        return real(job)
+
+    monkeypatch.setattr(evaluation, "_run_job", interrupt_third)
+    code, _, err = _run([*QUICK, "--seeds", "0-4", "--out", str(out)], capsys)
+    assert code == 130
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "interrupted: kept 2 episodes" in lines[0] and "--resume" in lines[0], err
+    assert [row["seed"] for row in _csv_rows(out / "episodes.csv")] == ["0", "1"]
+
+    # A second run into the same --out refuses; --resume plays only the missing seeds.
+    code, _, err = _run([*QUICK, "--seeds", "0-4", "--out", str(out)], capsys)
+    assert code == 2 and "--overwrite" in err and "--resume" in err
+    calls.clear()
+    monkeypatch.setattr(evaluation, "_run_job", lambda job: (calls.append(job), real(job))[1])
+    code, stdout, _ = _run([*QUICK, "--seeds", "0-4", "--out", str(out), "--resume"], capsys)
+    assert code == 0 and sorted(job[3] for job in calls) == [2, 3, 4]
+    assert "resumed: 2 episodes from the earlier run, 3 played now" in stdout
+    assert sorted(int(row["seed"]) for row in _csv_rows(out / "episodes.csv")) == [0, 1, 2, 3, 4]
+    assert "| 5 |" in (out / "summary.md").read_text()  # the summary counts all five episodes
+
+    # --overwrite starts anew.
+    calls.clear()
+    code, _, _ = _run([*QUICK, "--seeds", "7", "--out", str(out), "--overwrite"], capsys)
+    assert code == 0 and [row["seed"] for row in _csv_rows(out / "episodes.csv")] == ["7"]
+
+
+def test_seeds_are_bounded_before_any_list_is_built(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    started = time.perf_counter()
+    code, _, err = _run([*QUICK, "--seeds", "0-1000000000", "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "--seeds" in err and "1,000,000,001 seeds" in err and "100,000" in err
+    assert time.perf_counter() - started < 5
+
+
+def test_suite_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = _run(["evaluate", "--suite", "heldout-16", "--robots", "2", "--out", str(tmp_path / "a")], capsys)
+    assert code == 2 and "fixes the maps, robots and seeds" in err
+    code, _, err = _run(["evaluate", "--suite", "nope", "--out", str(tmp_path / "b")], capsys)
+    assert code == 2 and "unknown suite 'nope'" in err
+    both = ["evaluate", "--suite", "heldout-16", "--maps", "paper-d", "--out", str(tmp_path / "c")]
+    code, _, err = _run(both, capsys)
+    assert code == 2 and "not allowed with argument" in err
+
+
+def test_leaderboard_for_maps_runs_the_expert_as_reference(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "board"
+    code, _, _ = _run([*QUICK, "--seeds", "0-1", "--leaderboard", "--out", str(out)], capsys)
+    assert code == 0
+    text = (out / "leaderboard.md").read_text()
+    assert "expert (reference)" in text and "| greedy |" in text
+    assert {row["policy"] for row in _csv_rows(out / "episodes.csv")} == {"greedy", "expert"}
+    assert (out / "leaderboard.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_unreachable_cells_are_named_by_plan_and_evaluate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    two_parts = tmp_path / "two.map"
+    two_parts.write_text("type octile\nheight 4\nwidth 6\nmap\n..@...\n..@@@@\n@@@...\n......\n")
+    code, stdout, _ = _run(["plan", "--map", str(two_parts), "--starts", "0,0", "--no-figure",
+                            "--out", str(tmp_path / "p")], capsys)
+    assert code == 0 and "coverage 100.0%" in stdout
+    assert "12 of 16 free cells are unreachable from the starts" in stdout
+    code, stdout, _ = _run(["evaluate", "--policies", "greedy", "--maps", str(two_parts), "--robots", "1",
+                            "--seeds", "0", "--quiet", "--out", str(tmp_path / "e")], capsys)
+    assert code == 0 and "free cells (mean per episode) are unreachable from the starts" in stdout
+    assert _csv_rows(tmp_path / "e" / "episodes.csv")[0]["unreachable_cells"] == "7"  # spread starts: the 9-cell part
+
+
+def test_plan_out_and_negative_starts(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    code, _, err = _run(["plan", "--map", "paper-d", "--robots", "2", "--out", ""], capsys)
+    assert code == 2 and "--out" in err and "empty" in err
+    for starts in ("-1,-1", "-1,2;3,4"):
+        code, _, err = _run(["plan", "--map", "paper-d", "--starts", starts, "--out", str(tmp_path / "n")], capsys)
+        assert code == 2 and "off the map" in err and "expected one argument" not in err
+
+
+def test_plan_says_when_a_map_is_large(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import baselines.plan_cli as plan_cli
+
+    monkeypatch.setattr(plan_cli, "LARGE_MAP_CELLS", 500)
+    code, _, err = _run(["plan", "--map", "paper-d", "--robots", "2", "--no-figure", "--out", str(tmp_path)], capsys)
+    assert code == 0 and "planning a map of 883 cells; expect about" in err
+    assert plan_cli.estimated_plan_seconds(4 * 144_000) == pytest.approx(8 * plan_cli.REFERENCE_PLAN[1])
+
+
+@pytest.mark.parametrize("name", ["o.png", "dir"])
+def test_replay_out_is_checked_before_the_episode(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import coverage_envs.grid_coverage_v0 as v0
+
+    (tmp_path / "dir").mkdir()
+    monkeypatch.setattr(v0, "parallel_env", lambda **kwargs: pytest.fail("the episode ran first"))
+    code, _, err = _run(["replay", "--map", "paper-d", "--robots", "2", "--out", str(tmp_path / name)], capsys)
+    assert code == 2 and "--out" in err and ".gif" in err
+
+
+def test_learned_names_resolve_to_shipped_models(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    import baselines.registry as registry
+
+    assert set(LEARNED_MODELS) >= {"learned", "learned-32"}
+    for shipped in LEARNED_MODELS.values():
+        assert not Path(shipped.path).is_absolute() and shipped.path.endswith(".zip")
+    if (ROOT / LEARNED_MODELS["learned"].path).is_file():
+        pytest.importorskip("sb3_contrib")
+        assert make_policy("learned").name == "learned"
+    monkeypatch.setattr(registry, "REPO_ROOT", tmp_path)  # installed without docs/
+    with pytest.raises(ValueError, match=r"docs/training/recipe/model\.zip.*not here"):
+        make_policy("learned")
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                found.append(int(entry.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("how", ["sigterm", "parent-killed"])
+def test_pool_workers_die_with_evaluate(how: str, tmp_path: Path) -> None:
+    argv = [sys.executable, "-m", "coverage_envs", "evaluate", "--policies", "random", "--maps",
+            "gen:random-16-16-10", "--robots", "2", "--seeds", "0-200", "--workers", "2", "--quiet",
+            "--out", str(tmp_path / "o")]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    process = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        workers: list[int] = []
+        while len(workers) < 2 and time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.2)
+            workers = _children(process.pid)
+        assert len(workers) == 2, "the pool workers did not start"
+        time.sleep(1.0)
+        process.send_signal(signal.SIGTERM if how == "sigterm" else signal.SIGKILL)
+        code = process.wait(timeout=60)
+        _, err = process.communicate()
+        if how == "sigterm":
+            assert code == 143 and "terminated (SIGTERM): kept" in err, err
+        deadline = time.monotonic() + 20
+        while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not [w for w in workers if _alive(w)], "pool workers outlived evaluate"
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
