@@ -6,6 +6,7 @@ import argparse
 import math
 import signal
 import sys
+from pathlib import Path
 from typing import Any
 
 from coverage_envs.cli import non_negative_int, output_path, positive_float
@@ -135,7 +136,7 @@ def _prepare_out(args: argparse.Namespace) -> list[dict[str, Any]]:
     from coverage_envs.cli import writable_dir
 
     out = writable_dir(args.out)
-    present = [name for name in RESULT_FILES if (out / name).exists()]
+    present = [name for name in RESULT_FILES if (out / name).exists() and not _header_only(out / name)]
     if present and not (args.overwrite or args.resume):
         raise ValueError(
             f"--out {out} already holds the results of an earlier run ({', '.join(present)}); "
@@ -149,12 +150,21 @@ def _prepare_out(args: argparse.Namespace) -> list[dict[str, Any]]:
     return []
 
 
+def _header_only(path: Path) -> bool:
+    """An ``episodes.csv`` of a run that stopped before its first episode (nothing to keep)."""
+    if path.name != "episodes.csv" or not path.is_file():
+        return False
+    with path.open() as handle:
+        return sum(1 for _ in zip(range(2), handle)) <= 1
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
-    from baselines.evaluation import evaluate_episodes, one_torch_thread, row_key, summarize
+    from baselines.evaluation import check_inputs, evaluate_episodes, one_torch_thread, row_key, summarize
     from baselines.leaderboard import REFERENCE, leaderboard, leaderboard_markdown, write_leaderboard_png
     from baselines.registry import is_model_spec
     from baselines.report import EpisodeLog, summary_markdown, write_summary_png
     from baselines.suites import get_suite
+    from coverage_envs.cli import writable_dir
 
     policies = _split(args.policies)
     families: dict[str, str] = {}
@@ -173,6 +183,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     reference_added = with_leaderboard and REFERENCE not in policies
     run_policies = [*policies, REFERENCE] if reference_added else policies
     env_kwargs = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
+    writable_dir(args.out)  # first of all, then the names: before --overwrite removes anything
+    check_inputs(run_policies, dict.fromkeys(m for m, _, _ in episodes))
     kept = _prepare_out(args)
     wanted = {
         (policy, label, n, seed)

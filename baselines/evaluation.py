@@ -186,7 +186,7 @@ def parse_seeds(text: str) -> list[int]:
     return [seed for r in ranges for seed in r]
 
 
-def _check_inputs(policies: Sequence[str | Policy], maps: Iterable[str | GridMap]) -> None:
+def check_inputs(policies: Sequence[str | Policy], maps: Iterable[str | GridMap]) -> None:
     """Fail fast on unknown policy names, absent model files and unknown maps / generator specs."""
     for spec in policies:
         if not isinstance(spec, str):
@@ -282,7 +282,7 @@ def evaluate_episodes(
         raise ValueError(f"robot counts must be positive, got {sorted({int(n) for _, n, _ in episodes})}")
     if int(workers) < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
-    _check_inputs(policies, (map_spec for map_spec, _, _ in episodes))
+    check_inputs(policies, (map_spec for map_spec, _, _ in episodes))
     done = set(skip)
     jobs: list[Job] = []
     for policy in policies:

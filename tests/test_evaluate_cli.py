@@ -104,6 +104,15 @@ def test_episodes_are_appended_as_they_finish_and_ctrl_c_keeps_them(
     assert code == 0 and [row["seed"] for row in _csv_rows(out / "episodes.csv")] == ["7"]
 
 
+def test_a_mistyped_run_neither_blocks_nor_overwrites(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    typo = ["evaluate", "--policies", "greedy,nope", "--maps", "gen:empty-8-8", "--robots", "2", "--quiet"]
+    assert _run([*typo, "--seeds", "0", "--out", str(out)], capsys)[0] == 2
+    assert _run([*QUICK, "--seeds", "0", "--out", str(out)], capsys)[0] == 0  # nothing to refuse
+    assert _run([*typo, "--seeds", "0", "--out", str(out), "--overwrite"], capsys)[0] == 2
+    assert [row["seed"] for row in _csv_rows(out / "episodes.csv")] == ["0"]  # the good run is kept
+
+
 def test_seeds_are_bounded_before_any_list_is_built(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     started = time.perf_counter()
     code, _, err = _run([*QUICK, "--seeds", "0-1000000000", "--out", str(tmp_path / "o")], capsys)
