@@ -18,6 +18,8 @@ from typing import Any
 REFERENCE = "expert"
 #: Confidence level of the intervals.
 CONFIDENCE = 0.95
+#: The ratio axis of ``leaderboard.png`` stops here (a random walk's 5x would flatten the rest).
+RATIO_AXIS_MAX = 3.0
 
 
 def mean_interval(values: Sequence[float], confidence: float = CONFIDENCE) -> tuple[float, float, float]:
@@ -179,6 +181,8 @@ def write_leaderboard_png(
     lookup = {(e["map"], e["robots"], e["policy"]): e for e in entries}
     x = np.arange(len(groups))
     width = 0.8 / max(1, len(policies))
+    finite = [e["ratio_high"] if math.isfinite(e["ratio_high"]) else e["ratio"] for e in entries]
+    top = min(RATIO_AXIS_MAX, max([1.1, *(1.05 * v for v in finite if math.isfinite(v))]))
     fig, axes = plt.subplots(2, 1, figsize=(max(8.0, 0.9 * len(groups) * max(1, len(policies)) / 3 + 3), 7.5))
     for k, policy in enumerate(policies):
         chosen = [lookup.get((m, r, policy)) for m, r in groups]
@@ -189,10 +193,14 @@ def write_leaderboard_png(
         )
         offset = (k - (len(policies) - 1) / 2) * width
         axes[0].bar(x + offset, ratio, width, yerr=[ratio - low, high - ratio], label=policy, capsize=2)
+        for position, value in zip(x + offset, ratio):
+            if value > top:  # off the axis: print its value at the top
+                axes[0].text(position, top, f"{value:.1f}", ha="center", va="top", fontsize=6, rotation=90)
         complete = [100 * e["complete"] if e else 0.0 for e in chosen]
         axes[1].bar(x + offset, complete, width, label=policy)
     labels = [f"{m.removeprefix('gen:')}\n{r} robots" for m, r in groups]
     axes[0].axhline(1.0, color="grey", lw=1, ls="--")
+    axes[0].set_ylim(0, top)
     axes[0].set_ylabel(f"makespan / {reference}'s")
     axes[0].set_title(f"{title}: makespan over the {reference}'s (mean, 95 % CI; lower is better)", fontsize=9)
     axes[1].set_ylabel("complete episodes (%)")
