@@ -118,9 +118,9 @@ def row_key(row: dict[str, Any]) -> RowKey:
 
 Job = tuple["str | Policy", "str | GridMap", int, int, dict[str, Any]]
 
-# Model policies (a zip to load, torch to import) are built once per process and reset per
-# episode; scripted ones are cheap to build fresh.
-_MODEL_POLICIES: dict[str, Policy] = {}
+# Model policies (a zip to load, torch to import) are built once per process (per file version)
+# and reset per episode; scripted ones are cheap to build fresh.
+_MODEL_POLICIES: dict[tuple[str, int, int], Policy] = {}
 _IN_WORKER = False
 
 
@@ -129,11 +129,13 @@ def _policy_for(spec: str | Policy) -> Policy:
         return spec
     if not is_model_spec(spec):
         return make_policy(spec)
-    if spec not in _MODEL_POLICIES:
-        _MODEL_POLICIES[spec] = make_policy(spec)
+    stat = model_file(spec)[1].stat()
+    key = (spec, stat.st_mtime_ns, stat.st_size)  # a model file rewritten in this process is reloaded
+    if key not in _MODEL_POLICIES:
+        _MODEL_POLICIES[key] = make_policy(spec)
         if _IN_WORKER:  # one episode per process: one torch thread each (oversubscription is 8x slower)
             one_torch_thread()
-    return _MODEL_POLICIES[spec]
+    return _MODEL_POLICIES[key]
 
 
 def one_torch_thread() -> None:

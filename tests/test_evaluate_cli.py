@@ -248,3 +248,17 @@ def test_pool_workers_die_with_evaluate(how: str, tmp_path: Path) -> None:
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_model_policies_load_once_per_file_version(tmp_path: Path) -> None:
+    shipped = ROOT / LEARNED_MODELS["learned"].path
+    if not shipped.is_file():
+        pytest.skip("no shipped model in this checkout")
+    pytest.importorskip("sb3_contrib")
+    copy = tmp_path / "model.zip"
+    copy.write_bytes(shipped.read_bytes())
+    spec = f"maskable-ppo:{copy}"
+    first = evaluation._policy_for(spec)
+    assert evaluation._policy_for(spec) is first
+    os.utime(copy, ns=(time.time_ns(), time.time_ns() + 10**9))  # the file is rewritten
+    assert evaluation._policy_for(spec) is not first
