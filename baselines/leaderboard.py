@@ -183,7 +183,7 @@ def write_leaderboard_png(
     width = 0.8 / max(1, len(policies))
     finite = [e["ratio_high"] if math.isfinite(e["ratio_high"]) else e["ratio"] for e in entries]
     top = min(RATIO_AXIS_MAX, max([1.1, *(1.05 * v for v in finite if math.isfinite(v))]))
-    fig, axes = plt.subplots(2, 1, figsize=(max(8.0, 0.9 * len(groups) * max(1, len(policies)) / 3 + 3), 7.5))
+    fig, axes = plt.subplots(2, 1, figsize=(min(16.0, max(8.0, 0.25 * len(groups) * max(1, len(policies)) + 3)), 7.5))
     for k, policy in enumerate(policies):
         chosen = [lookup.get((m, r, policy)) for m, r in groups]
         ratio = np.array([e["ratio"] if e and math.isfinite(e["ratio"]) else 0.0 for e in chosen])
