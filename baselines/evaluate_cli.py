@@ -6,6 +6,7 @@ import argparse
 import math
 import signal
 import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -150,6 +151,35 @@ def _prepare_out(args: argparse.Namespace) -> list[dict[str, Any]]:
     return []
 
 
+def _map_cells(map_spec: str) -> int:
+    """Cells of a map entry: rows x cols of a ``gen:`` spec (before any map is generated), the
+    free cells of a map file."""
+    from coverage_envs.map_io import load_map
+
+    if map_spec.startswith("gen:"):
+        _, rows, cols, *_ = map_spec[len("gen:") :].split("-")
+        return int(rows) * int(cols)
+    return load_map(map_spec).n_free
+
+
+def _warn_large_maps(policies: list[str], maps: Iterable[str]) -> None:
+    """Say on stderr, before the episodes, when the planner will take long on a map."""
+    from baselines.plan_cli import LARGE_MAP_CELLS, estimated_plan_seconds
+    from planners import PRESETS
+
+    if not any(policy in PRESETS for policy in policies):
+        return
+    for map_spec in maps:
+        cells = _map_cells(map_spec)
+        if cells > LARGE_MAP_CELLS:
+            print(
+                f"coverage-envs evaluate: {map_spec} has {cells:,} cells; each planner episode plans for "
+                f"about {estimated_plan_seconds(cells):,.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+
 def _header_only(path: Path) -> bool:
     """An ``episodes.csv`` of a run that stopped before its first episode (nothing to keep)."""
     if path.name != "episodes.csv" or not path.is_file():
@@ -185,6 +215,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     env_kwargs = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
     writable_dir(args.out)  # first of all, then the names: before --overwrite removes anything
     check_inputs(run_policies, dict.fromkeys(m for m, _, _ in episodes))
+    _warn_large_maps(run_policies, dict.fromkeys(m for m, _, _ in episodes))
     kept = _prepare_out(args)
     wanted = {
         (policy, label, n, seed)

@@ -172,6 +172,18 @@ def test_plan_says_when_a_map_is_large(
     assert plan_cli.estimated_plan_seconds(4 * 144_000) == pytest.approx(8 * plan_cli.REFERENCE_PLAN[1])
 
 
+def test_evaluate_says_when_the_planner_meets_a_large_map(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _no_episodes(monkeypatch)
+    argv = ["evaluate", "--policies", "expert", "--maps", "gen:random-3000-3000-10", "--seeds", "0", "--quiet",
+            "--out", str(tmp_path / "a")]
+    with pytest.raises(AssertionError, match="an episode ran"):  # the note comes before the first episode
+        main(argv)
+    err = capsys.readouterr().err
+    assert "gen:random-3000-3000-10 has 9,000,000 cells; each planner episode plans for about" in err
+
+
 @pytest.mark.parametrize("name", ["o.png", "dir"])
 def test_replay_out_is_checked_before_the_episode(
     name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
