@@ -222,6 +222,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         for policy in run_policies
         for label, n, seed in ((_map_label(m), n, seed) for m, n, seed in episodes)
     }
+    others = sum(row_key(row) not in wanted for row in kept)
     kept = [row for row in kept if row_key(row) in wanted]
     if any(is_model_spec(p) for p in run_policies):
         import importlib.util
@@ -282,6 +283,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         print(text)
     if kept:
         print(f"resumed: {len(kept)} episodes from the earlier run, {len(new_rows)} played now")
+    if others:
+        print(f"resumed: {others} rows of {csv_path} are not episodes of this run (kept in the file, left out here)")
     print(f"wrote {', '.join(str(path) for path in written)}")
     return 0
 

@@ -98,6 +98,11 @@ def test_episodes_are_appended_as_they_finish_and_ctrl_c_keeps_them(
     assert sorted(int(row["seed"]) for row in _csv_rows(out / "episodes.csv")) == [0, 1, 2, 3, 4]
     assert "| 5 |" in (out / "summary.md").read_text()  # the summary counts all five episodes
 
+    # Resuming with fewer seeds keeps the other rows in the file but leaves them out of the summary.
+    code, stdout, _ = _run([*QUICK, "--seeds", "0-1", "--out", str(out), "--resume"], capsys)
+    assert code == 0 and "3 rows of" in stdout and "not episodes of this run" in stdout
+    assert "| 2 |" in (out / "summary.md").read_text() and len(_csv_rows(out / "episodes.csv")) == 5
+
     # --overwrite starts anew.
     calls.clear()
     code, _, _ = _run([*QUICK, "--seeds", "7", "--out", str(out), "--overwrite"], capsys)
@@ -232,7 +237,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("how", ["sigterm", "parent-killed"])
+@pytest.mark.parametrize("how", ["sigterm", "sigint", "parent-killed"])
 def test_pool_workers_die_with_evaluate(how: str, tmp_path: Path) -> None:
     argv = [sys.executable, "-m", "coverage_envs", "evaluate", "--policies", "random", "--maps",
             "gen:random-16-16-10", "--robots", "2", "--seeds", "0-200", "--workers", "2", "--quiet",
@@ -247,11 +252,13 @@ def test_pool_workers_die_with_evaluate(how: str, tmp_path: Path) -> None:
             workers = _children(process.pid)
         assert len(workers) == 2, "the pool workers did not start"
         time.sleep(1.0)
-        process.send_signal(signal.SIGTERM if how == "sigterm" else signal.SIGKILL)
+        process.send_signal({"sigterm": signal.SIGTERM, "sigint": signal.SIGINT}.get(how, signal.SIGKILL))
         code = process.wait(timeout=60)
         _, err = process.communicate()
         if how == "sigterm":
             assert code == 143 and "terminated (SIGTERM): kept" in err, err
+        if how == "sigint":  # Ctrl-C: one line, no traceback
+            assert code == 130 and "interrupted: kept" in err and "Traceback" not in err, err
         deadline = time.monotonic() + 20
         while any(_alive(w) for w in workers) and time.monotonic() < deadline:
             time.sleep(0.2)
