@@ -4,11 +4,21 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
 from coverage_envs.cli import non_negative_int, positive_float
+
+#: ``--trust-models`` sets this for the loaders (``train.model_files``) and the worker processes.
+TRUST_ENV = "COVERAGE_ENVS_TRUST_MODELS"
+TRUST_HELP = "unpickle model files the SB3 way (runs code from them): only for models you trust"
+
+
+def _trust_models(args: argparse.Namespace) -> None:
+    if args.trust_models:
+        os.environ[TRUST_ENV] = "1"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -31,6 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     evaluate.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
     evaluate.add_argument("--out", required=True, type=Path, help="output directory")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
+    evaluate.add_argument("--trust-models", action="store_true", help=TRUST_HELP)
     evaluate.set_defaults(func=run_evaluate)
 
     replay = subparsers.add_parser("replay", help="animate one episode of a policy as a GIF")
@@ -46,6 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     replay.add_argument("--fps", type=positive_float, default=20.0, help="frames per second (default: %(default)s)")
     replay.add_argument("--out", required=True, type=Path, help="output .gif path")
+    replay.add_argument("--trust-models", action="store_true", help=TRUST_HELP)
     replay.set_defaults(func=run_replay)
 
 
@@ -89,6 +101,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from baselines.evaluation import evaluate, parse_seeds, summarize
     from baselines.report import summary_markdown, write_episodes_csv, write_summary_png
 
+    _trust_models(args)
     policies = _split(args.policies)
     maps = _split(args.maps)
     try:
@@ -125,6 +138,7 @@ def run_replay(args: argparse.Namespace) -> int:
     from baselines.registry import make_policy
     from coverage_envs.grid_coverage_v0 import parallel_env
 
+    _trust_models(args)
     if args.max_frames < 2:
         raise ValueError("--max-frames must be at least 2")
     if not (isinstance(args.fps, (int, float)) and math.isfinite(args.fps) and args.fps > 0):

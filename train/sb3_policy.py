@@ -20,39 +20,23 @@ Every other step is the policy's most likely action. ``unstick=False`` turns thi
 
 from __future__ import annotations
 
-import json
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from baselines.policy import EnvView
+from train.model_files import load_model, read_archive
+
+__all__ = ["KINDS", "SB3Policy", "is_maskable_zip", "load_model", "load_policy"]
 
 #: Model kinds :func:`load_policy` accepts (``bc`` models are saved as PPO / MaskablePPO zips).
 KINDS = ("ppo", "maskable-ppo", "bc")
 
 
 def is_maskable_zip(path: str | Path) -> bool:
-    """Whether an SB3 model zip holds a ``MaskablePPO`` (sb3-contrib) policy."""
-    with zipfile.ZipFile(path) as archive:
-        data = json.loads(archive.read("data"))
-    module = str(data.get("policy_class", {}).get("__module__", ""))
-    return module.startswith("sb3_contrib")
-
-
-def load_model(path: str | Path, device: str = "cpu") -> Any:
-    """Load a ``PPO`` or ``MaskablePPO`` model zip (which one is read from the file)."""
-    target = Path(path)
-    if not target.is_file():
-        raise FileNotFoundError(f"no model file {str(target)!r}")
-    if is_maskable_zip(target):
-        from sb3_contrib import MaskablePPO
-
-        return MaskablePPO.load(target, device=device)
-    from stable_baselines3 import PPO
-
-    return PPO.load(target, device=device)
+    """Whether an SB3 model zip holds a ``MaskablePPO`` (sb3-contrib) policy (read without unpickling)."""
+    return read_archive(path).maskable
 
 
 class SB3Policy:
@@ -184,7 +168,7 @@ class SB3Policy:
         return view.format(self._actions_for(view, batch, masks))
 
 
-def load_policy(path: str | Path, kind: str = "ppo") -> SB3Policy:
+def load_policy(path: str | Path, kind: str = "ppo", *, trust_model: bool = False) -> SB3Policy:
     """A trained model file as a :class:`~baselines.policy.Policy`.
 
     Args:
@@ -192,11 +176,15 @@ def load_policy(path: str | Path, kind: str = "ppo") -> SB3Policy:
             ``MaskablePPO`` zip whose observation space is one robot's observation).
         kind: ``"ppo"``, ``"maskable-ppo"`` or ``"bc"``; the label of the policy. Whether the
             model is maskable is read from the file itself.
+        trust_model: Unpickle the model's entries the SB3 way, which runs code from the file;
+            only for files you trust (also on with ``COVERAGE_ENVS_TRUST_MODELS=1``, which the
+            ``--trust-models`` flag of ``evaluate`` / ``replay`` sets). By default nothing is
+            unpickled and a file that would need it is refused (:mod:`train.model_files`).
 
     Returns:
         A deterministic policy; masked when the model is a ``MaskablePPO``.
     """
     if kind not in KINDS:
         raise ValueError(f"unknown model kind {kind!r}; choose from {', '.join(KINDS)}")
-    model = load_model(path)
+    model = load_model(path, trust_model=trust_model)
     return SB3Policy(model, name=f"{kind}:{path}")
