@@ -4,7 +4,8 @@ Runs, in one process and one after the other: ``grid_coverage_v0`` on the bundle
 ``random-64-64-10`` map with 4 and with 32 robots (random valid actions drawn from each
 agent's ``info["action_mask"]``, observations built every step, resets included), Farama's
 Minigrid ``MiniGrid-Empty-16x16-v0`` through ``gym.make`` (random actions) and PettingZoo's
-``pursuit_v5`` (random actions), then prints the ratios against Minigrid.
+``pursuit`` (random actions; ``pursuit_v5`` or ``pursuit_v6``, whichever the installed
+PettingZoo has: 1.28 renamed it), then prints the ratios against Minigrid.
 
 Usage: ``python benchmarks/env_throughput.py [--seconds 6] [--cpu-time] [--json out.json]``
 (``make bench``; Minigrid and pursuit come with the ``bench`` extra).
@@ -13,10 +14,14 @@ Usage: ``python benchmarks/env_throughput.py [--seconds 6] [--cpu-time] [--json 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
+import pkgutil
+import re
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -97,11 +102,23 @@ def bench_minigrid(seconds: float) -> tuple[float, float]:
     return _timed(step, seconds)
 
 
-def bench_pursuit(seconds: float) -> tuple[float, float]:
-    """Rates of PettingZoo's ``pursuit_v5`` parallel env with random actions."""
-    from pettingzoo.sisl import pursuit_v5
+def pursuit_module() -> Any:
+    """The newest ``pettingzoo.sisl.pursuit_vN`` the installed PettingZoo has (by name)."""
+    import pettingzoo.sisl
 
-    env = pursuit_v5.parallel_env()
+    versions = {
+        int(match.group(1)): info.name
+        for info in pkgutil.iter_modules(pettingzoo.sisl.__path__)
+        if (match := re.fullmatch(r"pursuit_v(\d+)", info.name))
+    }
+    if not versions:
+        raise ImportError(f"pettingzoo {pettingzoo.__version__} has no pettingzoo.sisl.pursuit_vN module")
+    return importlib.import_module(f"pettingzoo.sisl.{versions[max(versions)]}")
+
+
+def bench_pursuit(seconds: float) -> tuple[float, float]:
+    """Rates of PettingZoo's ``pursuit`` parallel env (see :func:`pursuit_module`) with random actions."""
+    env = pursuit_module().parallel_env()
     env.reset(seed=0)
     rng = np.random.default_rng(0)
 
@@ -143,7 +160,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         ("grid_coverage_v0 random-64-64-10, 4 robots", "coverage_4", "coverage_4_agent_steps"),
         ("grid_coverage_v0 random-64-64-10, 32 robots", "coverage_32", "coverage_32_agent_steps"),
         ("MiniGrid-Empty-16x16-v0 (gym.make)", "minigrid", "minigrid"),
-        ("pursuit_v5 (8 pursuers)", "pursuit", "pursuit_agent_steps"),
+        (f"{pursuit_module().__name__.rsplit('.', 1)[-1]} (8 pursuers)", "pursuit", "pursuit_agent_steps"),
     ]
     for label, key, agent_key in rows:
         print(f"{label:42s} {results[key]:12,.0f} {results[agent_key]:14,.0f}")
