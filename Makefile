@@ -1,5 +1,6 @@
 # Set-up-and-go targets: each creates .venv if missing, installs the CPU torch wheel first
-# (any other torch requirement would pull a multi-GB CUDA build), then the project.
+# (any other torch requirement would pull a multi-GB CUDA build), then the project, both
+# pinned by constraints.txt (the versions the tests passed with; `make constraints` renews it).
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -12,12 +13,20 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 
-$(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[train,render,dev,bench]"
+$(STAMP): $(BIN)/python pyproject.toml constraints.txt
+	$(BIN)/pip install -q -c constraints.txt torch==2.13.0
+	$(BIN)/pip install -q -c constraints.txt -e ".[train,render,dev,bench]"
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# Pin what .venv has now (after an upgrade that the tests passed with): everything but the
+# project itself, torch without its local build tag (+cpu), so the pins also fit other indexes.
+.PHONY: constraints
+constraints: $(STAMP)
+	{ echo "# Tested versions (make constraints); used as pip install -c constraints.txt"; \
+	  $(BIN)/pip freeze --exclude-editable | grep -iv '^coverage[-_]envs' | sed -E 's/^(torch==[^+]+)\+.*/\1/'; \
+	} > constraints.txt
 
 # The main job: score the expert (and the paper's baseline, greedy and random) by full env
 # episodes on a paper map and two real benchmark maps, then draw one plan.
