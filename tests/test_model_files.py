@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("sb3_contrib")
@@ -400,3 +402,63 @@ def test_read_archive_reads_the_kind_without_unpickling(models: dict[str, Path])
     assert not read_archive(models["ppo"]).maskable
     with pytest.raises(FileNotFoundError):
         read_archive(models["ppo"].parent / "missing.zip")
+
+
+# -- fuzzing: any mutation of a real model file loads, or fails with one clear line
+
+
+@pytest.fixture(scope="module")
+def small_model_bytes(models: dict[str, Path]) -> bytes:
+    return models["ppo"].read_bytes()
+
+
+def _fuzz_once(raw: bytes, folder: Path) -> None:
+    path = folder / "fuzzed.zip"
+    path.write_bytes(raw)
+    try:
+        load_model(path)
+    except ModelFileError as error:
+        assert str(path) in str(error) and "\n" not in str(error)
+    assert not (folder / "marker").exists()
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cut=st.integers(0, 10**7), flips=st.lists(st.tuples(st.integers(0, 10**7), st.integers(1, 255)), max_size=6))
+def test_fuzzed_bytes_load_or_fail_clearly(small_model_bytes: bytes, tmp_path: Path, cut: int, flips: list) -> None:
+    raw = bytearray(small_model_bytes[: max(1, len(small_model_bytes) - cut % len(small_model_bytes))])
+    for position, value in flips:
+        raw[position % len(raw)] ^= value
+    _fuzz_once(bytes(raw), tmp_path)
+
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=20),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=3),
+    max_leaves=8,
+)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(data=st.data())
+def test_fuzzed_data_fields_load_or_fail_clearly(models: dict[str, Path], tmp_path: Path, data: st.DataObject) -> None:
+    fields = json.loads(zipfile.ZipFile(models["ppo"]).read("data"))
+    key = data.draw(st.sampled_from(sorted(fields)), label="field")
+    item = fields[key]
+    if isinstance(item, dict) and item and data.draw(st.booleans(), label="edit inside"):
+        sub = data.draw(st.sampled_from(sorted(item)), label="subfield")
+        item[sub] = data.draw(JSON_VALUES, label="value")
+    elif data.draw(st.booleans(), label="delete"):
+        del fields[key]
+    else:
+        fields[key] = data.draw(JSON_VALUES, label="value")
+    target = _rewrite(models["ppo"], tmp_path / "fuzzed.zip", data=fields)
+    _fuzz_once(target.read_bytes(), tmp_path)
+
+
+def test_a_huge_rollout_buffer_is_refused_before_allocation(models: dict[str, Path], tmp_path: Path) -> None:
+    fields = json.loads(zipfile.ZipFile(models["ppo"]).read("data"))
+    fields["n_steps"] = 10**9
+    huge = _rewrite(models["ppo"], tmp_path / "huge.zip", data=fields)
+    for trust in (False, True):
+        with pytest.raises(ModelFileError, match="rollout buffer"):
+            load_model(huge, trust_model=trust)

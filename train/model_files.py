@@ -468,6 +468,26 @@ def safe_objects(archive: ModelArchive) -> dict[str, Any]:
     return rebuilt
 
 
+#: Largest rollout buffer (values of ``n_steps x n_envs x observation``) a loaded model may ask
+#: for: SB3 allocates it at load time (the recipe's model: 2.7 million).
+MAX_BUFFER_VALUES = 250_000_000
+
+
+def _check_buffer_size(archive: ModelArchive) -> None:
+    """SB3 builds the rollout buffer while loading: refuse sizes that would eat the machine."""
+    data = archive.data
+    shape = archive.data["observation_space"].get("_shape")
+    sizes = [data.get("n_steps", 1), data.get("n_envs", 1), *(shape if isinstance(shape, list) else [])]
+    if all(isinstance(s, int) and not isinstance(s, bool) for s in sizes):
+        if any(s < 1 for s in sizes):
+            raise archive.fail(f"its n_steps, n_envs and observation shape must be positive, got {sizes}")
+        if math.prod(sizes) > MAX_BUFFER_VALUES:
+            raise archive.fail(
+                f"its rollout buffer (n_steps x n_envs x observation = {math.prod(sizes):,} values) "
+                f"is larger than {MAX_BUFFER_VALUES:,}; refusing to allocate it"
+            )
+
+
 def load_model(path: str | Path, device: str = "cpu", *, trust_model: bool = False) -> Any:
     """Load a ``PPO`` or ``MaskablePPO`` model zip (which one is read from the file).
 
@@ -483,6 +503,7 @@ def load_model(path: str | Path, device: str = "cpu", *, trust_model: bool = Fal
             safely; the message names the file and the entry.
     """
     archive = read_archive(path)
+    _check_buffer_size(archive)
     custom = None if trust_requested(trust_model) else safe_objects(archive)
     algorithm: Any
     if archive.maskable:
