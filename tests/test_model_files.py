@@ -267,6 +267,25 @@ def test_trust_by_environment_variable(models: dict[str, Path], tmp_path: Path, 
     assert marker.exists()
 
 
+def test_plain_fields_sb3_would_act_on_are_dropped(
+    models: dict[str, Path], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """SB3's load ``gym.make``-s a stored ``env`` id, and ``"module:Env-v0"`` imports ``module``."""
+    marker = tmp_path / "marker"
+    (tmp_path / "planted_module.py").write_text(f"open({str(marker)!r}, 'w').write('ran')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    fields = json.loads(zipfile.ZipFile(models["ppo"]).read("data"))
+    fields["env"] = "planted_module:Planted-v0"
+    planted = _rewrite(models["ppo"], tmp_path / "planted.zip", data=fields)
+    model = load_model(planted)
+    assert model.env is None and not marker.exists()
+    monkeypatch.delitem(sys.modules, "planted_module", raising=False)
+    with pytest.raises(ModelFileError):  # the trusting load imports it, then finds no such env
+        load_model(planted, trust_model=True)
+    assert marker.exists()
+    sys.modules.pop("planted_module", None)
+
+
 def test_init_weights_from_a_malicious_file_are_refused(models: dict[str, Path], tmp_path: Path) -> None:
     marker = tmp_path / "marker"
     evil = _evil(models["ppo"], tmp_path / "evil.zip", "observation_space", marker)

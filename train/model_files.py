@@ -14,6 +14,8 @@ whatever code a crafted file holds. Models are shared (leaderboards invite it), 
   activations and optimizers), the env's own spaces (``Box(0, 1, shape, float32)`` observations,
   ``Discrete(n)`` actions) and constant or linear schedules; the last rollout's arrays and the
   episode-info buffers (training state, not needed to act or to resume) are dropped;
+* only the fields an SB3 2.x PPO zip has (:data:`KNOWN_FIELDS`) reach SB3, whose ``load``
+  acts on some plain JSON too (an ``env`` id is ``gym.make``-d, importing its module);
 * the rebuilt values reach SB3 through ``load(custom_objects=...)``, whose ``json_to_data``
   puts them in place *without* deserializing those entries, and SB3 reads the weights with
   ``torch.load(weights_only=True)`` (checked here first as well).
@@ -84,6 +86,19 @@ _TRAINING_STATE = {
     "ep_info_buffer": {("collections", "deque")},
     "ep_success_buffer": {("collections", "deque")},
 }
+
+
+#: The fields a PPO / MaskablePPO zip of SB3 2.x holds. Without trust, only these reach the
+#: model: SB3's ``load`` would act on others (``"env": "module:Env-v0"`` makes it
+#: ``gym.make`` that id, which imports ``module``), so any other plain field is dropped.
+KNOWN_FIELDS = frozenset(
+    """policy_class policy_kwargs observation_space action_space rollout_buffer_class rollout_buffer_kwargs
+    lr_schedule clip_range clip_range_vf _last_obs _last_episode_starts _last_original_obs ep_info_buffer
+    ep_success_buffer verbose num_timesteps _total_timesteps _num_timesteps_at_start seed action_noise
+    start_time learning_rate tensorboard_log _episode_num use_sde sde_sample_freq _current_progress_remaining
+    _stats_window_size _n_updates n_envs n_steps gamma gae_lambda ent_coef vf_coef max_grad_norm batch_size
+    n_epochs normalize_advantage target_kl""".split()
+)
 
 
 class ModelFileError(ValueError):
@@ -488,6 +503,15 @@ def _check_buffer_size(archive: ModelArchive) -> None:
             )
 
 
+def _with_data(raw: bytes, data: dict[str, Any]) -> bytes:
+    """The zip ``raw`` with its ``data`` entry replaced by ``data`` (as JSON)."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(raw)) as old, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as new:
+        for name in old.namelist():
+            new.writestr(name, json.dumps(data) if name == "data" else old.read(name))
+    return out.getvalue()
+
+
 def load_model(path: str | Path, device: str = "cpu", *, trust_model: bool = False) -> Any:
     """Load a ``PPO`` or ``MaskablePPO`` model zip (which one is read from the file).
 
@@ -504,13 +528,16 @@ def load_model(path: str | Path, device: str = "cpu", *, trust_model: bool = Fal
     """
     archive = read_archive(path)
     _check_buffer_size(archive)
-    custom = None if trust_requested(trust_model) else safe_objects(archive)
+    raw, custom = archive.raw, None
+    if not trust_requested(trust_model):
+        custom = safe_objects(archive)
+        raw = _with_data(archive.raw, {key: value for key, value in archive.data.items() if key in KNOWN_FIELDS})
     algorithm: Any
     if archive.maskable:
         from sb3_contrib import MaskablePPO as algorithm
     else:
         from stable_baselines3 import PPO as algorithm
     try:
-        return algorithm.load(io.BytesIO(archive.raw), device=device, custom_objects=custom)
+        return algorithm.load(io.BytesIO(raw), device=device, custom_objects=custom)
     except Exception as error:  # whatever SB3 raises for fields that do not fit together
         raise archive.fail(f"does not load as a {algorithm.__name__} model: {_first_line(error, 2)}") from None
