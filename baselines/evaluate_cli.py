@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 from collections.abc import Iterable
@@ -11,6 +12,15 @@ from pathlib import Path
 from typing import Any
 
 from coverage_envs.cli import non_negative_int, output_path, positive_float
+
+#: ``--trust-models`` sets this for the loaders (``train.model_files``) and the worker processes.
+TRUST_ENV = "COVERAGE_ENVS_TRUST_MODELS"
+TRUST_HELP = "unpickle model files the SB3 way (runs code from them): only for models you trust"
+
+
+def _trust_models(args: argparse.Namespace) -> None:
+    if args.trust_models:
+        os.environ[TRUST_ENV] = "1"
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -52,6 +62,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         action="store_true",
         help="continue the run in --out: keep its episodes.csv and play only the episodes not in it",
     )
+    evaluate.add_argument("--trust-models", action="store_true", help=TRUST_HELP)
     evaluate.set_defaults(func=run_evaluate)
 
     replay = subparsers.add_parser("replay", help="animate one episode of a policy as a GIF")
@@ -67,6 +78,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     )
     replay.add_argument("--fps", type=positive_float, default=20.0, help="frames per second (default: %(default)s)")
     replay.add_argument("--out", required=True, type=output_path, help="output .gif path")
+    replay.add_argument("--trust-models", action="store_true", help=TRUST_HELP)
     replay.set_defaults(func=run_replay)
 
 
@@ -196,6 +208,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from baselines.suites import get_suite
     from coverage_envs.cli import writable_dir
 
+    _trust_models(args)
     policies = _split(args.policies)
     families: dict[str, str] = {}
     if args.suite is not None:
@@ -316,6 +329,7 @@ def run_replay(args: argparse.Namespace) -> int:
     from coverage_envs.cli import writable_file
     from coverage_envs.grid_coverage_v0 import parallel_env
 
+    _trust_models(args)
     if args.max_frames < 2:
         raise ValueError("--max-frames must be at least 2")
     if not (isinstance(args.fps, (int, float)) and math.isfinite(args.fps) and args.fps > 0):
