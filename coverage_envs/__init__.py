@@ -31,11 +31,16 @@ def _register() -> None:
     """Register the environments with Gymnasium and PettingZoo (once per process)."""
     if GYM_ENV_ID not in gymnasium.registry:
         gymnasium.register(id=GYM_ENV_ID, entry_point="coverage_envs.gym_env:GridCoverageGymEnv")
+    # PettingZoo has a registry from 1.27 on; older releases (which AgileRL pins) run the env
+    # as well, they just have no ``pettingzoo.make`` to register with.
+    register = getattr(pettingzoo, "register", None)
+    if register is None:
+        return
     normalised = PETTINGZOO_ENV_ID.replace("_v0", "-v0")
     if normalised not in pettingzoo.parallel_registry:
-        pettingzoo.register("parallel", PETTINGZOO_ENV_ID, entry_point="coverage_envs.grid_coverage_v0:parallel_env")
+        register("parallel", PETTINGZOO_ENV_ID, entry_point="coverage_envs.grid_coverage_v0:parallel_env")
     if normalised not in pettingzoo.aec_registry:
-        pettingzoo.register("aec", PETTINGZOO_ENV_ID, entry_point="coverage_envs.grid_coverage_v0:env")
+        register("aec", PETTINGZOO_ENV_ID, entry_point="coverage_envs.grid_coverage_v0:env")
 
 
 _register()

@@ -192,6 +192,17 @@ class EpisodeSource:
         self.config = config
         self.fixed_map: GridMap | None = load_map(config.map) if config.map is not None else None
         self.generator: MapGenerator | None = config.map_generator()
+        #: The maps' ``(rows, cols)``, once known (a fixed map, or a spec generator's first map).
+        self.shape: tuple[int, int] | None = None
+        if self.fixed_map is not None:
+            self.shape = self.fixed_map.shape
+            config.check_fits(self.shape, self.fixed_map.n_free)
+        elif config.generator is None or isinstance(config.generator, str):
+            # A spec generator is a pure function of its RNG: probing it costs one map and lets a
+            # bad n_robots / view_radius fail here, before any per-robot space is built. (A user
+            # callable is not probed here: it may keep state; its maps are checked at reset.)
+            self.shape = self.probe_shape()
+            config.check_fits(self.shape, self.shape[0] * self.shape[1])
 
     def draw(self, rng: np.random.Generator) -> tuple[GridMap, list[Cell]]:
         """A map (fixed or generated from ``rng``) and validated starts (drawn from ``rng``)."""
@@ -207,10 +218,10 @@ class EpisodeSource:
 
     def probe_shape(self) -> tuple[int, int]:
         """The ``(rows, cols)`` of this source's maps (a generator is run once with seed 0)."""
-        if self.fixed_map is not None:
-            return self.fixed_map.shape
-        assert self.generator is not None
-        return self.generator(np.random.default_rng(0)).shape
+        if self.shape is None:
+            assert self.generator is not None
+            self.shape = self.generator(np.random.default_rng(0)).shape
+        return self.shape
 
 
 class _MapLayout:
@@ -305,9 +316,6 @@ class CoverageCore:
         self._time_table = (config.t_s + quarters * (config.t_t - config.t_s)).ravel()
         self._deltas = np.zeros(5, dtype=np.intp)  # action -> flat move offset (set by reset)
         self._five = np.arange(0, 25, 5, dtype=np.intp)  # action -> 5 * heading after a move
-        w = self.window
-        #: (w * w, w, w) float32 one-hot planes of the ``global_self`` channel, by block.
-        self._self_planes = np.eye(w * w, dtype=np.float32).reshape(w * w, w, w)
         self._scalar = self.n_robots <= SCALAR_MAX_ROBOTS
         self._time_list: list[float] = self._time_table.tolist()
 
@@ -320,6 +328,7 @@ class CoverageCore:
         r, w = self.radius, self.window
         layout = self._layout
         if layout is None or layout.grid_map is not grid_map:
+            self.config.check_fits(grid_map.shape, grid_map.n_free)
             layout = self._layout = _MapLayout(grid_map, r, w)
         cols = layout.padded_cols
         self._wall = layout.wall
@@ -628,7 +637,8 @@ class CoverageCore:
                 out[:, _N_LOCAL + 6] = self._robot_plane
             else:
                 out[:, _N_LOCAL + 6] = (np.bincount(own, minlength=w * w) * self._inv_area).reshape(w, w)
-            out[:, _N_LOCAL + 7] = self._self_planes[own]
+            out[:, _N_LOCAL + 7] = 0.0
+            out[self._ids, _N_LOCAL + 7, own // w, own % w] = 1.0  # one-hot own block
         return out
 
     def action_masks(self) -> np.ndarray:
@@ -726,10 +736,10 @@ class CoreEnvMixin:
     _state_shape: tuple[int, int] | None = None
 
     def _setup_core(self, config: EnvConfig) -> None:
+        self._source = EpisodeSource(config)  # checks n_robots and view_radius against the map first
         self.core = CoverageCore(config)
-        self._source = EpisodeSource(config)
         self.render_mode = config.render_mode
-        self._state_shape = self._source.fixed_map.shape if self._source.fixed_map is not None else None
+        self._state_shape = self._source.shape
 
     def _reset_core(self, rng: np.random.Generator) -> None:
         grid_map, starts = self._source.draw(rng)

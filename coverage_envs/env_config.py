@@ -7,6 +7,7 @@ fields, so a bad value fails when the environment is built, with a message namin
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -17,6 +18,7 @@ import numpy as np
 
 from coverage_envs.grid_map import GridMap, as_cell
 from coverage_envs.map_generators import generator_from_spec
+from coverage_envs.metrics import MAX_STEP_TIME, check_number
 from coverage_envs.starts import START_MODES
 
 MapGenerator = Callable[[np.random.Generator], GridMap]
@@ -39,14 +41,12 @@ MAX_CYCLES_FACTOR = 4.0
 #: multiplied by the :class:`EnvConfig` field of the same name (HighwayEnv style).
 REWARD_COMPONENTS: tuple[str, ...] = ("coverage_reward", "time_reward", "collision_reward", "completion_reward")
 
+#: Largest magnitude of a reward weight (larger ones overflow an episode's reward sums).
+MAX_REWARD_WEIGHT = 1e6
 
-def _check_finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return number
+#: ``view_radius`` is accepted up to ``max(rows, cols)`` of the map (a window that wide sees the
+#: whole map from any cell), and always up to this value (the default), on any map.
+VIEW_RADIUS_FLOOR = 5
 
 
 def _check_int(name: str, value: object, minimum: int) -> int:
@@ -82,11 +82,13 @@ class EnvConfig:
             ``2 * reachable_cells`` moves), so a complete plan always fits, even when robots
             boxed in by others leave one robot to cover nearly everything.
         render_mode: ``None``, ``"human"`` (pygame window), ``"rgb_array"`` or ``"ansi"``.
-        t_s: Time of a straight move, of a robot's first move and of a wait or blocked move.
+        t_s: Time of a straight move, of a robot's first move and of a wait or blocked move;
+            positive, at most ``MAX_STEP_TIME`` (1e6).
         t_t: Time of a 90-degree turn and a move; a reversal costs ``t_s + 2 (t_t - t_s)``.
-            Must be at least ``t_s``.
+            Must be at least ``t_s`` (and at most 1e6).
         view_radius: Radius ``r`` of the egocentric window; observations are
-            ``(2r + 1) x (2r + 1)`` per channel.
+            ``(2r + 1) x (2r + 1)`` per channel. At least 1, at most ``max(rows, cols)`` of the
+            map (that window sees the whole map from any cell), or 5 on smaller maps.
         global_context: Add four channels with the whole map pooled to the window size
             (uncovered cells, obstacles, robots, own position), so a policy can find
             uncovered cells beyond the window.
@@ -100,6 +102,8 @@ class EnvConfig:
         completion_reward: Weight of ``completion_reward``: 1 for every robot at the step when
             every reachable free cell is covered.
         render_tile_size: Pixels per cell side in ``rgb_array`` and ``human`` rendering.
+
+    Each reward weight is a finite number in ``[-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]`` (1e6).
     """
 
     map: str | os.PathLike[str] | GridMap | None = None
@@ -157,8 +161,8 @@ class EnvConfig:
             set_(self, "max_cycles", _check_int("max_cycles", self.max_cycles, 1))
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(f"unknown render_mode {self.render_mode!r}; use one of {RENDER_MODES} or None")
-        t_s = _check_finite("t_s", self.t_s)
-        t_t = _check_finite("t_t", self.t_t)
+        t_s = check_number("t_s", self.t_s, -math.inf, MAX_STEP_TIME)
+        t_t = check_number("t_t", self.t_t, -math.inf, MAX_STEP_TIME)
         if t_s <= 0:
             raise ValueError(f"t_s must be positive, got {t_s}")
         if t_t < t_s:
@@ -172,7 +176,7 @@ class EnvConfig:
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
             set_(self, name, bool(getattr(self, name)))
         for name in REWARD_COMPONENTS:
-            set_(self, name, _check_finite(name, getattr(self, name)))
+            set_(self, name, check_number(name, getattr(self, name), -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT))
 
     # -- derived values --------------------------------------------------------------------
     @property
@@ -191,6 +195,23 @@ class EnvConfig:
         """``(len(REWARD_COMPONENTS),)`` float64 weights in component order."""
         return np.array([getattr(self, name) for name in REWARD_COMPONENTS], dtype=np.float64)
 
+    def check_fits(self, shape: tuple[int, int], free_cells: int) -> None:
+        """``ValueError`` naming the keyword when ``n_robots`` or ``view_radius`` cannot serve a
+        map of ``shape`` with (at most) ``free_cells`` free cells; cheap, run before any
+        per-robot or per-window array is built."""
+        rows, cols = shape
+        if self.num_robots > free_cells:
+            raise ValueError(
+                f"n_robots={self.num_robots} but the {rows} x {cols} map has at most {free_cells} free cells "
+                "(one robot per cell)"
+            )
+        limit = max(rows, cols, VIEW_RADIUS_FLOOR)
+        if self.view_radius > limit:
+            raise ValueError(
+                f"view_radius={self.view_radius} is more than a {rows} x {cols} map needs: at most {limit} "
+                "(a window of radius max(rows, cols) already sees the whole map from any cell)"
+            )
+
     def map_generator(self) -> MapGenerator | None:
         """The generator as a callable (``None`` for a fixed map)."""
         if self.map is not None:
@@ -206,10 +227,28 @@ class EnvConfig:
         return max(1, balanced, 2 * reachable_cells)
 
     @classmethod
-    def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
-        """Build a config from env keyword arguments, naming any unknown one."""
+    def from_kwargs(cls, owner: str = "EnvConfig", extra: Sequence[str] = (), /, **kwargs: Any) -> EnvConfig:
+        """Build a config from env keyword arguments.
+
+        An unknown keyword raises ``TypeError`` in Python's own wording,
+        ``<owner>.__init__() got an unexpected keyword argument 'frameskip'`` (clients such as
+        TorchRL's ``GymEnv`` retry without the keyword on exactly that text), followed by a close
+        match and the known keywords (the fields, plus ``extra``: the owner's own parameters).
+        """
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(kwargs) - known)
+        unknown = [name for name in kwargs if name not in known]
         if unknown:
-            raise TypeError(f"unknown keyword argument(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+            raise TypeError(unknown_keyword_message(f"{owner}.__init__", unknown, sorted(known | set(extra))))
         return cls(**kwargs)
+
+
+def unknown_keyword_message(function: str, unknown: Sequence[str], known: Sequence[str]) -> str:
+    """``"f() got an unexpected keyword argument 'x'"`` (Python's text) + a hint + the known names."""
+    first, *others = unknown
+    message = f"{function}() got an unexpected keyword argument {first!r}"
+    if others:
+        message += f" (and {', '.join(map(repr, others))})"
+    close = difflib.get_close_matches(first, known, n=1)
+    if close:
+        message += f"; did you mean {close[0]!r}?"
+    return f"{message}; known keywords: {', '.join(known)}"

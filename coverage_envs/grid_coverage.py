@@ -114,7 +114,7 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
 
     def __init__(self, config: EnvConfig | None = None, **kwargs: Any) -> None:
         if config is None:
-            config = EnvConfig.from_kwargs(**kwargs)
+            config = EnvConfig.from_kwargs(type(self).__name__, ("config",), **kwargs)
         elif kwargs:
             config = dataclasses.replace(config, **kwargs)
         self._setup_core(config)

@@ -65,7 +65,7 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[np.ndarray, Any]):
             starts = kwargs.get("starts", "spread")
             if kwargs.get("n_robots") is None and isinstance(starts, str):
                 kwargs["n_robots"] = 1
-            config = EnvConfig.from_kwargs(**kwargs)
+            config = EnvConfig.from_kwargs(type(self).__name__, ("config", "flatten_obs"), **kwargs)
         elif kwargs:
             config = dataclasses.replace(config, **kwargs)
         config = dataclasses.replace(config, team_reward=True)

@@ -92,13 +92,31 @@ def path_timing(
     return PathTiming(time=float(time), moves=int(moved.size), turns=turns, waits=int(len(codes) - moved.size))
 
 
+#: Largest ``t_s`` / ``t_t`` accepted: times beyond it overflow the sums of an episode's times
+#: (``t_t=1e308`` made a ``-inf`` reward and an ``inf`` makespan); the paper's are 1 and 1.5.
+MAX_STEP_TIME = 1e6
+
+
+def check_number(name: str, value: object, low: float, high: float) -> float:
+    """``value`` as a float, or ``ValueError`` naming ``name`` unless it is a finite number in
+    ``[low, high]`` (a bool is no number)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if number > high:
+        raise ValueError(f"{name} must be at most {high:g}, got {value!r}")
+    if number < low:
+        raise ValueError(f"{name} must be at least {low:g}, got {value!r}")
+    return number
+
+
 def check_times(t_s: float, t_t: float) -> None:
-    """``ValueError`` unless ``t_s`` and ``t_t`` are finite numbers with ``0 < t_s <= t_t`` (as in ``plan``)."""
+    """``ValueError`` unless ``t_s`` and ``t_t`` are finite numbers with
+    ``0 < t_s <= t_t <= MAX_STEP_TIME`` (as in ``plan``)."""
     for name, value in (("t_s", t_s), ("t_t", t_t)):
-        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-            raise ValueError(f"{name} must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ValueError(f"{name} must be finite, got {value!r}")
+        check_number(name, value, -math.inf, MAX_STEP_TIME)
     if not 0 < t_s <= t_t:
         raise ValueError(f"need 0 < t_s <= t_t, got t_s={t_s}, t_t={t_t}")
 
@@ -185,4 +203,3 @@ def makespan_lower_bound(reachable_cells: int, n_robots: int, t_s: float = T_STR
     if n_robots < 1:
         raise ValueError(f"n_robots must be positive, got {n_robots}")
     return float(max(0, math.ceil(reachable_cells / n_robots) - 1)) * t_s
-

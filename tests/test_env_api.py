@@ -26,7 +26,6 @@ from pettingzoo.test import (
     seed_test,
     state_test,
 )
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import coverage_envs
 from coverage_envs import grid_coverage_v0
@@ -80,6 +79,7 @@ def test_raw_env_is_aec_without_wrappers() -> None:
     assert raw.agents == ["robot_0", "robot_1", "robot_2"]
 
 
+@pytest.mark.skipif(not hasattr(pettingzoo, "make"), reason="PettingZoo < 1.27 has no registry")
 def test_pettingzoo_registry() -> None:
     env = pettingzoo.make("parallel", coverage_envs.PETTINGZOO_ENV_ID, **KWARGS)
     assert isinstance(env, grid_coverage_v0.GridCoverageEnv)
@@ -136,6 +136,7 @@ def test_gymnasium_check_env_without_warnings(kwargs: dict[str, object]) -> None
 @pytest.mark.parametrize("n_robots", [1, 3])
 def test_sb3_check_env_without_warnings(n_robots: int) -> None:
     """The registered env, with its default (flat) observations, gives SB3 no warning at all."""
+    sb3_check_env = pytest.importorskip("stable_baselines3.common.env_checker").check_env
     env = gym.make("GridCoverage-v0", map=NON_SQUARE, n_robots=n_robots)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -145,6 +146,7 @@ def test_sb3_check_env_without_warnings(n_robots: int) -> None:
 @pytest.mark.parametrize("n_robots", [1, 3])
 def test_sb3_check_env_on_the_image_layout_only_gives_image_advice(n_robots: int) -> None:
     """SB3 advises about any float or small 3-D Box and any 4-D Box; nothing else may warn."""
+    sb3_check_env = pytest.importorskip("stable_baselines3.common.env_checker").check_env
     env = GridCoverageGymEnv(map=NON_SQUARE, n_robots=n_robots, flatten_obs=False)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -266,7 +266,8 @@ def test_bad_config_names_the_field(kwargs: dict[str, object], message: str) -> 
 
 
 def test_unknown_keyword_is_named() -> None:
-    with pytest.raises(TypeError, match=r"unknown keyword argument.*n_robot\b"):
+    pattern = r"__init__\(\) got an unexpected keyword argument 'n_robot'; did you mean 'n_robots'\?"
+    with pytest.raises(TypeError, match=pattern):
         grid_coverage_v0.parallel_env(n_robot=3)
 
 

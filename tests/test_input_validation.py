@@ -273,3 +273,128 @@ def test_compute_metrics_rejects_non_finite_cells() -> None:
 def test_compute_metrics_still_scores_good_paths() -> None:
     metrics = compute_metrics([[(0, 0), (0, 1), (1, 1)]], GridMap(np.zeros((2, 2), dtype=bool)), t_s=1, t_t=1)
     assert metrics["makespan"] == 2 and metrics["coverage_rate"] == 0.75
+
+
+# -- issue 13: inputs that ate the machine, silent overflows, client-friendly errors --------------
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"n_robots": 100_000}, {"map": "paper-a", "n_robots": 100_000}, {"map": "empty-16-16", "n_robots": 257}]
+)
+def test_too_many_robots_fail_before_any_space_is_built(kwargs: dict[str, object]) -> None:
+    import time
+
+    import gymnasium as gym
+
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"n_robots=\d+ but the \d+ x \d+ map has at most \d+ free cells"):
+        grid_coverage_v0.parallel_env(**kwargs)
+    with pytest.raises(ValueError, match=r"n_robots=\d+ but"):
+        gym.make("GridCoverage-v0", **kwargs)
+    assert time.perf_counter() - start < 2.0  # was 8 s and 1.5 GB for 100,000 robots
+
+
+def test_as_many_robots_as_free_cells_still_work() -> None:
+    env = grid_coverage_v0.parallel_env(map="empty-16-16", n_robots=256)
+    env.reset(seed=0)
+    assert len(env.agents) == 256
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "limit"),
+    [
+        ({"view_radius": 1000}, 16),
+        ({"map": "paper-a", "view_radius": 65}, 64),
+        ({"map": GridMap(np.zeros((1, 3), dtype=bool)), "view_radius": 6}, 5),  # tiny: the floor 5 applies
+    ],
+)
+def test_view_radius_is_bounded_by_the_map(kwargs: dict[str, object], limit: int) -> None:
+    with pytest.raises(ValueError, match=rf"view_radius={kwargs['view_radius']} is more than .* at most {limit}\b"):
+        grid_coverage_v0.parallel_env(**kwargs)
+
+
+def test_a_callable_generator_is_checked_at_reset() -> None:
+    env = grid_coverage_v0.parallel_env(generator=lambda rng: GridMap(np.zeros((4, 4), dtype=bool)), view_radius=9)
+    with pytest.raises(ValueError, match="view_radius=9 is more than a 4 x 4 map needs: at most 5"):
+        env.reset(seed=0)
+
+
+def test_the_largest_view_radius_builds_nothing_quadratic() -> None:
+    import tracemalloc
+
+    env = grid_coverage_v0.parallel_env(map="paper-a", n_robots=2, view_radius=64)  # window 129
+    tracemalloc.start()
+    obs, _ = env.reset(seed=0)
+    env.step({"robot_0": 1, "robot_1": 3})
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    window = 129
+    assert obs["robot_0"].shape == (11, window, window)
+    # Before: np.eye(window ** 2) alone was 1.1 GB here; now a few observation-sized arrays.
+    assert peak < 40 * (11 * window * window * 4)
+    assert obs["robot_0"][10].sum() == 1.0  # global_self still one-hot
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"t_t": 1e308}, "t_t must be at most 1e+06, got 1e+308"),
+        ({"t_s": 2e6, "t_t": 3e6}, "t_s must be at most 1e+06"),
+        ({"time_reward": -1e300}, "time_reward must be at least -1e+06"),
+        ({"completion_reward": 1e7}, "completion_reward must be at most 1e+06"),
+        ({"coverage_reward": float("nan")}, "coverage_reward must be finite"),
+    ],
+)
+def test_times_and_weights_are_bounded(kwargs: dict[str, object], message: str) -> None:
+    with pytest.raises(ValueError, match=re.escape(message)):
+        grid_coverage_v0.parallel_env(**kwargs)
+
+
+def test_the_planner_bounds_times_the_same_way() -> None:
+    from planners import plan
+
+    with pytest.raises(ValueError, match=re.escape("t_t must be at most 1e+06, got 1e+308")):
+        plan(load_map("paper-d"), [(0, 0)], t_t=1e308)
+
+
+def test_largest_times_give_finite_rewards_and_makespan() -> None:
+    env = grid_coverage_v0.parallel_env(map="empty-16-16", n_robots=2, t_s=1e6, t_t=1e6, max_cycles=50)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    infos: dict[str, dict[str, object]] = {}
+    while env.agents:
+        _, rewards, _, _, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
+        assert all(math.isfinite(r) for r in rewards.values())
+    metrics = infos["robot_0"]["metrics"]
+    assert isinstance(metrics, dict) and math.isfinite(metrics["makespan"])
+
+
+@pytest.mark.parametrize("make", ["gym", "parallel", "aec"])
+def test_unknown_keyword_has_pythons_wording(make: str) -> None:
+    import gymnasium as gym
+
+    def build() -> object:
+        if make == "gym":
+            return gym.make("GridCoverage-v0", frameskip=1)
+        return getattr(grid_coverage_v0, "env" if make == "aec" else "parallel_env")(frameskip=1)
+
+    with pytest.raises(TypeError) as error:
+        build()
+    text = str(error.value)
+    assert "__init__() got an unexpected keyword argument 'frameskip'" in text  # what TorchRL's GymEnv retries on
+    assert "known keywords: " in text and "n_robots" in text and "view_radius" in text
+    if make == "gym":
+        assert "flatten_obs" in text
+
+
+def test_package_imports_without_a_pettingzoo_registry(monkeypatch: pytest.MonkeyPatch) -> None:
+    """PettingZoo < 1.27 has no ``register``: the import still works (and registers with Gymnasium)."""
+    import importlib
+
+    import pettingzoo
+
+    import coverage_envs
+
+    monkeypatch.delattr(pettingzoo, "register", raising=False)
+    reloaded = importlib.reload(coverage_envs)
+    assert reloaded.GYM_ENV_ID == "GridCoverage-v0"
