@@ -53,6 +53,7 @@ from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig, MapGenerator
 from coverage_envs.grid_map import Cell, GridMap
 from coverage_envs.map_io import load_map
 from coverage_envs.metrics import compute_metrics
+from coverage_envs.observation_features import ExtraChannels, extra_channel_names, window_view
 from coverage_envs.rendering import Renderer
 from coverage_envs.starts import resolve_starts
 
@@ -76,8 +77,21 @@ _HEADING_ONE_HOT = np.vstack([np.zeros((1, 4)), np.eye(4)]).astype(np.float32)  
 
 
 def observation_channels(config: EnvConfig) -> tuple[str, ...]:
-    """Names of the observation channels for ``config``, in order."""
-    return LOCAL_CHANNELS + HEADING_CHANNELS + (GLOBAL_CHANNELS if config.global_context else ())
+    """Names of the observation channels for ``config``, in order (the optional ones of
+    :mod:`coverage_envs.observation_features` last)."""
+    base = LOCAL_CHANNELS + HEADING_CHANNELS + (GLOBAL_CHANNELS if config.global_context else ())
+    return base + extra_channel_names(config)
+
+
+def _one_hot_planes(window: int) -> np.ndarray:
+    """``(w * w, w, w)`` float32 read-only view: plane ``b`` is 1 on flat cell ``b`` only (the
+    ``global_self`` channel by block), made from one line of ``2 w^2 - 1`` floats, not ``w^4``:
+    plane ``b`` is the ``w^2`` floats of the line starting ``b`` before its single 1."""
+    area = window * window
+    line = np.zeros(2 * area - 1, dtype=np.float32)
+    line[area - 1] = 1.0
+    item = line.itemsize
+    return as_strided(line[area - 1 :], (area, window, window), (-item, window * item, item), writeable=False)
 
 
 class StepResult:
@@ -295,6 +309,8 @@ class CoverageCore:
         self.window = config.window
         self.channels = observation_channels(config)
         self.n_channels = len(self.channels)
+        self._extras = ExtraChannels(config) if extra_channel_names(config) else None
+        self._n_base = self.n_channels - (len(self._extras.names) if self._extras is not None else 0)
         self.max_cycles = config.max_cycles or 1
         self.steps = 0
         self.n_reachable = 0
@@ -316,6 +332,7 @@ class CoverageCore:
         self._time_table = (config.t_s + quarters * (config.t_t - config.t_s)).ravel()
         self._deltas = np.zeros(5, dtype=np.intp)  # action -> flat move offset (set by reset)
         self._five = np.arange(0, 25, 5, dtype=np.intp)  # action -> 5 * heading after a move
+        self._self_planes = _one_hot_planes(self.window)
         self._scalar = self.n_robots <= SCALAR_MAX_ROBOTS
         self._time_list: list[float] = self._time_table.tolist()
 
@@ -345,11 +362,7 @@ class CoverageCore:
         self._robots = layers[2]
         # (Hp * Wp - span, 3, w, w) read-only strided view: entry p is the 3-layer window whose
         # top-left corner is padded flat index p, so a robot's window is entry pos - corner.
-        span = (w - 1) * cols + (w - 1)
-        item = layers.itemsize
-        self._windows = as_strided(
-            layers, (layers.shape[1] - span, 3, w, w), (item, layers.strides[0], cols * item, item), writeable=False
-        )
+        self._windows = window_view(layers, cols, w)
         self._corner = r * cols + r
         self._open = ~layout.wall  # (Hp * Wp,) bool: no obstacle and no robot
         self._open[self._pos] = False
@@ -391,6 +404,8 @@ class CoverageCore:
         self.started = True
         self.grid_map = grid_map
         self.starts: list[Cell] = cells
+        if self._extras is not None:
+            self._extras.reset(self)
 
     # -- step pipeline ---------------------------------------------------------------------
     def step(self, actions: np.ndarray) -> StepResult:
@@ -637,9 +652,17 @@ class CoverageCore:
                 out[:, _N_LOCAL + 6] = self._robot_plane
             else:
                 out[:, _N_LOCAL + 6] = (np.bincount(own, minlength=w * w) * self._inv_area).reshape(w, w)
-            out[:, _N_LOCAL + 7] = 0.0
-            out[self._ids, _N_LOCAL + 7, own // w, own % w] = 1.0  # one-hot own block
+            out[:, _N_LOCAL + 7] = self._self_planes[own]
+        if self._extras is not None:
+            self._extras.fill(self, out[:, self._n_base :])
         return out
+
+    def last_blocked(self) -> np.ndarray:
+        """``(n_robots,)`` bool: the robot's last action was a move that was blocked."""
+        steps = self.steps
+        if not steps:
+            return np.zeros(self.n_robots, dtype=bool)
+        return (self._actions[steps - 1] != 0) & (self._history[steps] == self._history[steps - 1])
 
     def action_masks(self) -> np.ndarray:
         """A new ``(n_robots, 5)`` int8 array: 1 for stay and for moves not into an obstacle or wall."""

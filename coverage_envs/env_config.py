@@ -23,6 +23,31 @@ from coverage_envs.starts import START_MODES
 
 MapGenerator = Callable[[np.random.Generator], GridMap]
 RenderMode = Literal["human", "rgb_array", "ansi"]
+ObsLayout = Literal["channels_first", "channels_last", "flat"]
+
+#: Values of ``obs_layout``.
+OBS_LAYOUTS: tuple[str, ...] = ("channels_first", "channels_last", "flat")
+
+#: The on/off keywords of the extra observation channels and formats (all off by default).
+BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = ("work_distance", "teammates", "last_blocked", "action_mask_in_obs")
+
+#: Every keyword that shapes what a policy sees: a model trained with some values needs the same
+#: ones back (:meth:`EnvConfig.observation_kwargs`).
+OBSERVATION_KEYWORDS: tuple[str, ...] = (
+    "view_radius",
+    "global_context",
+    "work_distance",
+    "pooled_scales",
+    "teammates",
+    "last_blocked",
+    "obs_layout",
+    "action_mask_in_obs",
+)
+
+#: At most this many ``pooled_scales``, each at most ``max(rows, cols)`` of the map, or this
+#: value on smaller maps.
+MAX_POOLED_SCALES = 4
+POOLED_SCALE_FLOOR = 9
 
 #: Render modes of every environment in this package.
 RENDER_MODES: tuple[str, ...] = ("human", "rgb_array", "ansi")
@@ -55,6 +80,18 @@ def _check_int(name: str, value: object, minimum: int) -> int:
     if int(value) < minimum:
         raise ValueError(f"{name} must be at least {minimum}, got {value}")
     return int(value)
+
+
+def _check_scales(value: object) -> tuple[int, ...]:
+    """``pooled_scales`` as a tuple of distinct odd ints >= 3 (a list, e.g. from JSON, is fine)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)):
+        raise ValueError(f"pooled_scales must be a tuple of odd block sizes such as (3, 9), got {value!r}")
+    scales = tuple(_check_int("pooled_scales", s, 3) for s in value)
+    if any(s % 2 == 0 for s in scales):
+        raise ValueError(f"pooled_scales must be odd (a block centred on the robot), got {scales}")
+    if len(set(scales)) != len(scales) or len(scales) > MAX_POOLED_SCALES:
+        raise ValueError(f"pooled_scales must be at most {MAX_POOLED_SCALES} distinct sizes, got {scales}")
+    return scales
 
 
 @dataclass(frozen=True)
@@ -102,6 +139,29 @@ class EnvConfig:
         completion_reward: Weight of ``completion_reward``: 1 for every robot at the step when
             every reachable free cell is covered.
         render_tile_size: Pixels per cell side in ``rgb_array`` and ``human`` rendering.
+        work_distance: Add the ``work_distance`` channel: per window cell, the BFS distance
+            (4-connected, over free cells, through the whole map) to the nearest reachable
+            uncovered cell, as ``min(d, rows + cols) / (rows + cols)``; 1 on obstacles, outside
+            the map and where no uncovered cell can be reached.
+        pooled_scales: Odd block sizes ``s >= 3`` (at most 4, distinct, each at most
+            ``max(rows, cols)`` of the map, or 9): per scale three channels ``pooled{s}_obstacle``,
+            ``pooled{s}_uncovered``, ``pooled{s}_robots``, the window's ``w x w`` pixels each
+            an ``s x s`` block centred on the robot's cell plus ``s`` times the pixel's offset
+            (so the view spans ``s w`` cells), holding the block's share of obstacle/outside
+            cells, of reachable uncovered cells and of other robots.
+        teammates: Add five channels: ``teammates`` (share of the other robots on each window
+            cell; a robot outside the window is drawn on the window's edge, each coordinate
+            clipped to the window) and ``teammate_heading_up/left/down/right`` (the same, per
+            heading of those robots).
+        last_blocked: Add the constant plane ``last_move_blocked``: 1 when this robot's last
+            action was a move that was blocked.
+        obs_layout: Layout of each agent's observation in the parallel env (and of each
+            robot's view in the Gym env): ``"channels_first"`` ``(C, w, w)`` (the default),
+            ``"channels_last"`` ``(w, w, C)`` (RLlib's convolution layout) or ``"flat"``
+            ``(C * w * w,)``.
+        action_mask_in_obs: Give each observation as a Dict
+            ``{"observations": ..., "action_mask": (5,) int8}`` (what RLlib's masking
+            modules read; the mask also stays in the infos).
 
     Each reward weight is a finite number in ``[-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]`` (1e6).
     """
@@ -122,6 +182,12 @@ class EnvConfig:
     collision_reward: float = -0.5
     completion_reward: float = 10.0
     render_tile_size: int = field(default=16)
+    work_distance: bool = False
+    pooled_scales: tuple[int, ...] = ()
+    teammates: bool = False
+    last_blocked: bool = False
+    obs_layout: ObsLayout = "channels_first"
+    action_mask_in_obs: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -171,7 +237,10 @@ class EnvConfig:
         set_(self, "t_t", t_t)
         set_(self, "view_radius", _check_int("view_radius", self.view_radius, 1))
         set_(self, "render_tile_size", _check_int("render_tile_size", self.render_tile_size, 4))
-        for name in ("global_context", "team_reward"):
+        set_(self, "pooled_scales", _check_scales(self.pooled_scales))
+        if self.obs_layout not in OBS_LAYOUTS:
+            raise ValueError(f"unknown obs_layout {self.obs_layout!r}; use one of {OBS_LAYOUTS}")
+        for name in ("global_context", "team_reward", *BOOL_OBSERVATION_KEYWORDS):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
             set_(self, name, bool(getattr(self, name)))
@@ -211,6 +280,21 @@ class EnvConfig:
                 f"view_radius={self.view_radius} is more than a {rows} x {cols} map needs: at most {limit} "
                 "(a window of radius max(rows, cols) already sees the whole map from any cell)"
             )
+        scale_limit = max(rows, cols, POOLED_SCALE_FLOOR)
+        if self.pooled_scales and max(self.pooled_scales) > scale_limit:
+            raise ValueError(
+                f"pooled_scales={self.pooled_scales}: a block of {max(self.pooled_scales)} is larger than "
+                f"a {rows} x {cols} map needs; use sizes up to {scale_limit}"
+            )
+
+    def observation_kwargs(self) -> dict[str, Any]:
+        """The keywords that shape the observations (``OBSERVATION_KEYWORDS``), as plain JSON
+        values: store them with a trained model and pass them back
+        (``parallel_env(**kwargs)``, ``EnvConfig(**kwargs)``) to see what it was trained on."""
+        return {
+            name: list(value) if isinstance(value := getattr(self, name), tuple) else value
+            for name in OBSERVATION_KEYWORDS
+        }
 
     def map_generator(self) -> MapGenerator | None:
         """The generator as a callable (``None`` for a fixed map)."""

@@ -1,0 +1,236 @@
+"""The optional observation channels a policy can learn from (``EnvConfig`` keywords, all off by default).
+
+:class:`ExtraChannels` reads a :class:`~coverage_envs.coverage_core.CoverageCore`'s state (a
+friend of the engine: its padded flat layers, positions, headings and history) and fills the
+channels after the core's own ones, in this order:
+
+* ``work_distance`` (``work_distance=True``): BFS distance from each window cell to the nearest
+  reachable uncovered cell over the whole map, ``min(d, rows + cols) / (rows + cols)``; 1 on
+  obstacles, outside the map and where no uncovered cell is reachable. A frontier BFS over the
+  padded flat grid, rerun only when the coverage changed since the last observation.
+* per scale ``s`` of ``pooled_scales``: ``pooled{s}_obstacle``, ``pooled{s}_uncovered``,
+  ``pooled{s}_robots``: pixel ``(i, j)`` is the ``s x s`` block centred on
+  ``(row + s (i - r), col + s (j - r))``, holding its share of obstacle/outside cells, of
+  reachable uncovered cells and of other robots. Box counts live on a grid padded by
+  ``r s + s // 2`` and are updated cell by cell as coverage and robots change; a window is one
+  gather from a view with stride ``s``.
+* ``teammates`` + ``teammate_heading_up/left/down/right`` (``teammates=True``): share of the
+  other robots on each window cell (each coordinate of the offset clipped to the window, so a
+  far robot sits on the edge towards it), and the same split by their heading.
+* ``last_move_blocked`` (``last_blocked=True``): 1 everywhere when the robot's last action was
+  a move that was blocked.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.lib.stride_tricks import as_strided
+
+from coverage_envs.env_config import EnvConfig
+
+if TYPE_CHECKING:
+    from coverage_envs.coverage_core import CoverageCore
+
+TEAMMATE_CHANNELS: tuple[str, ...] = (
+    "teammates",
+    "teammate_heading_up",
+    "teammate_heading_left",
+    "teammate_heading_down",
+    "teammate_heading_right",
+)
+
+
+def pooled_channels(scale: int) -> tuple[str, str, str]:
+    """The three channel names of one pooled scale."""
+    return (f"pooled{scale}_obstacle", f"pooled{scale}_uncovered", f"pooled{scale}_robots")
+
+
+def extra_channel_names(config: EnvConfig) -> tuple[str, ...]:
+    """Names of the optional channels ``config`` asks for, in order."""
+    names: list[str] = []
+    if config.work_distance:
+        names.append("work_distance")
+    for scale in config.pooled_scales:
+        names.extend(pooled_channels(scale))
+    if config.teammates:
+        names.extend(TEAMMATE_CHANNELS)
+    if config.last_blocked:
+        names.append("last_move_blocked")
+    return tuple(names)
+
+
+def window_view(layers: np.ndarray, padded_cols: int, window: int, stride: int = 1) -> np.ndarray:
+    """``(size - span, k, w, w)`` read-only strided view of ``(k, size)`` padded flat layers:
+    entry ``p`` is the window whose top-left cell is flat index ``p``, taking every ``stride``-th
+    row and column; a robot's window is one gather (``view[corner_index]``)."""
+    span = (window - 1) * stride * (padded_cols + 1)
+    item = layers.itemsize
+    return as_strided(
+        layers,
+        (layers.shape[1] - span, layers.shape[0], window, window),
+        (item, layers.strides[0], stride * padded_cols * item, stride * item),
+        writeable=False,
+    )
+
+
+def distance_to_sources(open_cells: np.ndarray, sources: np.ndarray, deltas: np.ndarray) -> np.ndarray:
+    """``(size,)`` int32 BFS steps from each cell of a padded flat grid to the nearest source
+    (-1 where none is reachable or the cell is closed). ``open_cells`` must be False on the
+    border so that ``cell + delta`` stays inside; ``deltas`` are the four flat neighbour offsets."""
+    dist = np.where(open_cells, -1, -2).astype(np.int32)
+    claim = np.zeros(open_cells.size, dtype=np.intp)
+    dist[sources] = 0
+    front = sources
+    level = 0
+    while front.size:
+        level += 1
+        near = (front[:, None] + deltas).ravel()
+        near = near[dist[near] == -1]
+        if not near.size:
+            break
+        order = np.arange(near.size)
+        claim[near] = order  # keep one copy of each cell: the last write wins
+        near = near[claim[near] == order]
+        dist[near] = level
+        front = near
+    dist[dist == -2] = -1
+    return dist
+
+
+def box_counts(mask: np.ndarray, half: int) -> np.ndarray:
+    """``(rows, cols)`` float32 count of ``mask`` cells in the ``(2 half + 1)``-square box
+    centred on each cell (cells outside the array count 0); exact, from an integral image."""
+    size = 2 * half + 1
+    padded = np.pad(mask.astype(np.int64), half + 1)
+    integral = padded.cumsum(axis=0).cumsum(axis=1)
+    rows, cols = mask.shape
+    top, left = integral[:rows, :cols], integral[:rows, size : size + cols]
+    bottom, right = integral[size : size + rows, :cols], integral[size : size + rows, size : size + cols]
+    return (right - left - bottom + top).astype(np.float32)
+
+
+class _PooledScale:
+    """Box counts of one scale on a grid padded by ``r s + s // 2`` (outside is obstacle)."""
+
+    def __init__(self, scale: int, radius: int, obstacles: np.ndarray, uncovered: np.ndarray) -> None:
+        self.scale = scale
+        half = scale // 2
+        pad = radius * scale + half
+        self.pad = pad
+        self.cols = obstacles.shape[1] + 2 * pad
+        wall = np.pad(obstacles, pad, constant_values=True)
+        # (3, Hq * Wq) float32 box counts: obstacle/outside, reachable uncovered, robots.
+        layers = np.zeros((3, wall.size), dtype=np.float32)
+        layers[0] = box_counts(wall, half).ravel()
+        layers[1] = box_counts(np.pad(uncovered, pad), half).ravel()
+        self.layers = layers
+        self.windows = window_view(layers, self.cols, 2 * radius + 1, scale)
+        self.corner = radius * scale * (self.cols + 1)
+        offsets = np.arange(-half, half + 1)
+        #: (s * s,) flat offsets of a box around a cell.
+        self.box = (offsets[:, None] * self.cols + offsets[None, :]).ravel()
+        self.inverse_area = np.float32(1.0 / (scale * scale))
+        self.robots = np.empty(0, dtype=np.intp)
+
+    def flat(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        return (rows + self.pad) * self.cols + cols + self.pad
+
+    def add(self, layer: int, cells: np.ndarray, amount: float) -> None:
+        np.add.at(self.layers[layer], (cells[:, None] + self.box).ravel(), amount)
+
+    def move_robots(self, cells: np.ndarray) -> None:
+        moved = cells != self.robots if self.robots.size else np.ones(cells.size, dtype=bool)
+        if self.robots.size and moved.any():
+            self.add(2, self.robots[moved], -1.0)
+        if moved.any():
+            self.add(2, cells[moved], 1.0)
+        self.robots = cells
+
+
+class ExtraChannels:
+    """Fills the optional channels of ``config`` for one core (see the module docstring)."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self.names = extra_channel_names(config)
+        self._covered_at = -1  # the core's n_covered when the coverage-based channels were made
+
+    def reset(self, core: CoverageCore) -> None:
+        """Per-episode state, made from the core right after its ``reset``."""
+        grid_map = core.grid_map
+        rows, cols = grid_map.shape
+        r = core.radius
+        self._padded_cols = cols + 2 * r
+        reachable = grid_map.reachable_mask(core.starts)
+        padded = np.zeros((rows + 2 * r, self._padded_cols), dtype=bool)
+        padded[r : r + rows, r : r + cols] = reachable
+        self._reachable = padded.ravel()
+        self._covered = core._covered.astype(bool)
+        uncovered = reachable & ~core.covered
+        self._scales = [_PooledScale(s, r, grid_map.obstacles, uncovered) for s in self.config.pooled_scales]
+        self._norm = float(rows + cols)
+        self._work = np.ones((1, self._reachable.size), dtype=np.float32)
+        self._work_windows = window_view(self._work, self._padded_cols, core.window)
+        self._deltas = np.array([-self._padded_cols, -1, self._padded_cols, 1], dtype=np.intp)
+        self._me, self._other = np.nonzero(~np.eye(core.n_robots, dtype=bool))  # ordered pairs of robots
+        self._update_work(core)
+
+    def _update_work(self, core: CoverageCore) -> None:
+        if self.config.work_distance:
+            dist = distance_to_sources(~core._wall, np.flatnonzero(self._reachable & ~self._covered), self._deltas)
+            work = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
+            work[dist < 0] = 1.0
+            self._work[0] = work
+        self._covered_at = core.n_covered
+
+    def _update_coverage(self, core: CoverageCore) -> None:
+        """Bring the uncovered counts and the work distances up to the core's coverage."""
+        covered = core._covered.astype(bool)
+        if self._scales:
+            rows, cols = divmod(np.flatnonzero(covered & ~self._covered), self._padded_cols)
+            for scale in self._scales:
+                scale.add(1, scale.flat(rows - core.radius, cols - core.radius), -1.0)
+        self._covered = covered
+        self._update_work(core)
+
+    def fill(self, core: CoverageCore, out: np.ndarray) -> None:
+        """Write the channels into ``out``, ``(n_robots, len(names), w, w)`` float32."""
+        if core.n_covered != self._covered_at:
+            self._update_coverage(core)
+        r = core.radius
+        pos = core._pos
+        rows, cols = divmod(pos, self._padded_cols)
+        rows -= r
+        cols -= r
+        k = 0
+        if self.config.work_distance:
+            out[:, :1] = self._work_windows[pos - core._corner]
+            k = 1
+        for scale in self._scales:
+            cells = scale.flat(rows, cols)
+            scale.move_robots(cells)
+            block = out[:, k : k + 3]
+            block[:] = scale.windows[cells - scale.corner]
+            block[:, 2, r, r] -= 1.0  # the robot itself is no other robot
+            block *= scale.inverse_area
+            k += 3
+        if self.config.teammates:
+            self._teammates(core, rows, cols, out[:, k : k + 5])
+            k += 5
+        if self.config.last_blocked:
+            out[:, k] = core.last_blocked()[:, None, None]
+
+    def _teammates(self, core: CoverageCore, rows: np.ndarray, cols: np.ndarray, out: np.ndarray) -> None:
+        out[:] = 0.0
+        if core.n_robots == 1:
+            return
+        r, me, other = core.radius, self._me, self._other
+        d_row = np.clip(rows[other] - rows[me], -r, r) + r
+        d_col = np.clip(cols[other] - cols[me], -r, r) + r
+        np.add.at(out[:, 0], (me, d_row, d_col), 1.0)
+        heading = core._heading5[other] // 5
+        moved = heading > 0
+        np.add.at(out, (me[moved], heading[moved], d_row[moved], d_col[moved]), 1.0)
+        out *= np.float32(1.0 / (core.n_robots - 1))
