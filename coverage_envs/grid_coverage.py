@@ -90,6 +90,13 @@ from pettingzoo import ParallelEnv
 
 from coverage_envs.coverage_core import STATE_CHANNELS, CoreEnvMixin
 from coverage_envs.env_config import RENDER_MODES, EnvConfig
+from coverage_envs.observation_format import (
+    ACTION_MASK_KEY,
+    OBSERVATIONS_KEY,
+    format_views,
+    view_shape,
+    with_mask_space,
+)
 
 AgentID = str
 
@@ -122,8 +129,13 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         self.possible_agents: list[AgentID] = [f"robot_{i}" for i in range(n)]
         self.agents: list[AgentID] = []
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
-        box = spaces.Box(0.0, 1.0, (self.core.n_channels, config.window, config.window), np.float32)
-        self.observation_spaces = {a: spaces.Box(box.low, box.high, dtype=np.float32) for a in self.possible_agents}
+        self._layout = config.obs_layout
+        self._mask_in_obs = config.action_mask_in_obs
+        view_box = spaces.Box(0.0, 1.0, view_shape(config, self.core.n_channels), np.float32)
+        self.observation_spaces: dict[AgentID, spaces.Space[Any]] = {
+            a: with_mask_space(view_box) if self._mask_in_obs else spaces.Box(0.0, 1.0, view_box.shape, np.float32)
+            for a in self.possible_agents
+        }
         self.action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}
         self._state_space: spaces.Box | None = None
         self._team_reward = config.team_reward
@@ -137,8 +149,9 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
             raise ValueError(f"unknown agent {agent!r}; agents are robot_0 .. robot_{len(self._index) - 1}")
         return index
 
-    def observation_space(self, agent: AgentID) -> spaces.Box:
-        """The (cached) observation space of ``agent``."""
+    def observation_space(self, agent: AgentID) -> spaces.Space[Any]:
+        """The (cached) observation space of ``agent``: a ``Box``, or with ``action_mask_in_obs``
+        a ``Dict`` of the view and the mask."""
         self._agent(agent)
         return self.observation_spaces[agent]
 
@@ -170,11 +183,22 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
             self._np_random, self.np_random_seed = seeding.np_random(seed)
         self._reset_core(self.np_random)
         self.agents = self.possible_agents[:]
-        observations = dict(zip(self.agents, self.core.observations()))
-        infos = {agent: {"action_mask": mask} for agent, mask in zip(self.agents, self.core.action_masks())}
+        masks = self.core.action_masks()
+        observations = self._observe(masks)
+        infos = {agent: {"action_mask": mask} for agent, mask in zip(self.agents, masks)}
         if self.render_mode == "human":
             self._render_frame()
         return observations, infos
+
+    def _observe(self, masks: np.ndarray) -> dict[AgentID, Any]:
+        """Every agent's observation, in the configured layout (and with its mask)."""
+        views = format_views(self.core.observations(), self._layout)
+        if self._mask_in_obs:
+            return {
+                agent: {OBSERVATIONS_KEY: view, ACTION_MASK_KEY: mask.copy()}
+                for agent, view, mask in zip(self.agents, views, masks)
+            }
+        return dict(zip(self.agents, views))
 
     def _action_array(self, actions: dict[AgentID, Any]) -> np.ndarray:
         """The action dict as an ``(n,)`` int array (missing agents stay)."""
@@ -224,10 +248,10 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         result = core.step(self._action_array(actions))
         agents = self.agents
         terminated, truncated = result.terminated, result.truncated
-        observations = dict(zip(agents, core.observations()))
+        masks = core.action_masks()
+        observations = self._observe(masks)
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
-        masks = core.action_masks()
         covers: Iterable[float]
         spents: Iterable[float]
         bumps: Iterable[float]

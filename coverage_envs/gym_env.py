@@ -45,9 +45,16 @@ from gymnasium import spaces
 
 from coverage_envs.coverage_core import CoreEnvMixin
 from coverage_envs.env_config import RENDER_MODES, REWARD_COMPONENTS, EnvConfig
+from coverage_envs.observation_format import (
+    ACTION_MASK_KEY,
+    OBSERVATIONS_KEY,
+    format_views,
+    view_shape,
+    with_mask_space,
+)
 
 
-class GridCoverageGymEnv(CoreEnvMixin, gym.Env[np.ndarray, Any]):
+class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
     """Centralised-control Gymnasium env over one coverage core.
 
     Args:
@@ -72,20 +79,29 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[np.ndarray, Any]):
         self._setup_core(config)
         self.n_robots = config.num_robots
         self.flatten_obs = bool(flatten_obs)
-        view = (self.core.n_channels, config.window, config.window)
+        view = view_shape(config, self.core.n_channels)
         shape: tuple[int, ...] = view if self.n_robots == 1 else (self.n_robots, *view)
         if self.flatten_obs:
             shape = (int(np.prod(shape)),)
         self._obs_shape = shape
-        self.observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
+        self._layout = config.obs_layout
+        self._mask_in_obs = config.action_mask_in_obs
+        box = spaces.Box(0.0, 1.0, shape, np.float32)
+        mask_shape = (5,) if self.n_robots == 1 else (self.n_robots, 5)
+        self.observation_space: spaces.Space[Any] = with_mask_space(box, mask_shape) if self._mask_in_obs else box
         self.action_space: spaces.Space[Any] = (
             spaces.Discrete(5) if self.n_robots == 1 else spaces.MultiDiscrete([5] * self.n_robots)
         )
         self._weights = config.reward_weights
         self._masks = np.ones((self.n_robots, 5), dtype=np.int8)
 
-    def _observe(self) -> np.ndarray:
-        return self.core.observations().reshape(self._obs_shape)
+    def _observe(self) -> Any:
+        views = format_views(self.core.observations(), self._layout)
+        views = views.reshape(self._obs_shape)
+        if self._mask_in_obs:
+            mask = self._masks[0] if self.n_robots == 1 else self._masks
+            return {OBSERVATIONS_KEY: views, ACTION_MASK_KEY: mask.copy()}
+        return views
 
     def _mask_info(self) -> np.ndarray:
         self._masks = self.core.action_masks()
@@ -99,7 +115,8 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[np.ndarray, Any]):
         self._reset_core(self.np_random)
         if self.render_mode == "human":
             self._render_frame()
-        return self._observe(), {"action_mask": self._mask_info()}
+        info = {"action_mask": self._mask_info()}
+        return self._observe(), info
 
     def _action_array(self, action: Any) -> np.ndarray:
         array = np.asarray(action)
