@@ -116,37 +116,29 @@ class _PooledScale:
 
     def __init__(self, scale: int, radius: int, obstacles: np.ndarray, uncovered: np.ndarray) -> None:
         self.scale = scale
-        half = scale // 2
-        pad = radius * scale + half
+        self.half = scale // 2
+        pad = radius * scale + self.half
         self.pad = pad
         self.cols = obstacles.shape[1] + 2 * pad
         wall = np.pad(obstacles, pad, constant_values=True)
-        # (3, Hq * Wq) float32 box counts: obstacle/outside, reachable uncovered, robots.
-        layers = np.zeros((3, wall.size), dtype=np.float32)
-        layers[0] = box_counts(wall, half).ravel()
-        layers[1] = box_counts(np.pad(uncovered, pad), half).ravel()
+        # (2, Hq * Wq) float32 box counts: obstacle/outside, reachable uncovered.
+        layers = np.zeros((2, wall.size), dtype=np.float32)
+        layers[0] = box_counts(wall, self.half).ravel()
+        layers[1] = box_counts(np.pad(uncovered, pad), self.half).ravel()
         self.layers = layers
         self.windows = window_view(layers, self.cols, 2 * radius + 1, scale)
         self.corner = radius * scale * (self.cols + 1)
-        offsets = np.arange(-half, half + 1)
+        offsets = np.arange(-self.half, self.half + 1)
         #: (s * s,) flat offsets of a box around a cell.
         self.box = (offsets[:, None] * self.cols + offsets[None, :]).ravel()
         self.inverse_area = np.float32(1.0 / (scale * scale))
-        self.robots = np.empty(0, dtype=np.intp)
 
     def flat(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         return (rows + self.pad) * self.cols + cols + self.pad
 
-    def add(self, layer: int, cells: np.ndarray, amount: float) -> None:
-        np.add.at(self.layers[layer], (cells[:, None] + self.box).ravel(), amount)
-
-    def move_robots(self, cells: np.ndarray) -> None:
-        moved = cells != self.robots if self.robots.size else np.ones(cells.size, dtype=bool)
-        if self.robots.size and moved.any():
-            self.add(2, self.robots[moved], -1.0)
-        if moved.any():
-            self.add(2, cells[moved], 1.0)
-        self.robots = cells
+    def uncover(self, cells: np.ndarray) -> None:
+        """Take newly covered ``cells`` (flat, this grid) out of the uncovered counts."""
+        self.layers[1] -= np.bincount((cells[:, None] + self.box).ravel(), minlength=self.layers.shape[1])
 
 
 class ExtraChannels:
@@ -191,7 +183,7 @@ class ExtraChannels:
         if self._scales:
             rows, cols = divmod(np.flatnonzero(covered & ~self._covered), self._padded_cols)
             for scale in self._scales:
-                scale.add(1, scale.flat(rows - core.radius, cols - core.radius), -1.0)
+                scale.uncover(scale.flat(rows - core.radius, cols - core.radius))
         self._covered = covered
         self._update_work(core)
 
@@ -204,33 +196,43 @@ class ExtraChannels:
         rows, cols = divmod(pos, self._padded_cols)
         rows -= r
         cols -= r
+        n, w = core.n_robots, core.window
+        me, other = self._me, self._other
+        d_row, d_col = rows[other] - rows[me], cols[other] - cols[me]  # offsets of every ordered pair
         k = 0
         if self.config.work_distance:
             out[:, :1] = self._work_windows[pos - core._corner]
             k = 1
         for scale in self._scales:
-            cells = scale.flat(rows, cols)
-            scale.move_robots(cells)
             block = out[:, k : k + 3]
-            block[:] = scale.windows[cells - scale.corner]
-            block[:, 2, r, r] -= 1.0  # the robot itself is no other robot
+            block[:, :2] = scale.windows[scale.flat(rows, cols) - scale.corner]
+            # Other robots: robot j is in robot i's pixel ((d + s // 2) // s + r) on both axes.
+            i, j = (d_row + scale.half) // scale.scale + r, (d_col + scale.half) // scale.scale + r
+            seen = (i >= 0) & (i < w) & (j >= 0) & (j < w)
+            block[:, 2] = _counts(me[seen] * (w * w) + i[seen] * w + j[seen], n, w)
             block *= scale.inverse_area
             k += 3
         if self.config.teammates:
-            self._teammates(core, rows, cols, out[:, k : k + 5])
+            self._teammates(core, d_row, d_col, out[:, k : k + 5])
             k += 5
         if self.config.last_blocked:
             out[:, k] = core.last_blocked()[:, None, None]
 
-    def _teammates(self, core: CoverageCore, rows: np.ndarray, cols: np.ndarray, out: np.ndarray) -> None:
-        out[:] = 0.0
-        if core.n_robots == 1:
+    def _teammates(self, core: CoverageCore, d_row: np.ndarray, d_col: np.ndarray, out: np.ndarray) -> None:
+        n, r, w = core.n_robots, core.radius, core.window
+        if n == 1:
+            out[:] = 0.0
             return
-        r, me, other = core.radius, self._me, self._other
-        d_row = np.clip(rows[other] - rows[me], -r, r) + r
-        d_col = np.clip(cols[other] - cols[me], -r, r) + r
-        np.add.at(out[:, 0], (me, d_row, d_col), 1.0)
-        heading = core._heading5[other] // 5
+        me, other = self._me, self._other
+        cell = (np.clip(d_row, -r, r) + r) * w + np.clip(d_col, -r, r) + r
+        out[:, 0] = _counts(me * (w * w) + cell, n, w)
+        heading = core._heading5[other] // 5  # 0 none, 1..4 the channel after ``teammates``
         moved = heading > 0
-        np.add.at(out, (me[moved], heading[moved], d_row[moved], d_col[moved]), 1.0)
-        out *= np.float32(1.0 / (core.n_robots - 1))
+        flat = (me[moved] * 5 + heading[moved]) * (w * w) + cell[moved]
+        out[:, 1:] = np.bincount(flat, minlength=n * 5 * w * w).reshape(n, 5, w, w)[:, 1:]
+        out *= np.float32(1.0 / (n - 1))
+
+
+def _counts(flat: np.ndarray, n: int, w: int) -> np.ndarray:
+    """``(n, w, w)`` counts of the flat indices ``robot * w * w + row * w + col``."""
+    return np.bincount(flat, minlength=n * w * w).reshape(n, w, w)
