@@ -6,7 +6,7 @@ adapters around it, and a vectorised adapter (an SB3 ``VecEnv``) can drive sever
 directly::
 
     core = CoverageCore(EnvConfig(map="room-32-32-4", n_robots=4))
-    source = EpisodeSource(core.config)
+    source = EpisodeSource(core.config)           # coverage_envs.episode_source
     core.reset(*source.draw(np.random.default_rng(0)))
     result = core.step(np.array([4, 4, 1, 0]))   # StepResult
     obs = core.observations()                     # (4, C, H, W) float32
@@ -40,22 +40,16 @@ robots step with Python scalars instead of numpy calls (identical results, fewer
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
-from typing import Any
 
-import gymnasium
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.actions import ACTION_DELTAS, turn_quarters
-from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig, MapGenerator
+from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig
 from coverage_envs.grid_map import Cell, GridMap
-from coverage_envs.map_io import load_map
 from coverage_envs.metrics import compute_metrics
 from coverage_envs.observation_features import ExtraChannels, extra_channel_names, window_view
-from coverage_envs.rendering import Renderer
-from coverage_envs.starts import resolve_starts
 
 #: Channels of an observation window, in order (see :meth:`CoverageCore.observations`).
 LOCAL_CHANNELS: tuple[str, ...] = ("obstacle", "covered", "other_robots")
@@ -194,48 +188,6 @@ class StepResult:
             f"step_time={self.step_time!r}, blocked={self.blocked!r}, terminated={self.terminated}, "
             f"truncated={self.truncated})"
         )
-
-
-class EpisodeSource:
-    """Draws the map and the starts of each episode from an RNG, as ``config`` asks.
-
-    A fixed map is loaded once, here; a generator is called once per :meth:`draw`.
-    """
-
-    def __init__(self, config: EnvConfig) -> None:
-        self.config = config
-        self.fixed_map: GridMap | None = load_map(config.map) if config.map is not None else None
-        self.generator: MapGenerator | None = config.map_generator()
-        #: The maps' ``(rows, cols)``, once known (a fixed map, or a spec generator's first map).
-        self.shape: tuple[int, int] | None = None
-        if self.fixed_map is not None:
-            self.shape = self.fixed_map.shape
-            config.check_fits(self.shape, self.fixed_map.n_free)
-        elif config.generator is None or isinstance(config.generator, str):
-            # A spec generator is a pure function of its RNG: probing it costs one map and lets a
-            # bad n_robots / view_radius fail here, before any per-robot space is built. (A user
-            # callable is not probed here: it may keep state; its maps are checked at reset.)
-            self.shape = self.probe_shape()
-            config.check_fits(self.shape, self.shape[0] * self.shape[1])
-
-    def draw(self, rng: np.random.Generator) -> tuple[GridMap, list[Cell]]:
-        """A map (fixed or generated from ``rng``) and validated starts (drawn from ``rng``)."""
-        if self.fixed_map is not None:
-            grid_map = self.fixed_map
-        else:
-            assert self.generator is not None
-            grid_map = self.generator(rng)
-            if not isinstance(grid_map, GridMap):
-                raise ValueError(f"the map generator returned {type(grid_map).__name__}, not a GridMap")
-        starts = resolve_starts(grid_map, self.config.starts, self.config.num_robots, rng)
-        return grid_map, starts
-
-    def probe_shape(self) -> tuple[int, int]:
-        """The ``(rows, cols)`` of this source's maps (a generator is run once with seed 0)."""
-        if self.shape is None:
-            assert self.generator is not None
-            self.shape = self.generator(np.random.default_rng(0)).shape
-        return self.shape
 
 
 class _MapLayout:
@@ -745,127 +697,13 @@ class CoverageCore:
         )
 
 
-class CoreEnvMixin:
-    """Episode accessors shared by the PettingZoo and the Gym adapters (valid after ``reset``).
-
-    The adapter sets ``core`` (the engine, for vectorised adapters), ``_source`` (its
-    :class:`EpisodeSource`) and ``render_mode``.
-    """
-
-    core: CoverageCore
-    _source: EpisodeSource
-    render_mode: str | None
-    _renderer: Any = None
-    _state_shape: tuple[int, int] | None = None
-
-    def _setup_core(self, config: EnvConfig) -> None:
-        self._source = EpisodeSource(config)  # checks n_robots and view_radius against the map first
-        self.core = CoverageCore(config)
-        self.render_mode = config.render_mode
-        self._state_shape = self._source.shape
-
-    def _reset_core(self, rng: np.random.Generator) -> None:
-        grid_map, starts = self._source.draw(rng)
-        expected = self._state_shape
-        if expected is not None and grid_map.shape != expected:
-            raise ValueError(
-                f"the generator made a {grid_map.shape[0]} x {grid_map.shape[1]} map but the state space "
-                f"is {expected[0]} x {expected[1]}: a generator must always make maps of one shape"
-            )
-        self._state_shape = grid_map.shape
-        self.core.reset(grid_map, starts)
-
-    def _require_episode(self) -> CoverageCore:
-        if not self.core.started:
-            raise RuntimeError("no episode yet: call reset() first")
-        return self.core
-
-    @property
-    def config(self) -> EnvConfig:
-        """The :class:`EnvConfig` of this environment."""
-        return self.core.config
-
-    @property
-    def max_cycles(self) -> int | None:
-        """Truncation step: the configured value, or this episode's default when ``None``."""
-        if self.core.config.max_cycles is None and self.core.started:
-            return self.core.max_cycles
-        return self.core.config.max_cycles
-
-    @max_cycles.setter
-    def max_cycles(self, value: int | None) -> None:
-        self.core.config = dataclasses.replace(self.core.config, max_cycles=value)
-        self._source.config = self.core.config
-        if self.core.started:
-            self.core.max_cycles = self.core.config.episode_max_cycles(self.core.n_reachable)
-
-    @property
-    def grid_map(self) -> GridMap:
-        """The :class:`GridMap` of this episode."""
-        return self._require_episode().grid_map
-
-    @property
-    def starts(self) -> list[Cell]:
-        """The robots' ``(row, col)`` starts in this episode."""
-        return list(self._require_episode().starts)
-
-    @property
-    def positions(self) -> np.ndarray:
-        """``(n_robots, 2)`` int64 ``(row, col)`` of each robot (a copy)."""
-        return self._require_episode().positions
-
-    @property
-    def covered(self) -> np.ndarray:
-        """``(rows, cols)`` bool mask of covered cells (a copy)."""
-        return self._require_episode().covered
-
-    @property
-    def trajectories(self) -> list[list[Cell]]:
-        """Per robot the ``(row, col)`` after each step, starting with the start (a blocked move or a
-        wait repeats the cell)."""
-        return self._require_episode().trajectories
-
-    def episode_metrics(self) -> dict[str, object]:
-        """``compute_metrics(trajectories, grid_map, t_s, t_t, steps=..., collisions=...)`` so far;
-        what ``info[agent]["metrics"]`` holds at the end of an episode."""
-        return self._require_episode().metrics()
-
-    def _state_space_shape(self) -> tuple[int, int, int]:
-        if self._state_shape is None:
-            self._state_shape = self._source.probe_shape()
-        return (len(STATE_CHANNELS), *self._state_shape)
-
-    def _render_frame(self) -> np.ndarray | str | None:
-        if self.render_mode is None:
-            gymnasium.logger.warn(
-                "render() was called without a render_mode; pass render_mode='rgb_array', 'ansi' or 'human'"
-            )
-            return None
-        core = self._require_episode()
-        if self._renderer is None:
-            self._renderer = Renderer(core.n_robots, core.config.render_tile_size)
-        if self.render_mode == "rgb_array":
-            return self._renderer.rgb_array(core)
-        if self.render_mode == "ansi":
-            return self._renderer.ansi(core)
-        self._renderer.human(core)
-        return None
-
-    def _close_renderer(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-
 __all__ = [
     "GLOBAL_CHANNELS",
     "HEADING_CHANNELS",
     "LOCAL_CHANNELS",
     "REWARD_COMPONENTS",
     "STATE_CHANNELS",
-    "CoreEnvMixin",
     "CoverageCore",
-    "EpisodeSource",
     "StepResult",
     "observation_channels",
 ]

@@ -91,7 +91,8 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from coverage_envs.coverage_core import STATE_CHANNELS, CoreEnvMixin
+from coverage_envs.core_env import CoreEnvMixin
+from coverage_envs.coverage_core import STATE_CHANNELS
 from coverage_envs.env_config import RENDER_MODES, EnvConfig
 from coverage_envs.observation_format import (
     ACTION_MASK_KEY,

@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
+from coverage_envs.map_text import ascii_obstacles
+
 Cell = tuple[int, int]
 
 #: 4-connectivity structuring element for :func:`scipy.ndimage.label`.
@@ -167,10 +169,8 @@ class GridMap:
 
     @classmethod
     def from_ascii(cls, text: str, name: str = "") -> GridMap:
-        """Parse a plain ASCII map (see :func:`coverage_envs.map_io.parse_ascii`)."""
-        from coverage_envs.map_io import parse_ascii
-
-        return parse_ascii(text, source=name or "<string>", name=name)
+        """Parse a plain ASCII map (:func:`coverage_envs.map_text.ascii_obstacles`)."""
+        return cls(ascii_obstacles(text, source=name or "<string>"), name=name)
 
     # -- value semantics -------------------------------------------------------------------
     def __eq__(self, other: object) -> bool:

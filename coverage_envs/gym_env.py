@@ -43,7 +43,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from coverage_envs.coverage_core import CoreEnvMixin
+from coverage_envs.core_env import CoreEnvMixin
 from coverage_envs.env_config import RENDER_MODES, REWARD_COMPONENTS, EnvConfig
 from coverage_envs.observation_format import (
     ACTION_MASK_KEY,

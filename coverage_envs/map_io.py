@@ -21,43 +21,10 @@ from pathlib import Path
 import numpy as np
 
 from coverage_envs.grid_map import GridMap
+from coverage_envs.map_text import MapFormatError, ascii_obstacles, rows_to_array
 
 MOVINGAI_FREE = frozenset(".GS")
 MOVINGAI_BLOCKED = frozenset("@OTW")
-ASCII_FREE = frozenset(".")
-ASCII_BLOCKED = frozenset("#@")
-
-
-class MapFormatError(ValueError):
-    """A map file or string that cannot be parsed; the message names file, line and column."""
-
-
-def _rows_to_array(
-    lines: list[str], first_line: int, free: frozenset[str], blocked: frozenset[str], source: str
-) -> np.ndarray:
-    """Turn text rows into a boolean obstacle array, checking symbols and row lengths."""
-    if not lines:
-        raise MapFormatError(f"{source}: the map has no rows")
-    width = len(lines[0])
-    if width == 0:
-        raise MapFormatError(f"{source}, line {first_line}: the first map row is empty")
-    allowed = free | blocked
-    for index, line in enumerate(lines):
-        line_no = first_line + index
-        if len(line) != width:
-            raise MapFormatError(
-                f"{source}, line {line_no}: row {index} has {len(line)} columns, expected {width} "
-                "(ragged rows)"
-            )
-        for col, char in enumerate(line):
-            if char not in allowed:
-                raise MapFormatError(
-                    f"{source}, line {line_no}, column {col + 1}: unknown map symbol {char!r} "
-                    f"(free: {''.join(sorted(free))!r}, blocked: {''.join(sorted(blocked))!r})"
-                )
-    codes = np.frombuffer("".join(lines).encode("ascii"), dtype=np.uint8).reshape(len(lines), width)
-    blocked_codes = np.frombuffer("".join(sorted(blocked)).encode("ascii"), dtype=np.uint8)
-    return np.isin(codes, blocked_codes)
 
 
 def parse_movingai(text: str, source: str = "<string>", name: str = "") -> GridMap:
@@ -97,10 +64,8 @@ def parse_movingai(text: str, source: str = "<string>", name: str = "") -> GridM
     while rows and not rows[-1]:
         rows.pop()
     if len(rows) != dims["height"]:
-        raise MapFormatError(
-            f"{source}: the header says height {dims['height']} but {len(rows)} map rows follow"
-        )
-    array = _rows_to_array(rows, map_line + 2, MOVINGAI_FREE, MOVINGAI_BLOCKED, source)
+        raise MapFormatError(f"{source}: the header says height {dims['height']} but {len(rows)} map rows follow")
+    array = rows_to_array(rows, map_line + 2, MOVINGAI_FREE, MOVINGAI_BLOCKED, source)
     if array.shape[1] != dims["width"]:
         raise MapFormatError(
             f"{source}, line {map_line + 2}: rows have {array.shape[1]} columns but the header "
@@ -111,15 +76,7 @@ def parse_movingai(text: str, source: str = "<string>", name: str = "") -> GridM
 
 def parse_ascii(text: str, source: str = "<string>", name: str = "") -> GridMap:
     """Parse a plain ASCII map: ``.`` free, ``#`` or ``@`` blocked, one line per row."""
-    lines = text.splitlines()
-    first = 0
-    while first < len(lines) and not lines[first].strip():
-        first += 1
-    rows = [line.rstrip() for line in lines[first:]]
-    while rows and not rows[-1]:
-        rows.pop()
-    array = _rows_to_array(rows, first + 1, ASCII_FREE, ASCII_BLOCKED, source)
-    return GridMap(array, name=name)
+    return GridMap(ascii_obstacles(text, source), name=name)
 
 
 def bundled_map_names() -> list[str]:
@@ -178,9 +135,7 @@ def load_map(source: str | os.PathLike[str] | GridMap) -> GridMap:
     if text in names:
         resource = resources.files("coverage_envs") / "maps" / f"{text}.map"
         return parse_movingai(resource.read_text(encoding="ascii"), source=f"bundled map {text}", name=text)
-    raise FileNotFoundError(
-        f"no map file {text!r} and no bundled map of that name; bundled maps: {', '.join(names)}"
-    )
+    raise FileNotFoundError(f"no map file {text!r} and no bundled map of that name; bundled maps: {', '.join(names)}")
 
 
 def save_map(grid_map: GridMap, path: str | os.PathLike[str]) -> Path:

@@ -1,7 +1,7 @@
 """The optional observation channels a policy can learn from (``EnvConfig`` keywords, all off by default).
 
-:class:`ExtraChannels` reads a :class:`~coverage_envs.coverage_core.CoverageCore`'s state (a
-friend of the engine: its padded flat layers, positions, headings and history) and fills the
+:class:`ExtraChannels` reads a :class:`~coverage_envs.coverage_core.CoverageCore`'s state (the
+:class:`CoreState` it reads: the engine's padded flat layers, positions, headings and history) and fills the
 channels after the core's own ones, in this order:
 
 * ``work_distance`` (``work_distance=True``): BFS distance from each window cell to the nearest
@@ -23,15 +23,35 @@ channels after the core's own ones, in this order:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.env_config import EnvConfig
+from coverage_envs.grid_map import Cell, GridMap
 
-if TYPE_CHECKING:
-    from coverage_envs.coverage_core import CoverageCore
+
+class CoreState(Protocol):
+    """What these channels read of the engine (:class:`~coverage_envs.coverage_core.CoverageCore`):
+    its public episode state and its padded flat layers (``r`` cells of obstacle around the map)."""
+
+    grid_map: GridMap
+    starts: list[Cell]
+    radius: int
+    window: int
+    n_robots: int
+    n_covered: int
+    _wall: np.ndarray  # (Hp * Wp,) bool obstacle or outside
+    _covered: np.ndarray  # (Hp * Wp,) float32 covered
+    _pos: np.ndarray  # (n,) padded flat positions
+    _corner: int  # flat offset from a window's top-left cell to its centre
+    _heading5: np.ndarray  # (n,) 5 * heading
+
+    @property
+    def covered(self) -> np.ndarray: ...
+
+    def last_blocked(self) -> np.ndarray: ...
 
 TEAMMATE_CHANNELS: tuple[str, ...] = (
     "teammates",
@@ -149,7 +169,7 @@ class ExtraChannels:
         self.names = extra_channel_names(config)
         self._covered_at = -1  # the core's n_covered when the coverage-based channels were made
 
-    def reset(self, core: CoverageCore) -> None:
+    def reset(self, core: CoreState) -> None:
         """Per-episode state, made from the core right after its ``reset``."""
         grid_map = core.grid_map
         rows, cols = grid_map.shape
@@ -169,7 +189,7 @@ class ExtraChannels:
         self._me, self._other = np.nonzero(~np.eye(core.n_robots, dtype=bool))  # ordered pairs of robots
         self._update_work(core)
 
-    def _update_work(self, core: CoverageCore) -> None:
+    def _update_work(self, core: CoreState) -> None:
         if self.config.work_distance:
             dist = distance_to_sources(~core._wall, np.flatnonzero(self._reachable & ~self._covered), self._deltas)
             work = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
@@ -177,7 +197,7 @@ class ExtraChannels:
             self._work[0] = work
         self._covered_at = core.n_covered
 
-    def _update_coverage(self, core: CoverageCore) -> None:
+    def _update_coverage(self, core: CoreState) -> None:
         """Bring the uncovered counts and the work distances up to the core's coverage."""
         covered = core._covered.astype(bool)
         if self._scales:
@@ -187,7 +207,7 @@ class ExtraChannels:
         self._covered = covered
         self._update_work(core)
 
-    def fill(self, core: CoverageCore, out: np.ndarray) -> None:
+    def fill(self, core: CoreState, out: np.ndarray) -> None:
         """Write the channels into ``out``, ``(n_robots, len(names), w, w)`` float32."""
         if core.n_covered != self._covered_at:
             self._update_coverage(core)
@@ -218,7 +238,7 @@ class ExtraChannels:
         if self.config.last_blocked:
             out[:, k] = core.last_blocked()[:, None, None]
 
-    def _teammates(self, core: CoverageCore, d_row: np.ndarray, d_col: np.ndarray, out: np.ndarray) -> None:
+    def _teammates(self, core: CoreState, d_row: np.ndarray, d_col: np.ndarray, out: np.ndarray) -> None:
         n, r, w = core.n_robots, core.radius, core.window
         if n == 1:
             out[:] = 0.0

@@ -1,4 +1,7 @@
-"""Rendering of a :class:`~coverage_envs.coverage_core.CoverageCore`: ``rgb_array``, ``ansi``, ``human``.
+"""Rendering of a coverage episode's :class:`Frame`: ``rgb_array``, ``ansi``, ``human``.
+
+The renderer reads only a :class:`Frame` (the eight fields it draws), which the adapters make
+from the engine (:func:`coverage_envs.core_env.frame_of`), so it knows nothing of the engine.
 
 ``rgb_array`` is pure numpy with a tile cache (as Minigrid does): one pre-drawn
 ``tile x tile`` image per cell kind (free, obstacle, covered by robot ``k``) and per robot and
@@ -10,13 +13,11 @@ pygame is imported only there and a missing install raises
 from __future__ import annotations
 
 import colorsys
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
-
-if TYPE_CHECKING:
-    from coverage_envs.coverage_core import CoverageCore
 
 FREE_RGB = (245, 245, 245)
 OBSTACLE_RGB = (45, 45, 50)
@@ -36,6 +37,29 @@ ROBOT_RGB = (
     (23, 190, 207),
 )
 PIP_HINT = 'pip install "coverage-envs[render]"  (or: pip install pygame)'
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One step of an episode as the renderer draws it.
+
+    Attributes:
+        obstacles: ``(rows, cols)`` bool.
+        covered_by: ``(rows, cols)`` int: the robot that covered each cell first, -1 if none.
+        positions: ``(n_robots, 2)`` int ``(row, col)``.
+        headings: ``(n_robots,)`` int: 0 none, 1 up, 2 left, 3 down, 4 right.
+        steps, max_cycles: The step and the truncation step (the ``ansi`` header).
+        n_covered, n_reachable: Covered and reachable cells (the ``ansi`` header).
+    """
+
+    obstacles: np.ndarray
+    covered_by: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    steps: int
+    max_cycles: int
+    n_covered: int
+    n_reachable: int
 
 
 def robot_colours(n_robots: int) -> np.ndarray:
@@ -103,46 +127,46 @@ class Renderer:
         return tile
 
     # -- modes -----------------------------------------------------------------------------
-    def rgb_array(self, core: CoverageCore) -> np.ndarray:
+    def rgb_array(self, frame: Frame) -> np.ndarray:
         """``(rows * tile, cols * tile, 3)`` uint8: obstacles, cells coloured by the robot that
         covered them, robots with a bar pointing along their heading."""
-        obstacles = core.grid_map.obstacles
+        obstacles = frame.obstacles
         rows, cols = obstacles.shape
         size = self.tile_size
         codes = np.where(obstacles, 1, 0)
-        owner = core.covered_by
+        owner = frame.covered_by
         codes = np.where(owner >= 0, owner.astype(np.intp) + 2, codes)
         image = self._cell_tiles[codes].transpose(0, 2, 1, 3, 4).reshape(rows * size, cols * size, 3)
         cells = image.reshape(rows, size, cols, size, 3).transpose(0, 2, 1, 3, 4)  # a view
-        positions = core.positions
-        headings = core.headings
+        positions = frame.positions
+        headings = frame.headings
         tiles = np.stack([self.robot_tile(k, int(h)) for k, h in enumerate(headings.tolist())])
         cells[positions[:, 0], positions[:, 1]] = tiles
         return image
 
-    def ansi(self, core: CoverageCore) -> str:
+    def ansi(self, frame: Frame) -> str:
         """Text: ``#`` obstacle, ``.`` uncovered, ``a``-``z`` covered by robot 0-25 (cycling),
         ``A``-``Z`` the robots, under a header line with the step and the coverage."""
-        owner = core.covered_by
-        chars = np.where(core.grid_map.obstacles, "#", ".").astype("<U1")
+        owner = frame.covered_by
+        chars = np.where(frame.obstacles, "#", ".").astype("<U1")
         letters = np.array([chr(ord("a") + k % 26) for k in range(self.n_robots)])
         chars = np.where(owner >= 0, letters[np.maximum(owner, 0)], chars)
-        positions = core.positions
+        positions = frame.positions
         chars[positions[:, 0], positions[:, 1]] = [chr(ord("A") + k % 26) for k in range(self.n_robots)]
-        header = f"step {core.steps}/{core.max_cycles}  coverage {core.n_covered}/{core.n_reachable}"
+        header = f"step {frame.steps}/{frame.max_cycles}  coverage {frame.n_covered}/{frame.n_reachable}"
         return header + "\n" + "\n".join("".join(row) for row in chars) + "\n"
 
-    def human(self, core: CoverageCore) -> None:
+    def human(self, frame: Frame) -> None:
         """Show the frame in a pygame window (opened on first use)."""
         pygame = import_pygame()
-        frame = self.rgb_array(core)
+        image = self.rgb_array(frame)
         if self._window is None:
             pygame.init()
             pygame.display.init()
             pygame.display.set_caption("GridCoverage")
-            self._window = pygame.display.set_mode((frame.shape[1], frame.shape[0]))
+            self._window = pygame.display.set_mode((image.shape[1], image.shape[0]))
             self._clock = pygame.time.Clock()
-        surface = pygame.surfarray.make_surface(np.ascontiguousarray(frame.transpose(1, 0, 2)))
+        surface = pygame.surfarray.make_surface(np.ascontiguousarray(image.transpose(1, 0, 2)))
         self._window.blit(surface, (0, 0))
         pygame.event.pump()
         pygame.display.flip()

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from coverage_envs import load_map
-from coverage_envs.coverage_core import SCALAR_MAX_ROBOTS, CoverageCore, EpisodeSource
+from coverage_envs.coverage_core import SCALAR_MAX_ROBOTS, CoverageCore
 from coverage_envs.env_config import EnvConfig
+from coverage_envs.episode_source import EpisodeSource
 from coverage_envs.grid_map import GridMap
 
 CROWDED = GridMap.from_ascii("....#...\n.##.....\n....#.#.\n#.......\n...##...")

@@ -10,8 +10,9 @@ import pytest
 from env_maps import CORRIDOR, EMPTY_5_8, NON_SQUARE, SPLIT
 
 from coverage_envs import Action, EnvConfig, compute_metrics, grid_coverage_v0
-from coverage_envs.coverage_core import CoverageCore, EpisodeSource, observation_channels
+from coverage_envs.coverage_core import CoverageCore, observation_channels
 from coverage_envs.env_config import REWARD_COMPONENTS
+from coverage_envs.episode_source import EpisodeSource
 
 U, L, D, R, S = Action.UP, Action.LEFT, Action.DOWN, Action.RIGHT, Action.STAY
 

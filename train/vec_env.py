@@ -33,8 +33,9 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from coverage_envs.coverage_core import CoverageCore, EpisodeSource
+from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
+from coverage_envs.episode_source import EpisodeSource
 from coverage_envs.map_generators import generator_from_spec
 
 
