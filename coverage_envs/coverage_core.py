@@ -360,6 +360,11 @@ class CoverageCore:
             self._extras.reset(self)
 
     # -- step pipeline ---------------------------------------------------------------------
+    # One pipeline for every core: validate, move, turn, mark, finish. Each stage holds one rule
+    # of the module docstring, written twice side by side: with Python scalars for cores of at
+    # most SCALAR_MAX_ROBOTS robots (fewer numpy calls, each a microsecond on tiny arrays) and
+    # vectorised for larger ones. Both give identical results (tests/test_env_fast_paths.py);
+    # a rule changes in one stage, in both forms.
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every robot by one action.
 
@@ -372,7 +377,11 @@ class CoverageCore:
         """
         acts = self._validate(actions)
         if self._scalar:
-            return self._step_scalar(acts)
+            actions_list: list[int] = acts.tolist()
+            moved_list, new_list = self._move_scalar(actions_list)
+            time_list = self._turn_scalar(actions_list, moved_list)
+            newly_list = self._mark_scalar(new_list)
+            return self._finish_scalar(acts, actions_list, moved_list, newly_list, time_list)
         moved, new_pos = self._move(acts)
         step_time = self._turn(acts, moved)
         newly = self._mark(new_pos)
@@ -400,12 +409,13 @@ class CoverageCore:
             raise ValueError(f"robot_{bad}: action {int(acts[bad])} is outside 0..4 (Discrete(5))")
         return acts
 
+    # Rule "collisions": a move needs a target with no obstacle and no robot at the start of the
+    # step (a staying robot "targets" its own cell, which it holds); a target wanted by two robots
+    # blocks both.
     def _move(self, acts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Resolve collisions (see the module docstring) and move the robots that may."""
+        """Resolve collisions and move the robots that may (vectorised)."""
         pos = self._pos
         target = pos + self._deltas[acts]
-        # A move needs a target with no obstacle and no robot at the start of the step; a
-        # staying robot "targets" its own cell, which it holds, so it drops out here too.
         free = self._open[target]
         # Contested targets: every robot writes its index on the cell it wants (a free target,
         # else its own cell, which nobody else can want); where a write was overwritten, the cell
@@ -431,15 +441,63 @@ class CoverageCore:
         self._pos = new_pos
         return moved, new_pos
 
+    def _move_scalar(self, actions: list[int]) -> tuple[list[bool], list[int]]:
+        """:meth:`_move` with Python scalars (and the ``global_robots`` plane kept current)."""
+        pos = self._pos_list
+        opened = self._open_bytes
+        target = [p + d for p, d in zip(pos, map(self._delta_list.__getitem__, actions))]
+        free = [opened[t] == 1 for t in target]
+        wanted = [t if f else p for t, f, p in zip(target, free, pos)]
+        if len(set(wanted)) == len(wanted):
+            moved = free
+        else:  # contested cells block all their claimants
+            moved = [f and wanted.count(c) == 1 for f, c in zip(free, wanted)]
+        if not any(moved):
+            return moved, pos
+        new = [t if m else p for t, m, p in zip(target, moved, pos)]
+        robots = self._robots
+        for old, m in zip(pos, moved):
+            if m:
+                opened[old] = 1
+                robots[old] = 0.0
+        blocks = self._block_list
+        counts, plane, inv_area = self._robot_counts, self._robot_plane.reshape(-1), self._inv_area
+        for old, cell, m in zip(pos, new, moved):
+            if m:
+                opened[cell] = 0
+                robots[cell] = 1.0
+                before, after = blocks[old], blocks[cell]
+                if before != after:
+                    counts[before] -= 1
+                    counts[after] += 1
+                    plane[before] = counts[before] * inv_area
+                    plane[after] = counts[after] * inv_area
+        self._pos_list = new
+        self._pos = np.array(new, dtype=np.intp)
+        return moved, new
+
+    # Rule "time": the step's time is the table entry of (heading, effective action), a blocked
+    # move counting as a wait; a robot that moved takes the move's heading.
     def _turn(self, acts: np.ndarray, moved: np.ndarray) -> np.ndarray:
-        """Time of the step per robot; moved robots take the move's heading."""
+        """Time of the step per robot; moved robots take the move's heading (vectorised)."""
         effective = acts * moved
         step_time = self._time_table[self._heading5 + effective]
         self._heading5 = np.where(moved, self._five[acts], self._heading5)
         return step_time
 
+    def _turn_scalar(self, actions: list[int], moved: list[bool]) -> list[float]:
+        """:meth:`_turn` with Python scalars."""
+        times = self._time_list
+        heading = self._heading_list
+        step_time = [times[h + a] if m else times[h] for h, a, m in zip(heading, actions, moved)]
+        if any(moved):
+            self._heading_list = heading = [5 * a if m else h for h, a, m in zip(heading, actions, moved)]
+            self._heading5 = np.array(heading, dtype=np.intp)
+        return step_time
+
+    # Rule "coverage": a robot covers the cell it stands on after the move.
     def _mark(self, pos: np.ndarray) -> np.ndarray:
-        """Cover the robots' cells; return which robots covered a new one."""
+        """Cover the robots' cells; return which robots covered a new one (vectorised)."""
         newly = self._covered[pos] == 0.0
         count = int(np.count_nonzero(newly))
         if count:
@@ -455,8 +513,26 @@ class CoverageCore:
             self._global_dirty = True
         return newly
 
+    def _mark_scalar(self, new: list[int]) -> list[bool]:
+        """:meth:`_mark` with Python scalars."""
+        covered = self._covered_bytes
+        newly = [not covered[cell] for cell in new]
+        if any(newly):
+            blocks = self._block_list
+            for robot, (cell, fresh) in enumerate(zip(new, newly)):
+                if fresh:
+                    covered[cell] = 1
+                    self._covered[cell] = 1.0
+                    self._owner[cell] = robot
+                    self._uncovered_counts[blocks[cell]] -= 1.0
+                    self.n_covered += 1
+            self._global_dirty = True
+        return newly
+
+    # Rule "rewards": the weighted terms per robot (or the team's sums, completion once); a
+    # blocked move is an action other than stay that did not move.
     def _finish(self, acts: np.ndarray, moved: np.ndarray, newly: np.ndarray, step_time: np.ndarray) -> StepResult:
-        """Record the step, compute the rewards and the episode flags."""
+        """Record the step, compute the rewards and the episode flags (vectorised)."""
         terminated, truncated = self._record(acts)
         blocked = acts.astype(bool)
         blocked ^= moved
@@ -479,61 +555,14 @@ class CoverageCore:
                 rewards += w_done
         return StepResult(rewards, newly, step_time, blocked, terminated, truncated)
 
-    def _step_scalar(self, acts: np.ndarray) -> StepResult:
-        """:meth:`step` with Python scalars, for a few robots: the same rules, the same floats."""
-        actions = acts.tolist()
-        pos = self._pos_list
-        opened = self._open_bytes
-        target = [p + d for p, d in zip(pos, map(self._delta_list.__getitem__, actions))]
-        free = [opened[t] == 1 for t in target]
-        wanted = [t if f else p for t, f, p in zip(target, free, pos)]
-        if len(set(wanted)) == len(wanted):
-            moved = free
-        else:  # contested cells block all their claimants
-            moved = [f and wanted.count(c) == 1 for f, c in zip(free, wanted)]
-        new = [t if m else p for t, m, p in zip(target, moved, pos)]
-        times = self._time_list
-        heading = self._heading_list
-        step_time = [times[h + a] if m else times[h] for h, a, m in zip(heading, actions, moved)]
-        if any(moved):
-            robots = self._robots
-            for old, m in zip(pos, moved):
-                if m:
-                    opened[old] = 1
-                    robots[old] = 0.0
-            blocks = self._block_list
-            counts, plane, inv_area = self._robot_counts, self._robot_plane.reshape(-1), self._inv_area
-            for old, cell, m in zip(pos, new, moved):
-                if m:
-                    opened[cell] = 0
-                    robots[cell] = 1.0
-                    before, after = blocks[old], blocks[cell]
-                    if before != after:
-                        counts[before] -= 1
-                        counts[after] += 1
-                        plane[before] = counts[before] * inv_area
-                        plane[after] = counts[after] * inv_area
-            self._pos_list = new
-            self._pos = np.array(new, dtype=np.intp)
-            self._heading_list = heading = [5 * a if m else h for h, a, m in zip(heading, actions, moved)]
-            self._heading5 = np.array(heading, dtype=np.intp)
-        covered = self._covered_bytes
-        newly = [not covered[cell] for cell in new]
-        if any(newly):
-            blocks = self._block_list
-            for robot, (cell, fresh) in enumerate(zip(new, newly)):
-                if fresh:
-                    covered[cell] = 1
-                    self._covered[cell] = 1.0
-                    self._owner[cell] = robot
-                    self._uncovered_counts[blocks[cell]] -= 1.0
-                    self.n_covered += 1
-            self._global_dirty = True
+    def _finish_scalar(
+        self, acts: np.ndarray, actions: list[int], moved: list[bool], newly: list[bool], step_time: list[float]
+    ) -> StepResult:
+        """:meth:`_finish` with Python scalars: the same float operations, in the same order."""
         terminated, truncated = self._record(acts)
         blocked = [a != 0 and not m for a, m in zip(actions, moved)]
         w_cover, w_time, w_block, w_done = self._weight_list
         if self._team:
-            # The same float operations, in the same order, as the vectorised step.
             team = w_cover * sum(newly) + w_time * sum(step_time) + w_block * sum(blocked) + w_done * terminated
             rewards = [team] * len(actions)
         else:
