@@ -6,7 +6,7 @@ adapters around it, and a vectorised adapter (an SB3 ``VecEnv``) can drive sever
 directly::
 
     core = CoverageCore(EnvConfig(map="room-32-32-4", n_robots=4))
-    source = EpisodeSource(core.config)
+    source = EpisodeSource(core.config)           # coverage_envs.episode_source
     core.reset(*source.draw(np.random.default_rng(0)))
     result = core.step(np.array([4, 4, 1, 0]))   # StepResult
     obs = core.observations()                     # (4, C, H, W) float32
@@ -40,21 +40,16 @@ robots step with Python scalars instead of numpy calls (identical results, fewer
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
-from typing import Any
 
-import gymnasium
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.actions import ACTION_DELTAS, turn_quarters
-from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig, MapGenerator
+from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig
 from coverage_envs.grid_map import Cell, GridMap
-from coverage_envs.map_io import load_map
 from coverage_envs.metrics import compute_metrics
-from coverage_envs.rendering import Renderer
-from coverage_envs.starts import resolve_starts
+from coverage_envs.observation_features import ExtraChannels, extra_channel_names, window_view
 
 #: Channels of an observation window, in order (see :meth:`CoverageCore.observations`).
 LOCAL_CHANNELS: tuple[str, ...] = ("obstacle", "covered", "other_robots")
@@ -76,8 +71,21 @@ _HEADING_ONE_HOT = np.vstack([np.zeros((1, 4)), np.eye(4)]).astype(np.float32)  
 
 
 def observation_channels(config: EnvConfig) -> tuple[str, ...]:
-    """Names of the observation channels for ``config``, in order."""
-    return LOCAL_CHANNELS + HEADING_CHANNELS + (GLOBAL_CHANNELS if config.global_context else ())
+    """Names of the observation channels for ``config``, in order (the optional ones of
+    :mod:`coverage_envs.observation_features` last)."""
+    base = LOCAL_CHANNELS + HEADING_CHANNELS + (GLOBAL_CHANNELS if config.global_context else ())
+    return base + extra_channel_names(config)
+
+
+def _one_hot_planes(window: int) -> np.ndarray:
+    """``(w * w, w, w)`` float32 read-only view: plane ``b`` is 1 on flat cell ``b`` only (the
+    ``global_self`` channel by block), made from one line of ``2 w^2 - 1`` floats, not ``w^4``:
+    plane ``b`` is the ``w^2`` floats of the line starting ``b`` before its single 1."""
+    area = window * window
+    line = np.zeros(2 * area - 1, dtype=np.float32)
+    line[area - 1] = 1.0
+    item = line.itemsize
+    return as_strided(line[area - 1 :], (area, window, window), (-item, window * item, item), writeable=False)
 
 
 class StepResult:
@@ -182,37 +190,6 @@ class StepResult:
         )
 
 
-class EpisodeSource:
-    """Draws the map and the starts of each episode from an RNG, as ``config`` asks.
-
-    A fixed map is loaded once, here; a generator is called once per :meth:`draw`.
-    """
-
-    def __init__(self, config: EnvConfig) -> None:
-        self.config = config
-        self.fixed_map: GridMap | None = load_map(config.map) if config.map is not None else None
-        self.generator: MapGenerator | None = config.map_generator()
-
-    def draw(self, rng: np.random.Generator) -> tuple[GridMap, list[Cell]]:
-        """A map (fixed or generated from ``rng``) and validated starts (drawn from ``rng``)."""
-        if self.fixed_map is not None:
-            grid_map = self.fixed_map
-        else:
-            assert self.generator is not None
-            grid_map = self.generator(rng)
-            if not isinstance(grid_map, GridMap):
-                raise ValueError(f"the map generator returned {type(grid_map).__name__}, not a GridMap")
-        starts = resolve_starts(grid_map, self.config.starts, self.config.num_robots, rng)
-        return grid_map, starts
-
-    def probe_shape(self) -> tuple[int, int]:
-        """The ``(rows, cols)`` of this source's maps (a generator is run once with seed 0)."""
-        if self.fixed_map is not None:
-            return self.fixed_map.shape
-        assert self.generator is not None
-        return self.generator(np.random.default_rng(0)).shape
-
-
 class _MapLayout:
     """Per-map arrays that do not change during an episode (cached while the map is reused)."""
 
@@ -284,6 +261,8 @@ class CoverageCore:
         self.window = config.window
         self.channels = observation_channels(config)
         self.n_channels = len(self.channels)
+        self._extras = ExtraChannels(config) if extra_channel_names(config) else None
+        self._n_base = self.n_channels - (len(self._extras.names) if self._extras is not None else 0)
         self.max_cycles = config.max_cycles or 1
         self.steps = 0
         self.n_reachable = 0
@@ -305,9 +284,7 @@ class CoverageCore:
         self._time_table = (config.t_s + quarters * (config.t_t - config.t_s)).ravel()
         self._deltas = np.zeros(5, dtype=np.intp)  # action -> flat move offset (set by reset)
         self._five = np.arange(0, 25, 5, dtype=np.intp)  # action -> 5 * heading after a move
-        w = self.window
-        #: (w * w, w, w) float32 one-hot planes of the ``global_self`` channel, by block.
-        self._self_planes = np.eye(w * w, dtype=np.float32).reshape(w * w, w, w)
+        self._self_planes = _one_hot_planes(self.window)
         self._scalar = self.n_robots <= SCALAR_MAX_ROBOTS
         self._time_list: list[float] = self._time_table.tolist()
 
@@ -320,6 +297,7 @@ class CoverageCore:
         r, w = self.radius, self.window
         layout = self._layout
         if layout is None or layout.grid_map is not grid_map:
+            self.config.check_fits(grid_map.shape, grid_map.n_free)
             layout = self._layout = _MapLayout(grid_map, r, w)
         cols = layout.padded_cols
         self._wall = layout.wall
@@ -336,11 +314,7 @@ class CoverageCore:
         self._robots = layers[2]
         # (Hp * Wp - span, 3, w, w) read-only strided view: entry p is the 3-layer window whose
         # top-left corner is padded flat index p, so a robot's window is entry pos - corner.
-        span = (w - 1) * cols + (w - 1)
-        item = layers.itemsize
-        self._windows = as_strided(
-            layers, (layers.shape[1] - span, 3, w, w), (item, layers.strides[0], cols * item, item), writeable=False
-        )
+        self._windows = window_view(layers, cols, w)
         self._corner = r * cols + r
         self._open = ~layout.wall  # (Hp * Wp,) bool: no obstacle and no robot
         self._open[self._pos] = False
@@ -382,8 +356,15 @@ class CoverageCore:
         self.started = True
         self.grid_map = grid_map
         self.starts: list[Cell] = cells
+        if self._extras is not None:
+            self._extras.reset(self)
 
     # -- step pipeline ---------------------------------------------------------------------
+    # One pipeline for every core: validate, move, turn, mark, finish. Each stage holds one rule
+    # of the module docstring, written twice side by side: with Python scalars for cores of at
+    # most SCALAR_MAX_ROBOTS robots (fewer numpy calls, each a microsecond on tiny arrays) and
+    # vectorised for larger ones. Both give identical results (tests/test_env_fast_paths.py);
+    # a rule changes in one stage, in both forms.
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every robot by one action.
 
@@ -396,7 +377,11 @@ class CoverageCore:
         """
         acts = self._validate(actions)
         if self._scalar:
-            return self._step_scalar(acts)
+            actions_list: list[int] = acts.tolist()
+            moved_list, new_list = self._move_scalar(actions_list)
+            time_list = self._turn_scalar(actions_list, moved_list)
+            newly_list = self._mark_scalar(new_list)
+            return self._finish_scalar(acts, actions_list, moved_list, newly_list, time_list)
         moved, new_pos = self._move(acts)
         step_time = self._turn(acts, moved)
         newly = self._mark(new_pos)
@@ -424,12 +409,13 @@ class CoverageCore:
             raise ValueError(f"robot_{bad}: action {int(acts[bad])} is outside 0..4 (Discrete(5))")
         return acts
 
+    # Rule "collisions": a move needs a target with no obstacle and no robot at the start of the
+    # step (a staying robot "targets" its own cell, which it holds); a target wanted by two robots
+    # blocks both.
     def _move(self, acts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Resolve collisions (see the module docstring) and move the robots that may."""
+        """Resolve collisions and move the robots that may (vectorised)."""
         pos = self._pos
         target = pos + self._deltas[acts]
-        # A move needs a target with no obstacle and no robot at the start of the step; a
-        # staying robot "targets" its own cell, which it holds, so it drops out here too.
         free = self._open[target]
         # Contested targets: every robot writes its index on the cell it wants (a free target,
         # else its own cell, which nobody else can want); where a write was overwritten, the cell
@@ -455,15 +441,63 @@ class CoverageCore:
         self._pos = new_pos
         return moved, new_pos
 
+    def _move_scalar(self, actions: list[int]) -> tuple[list[bool], list[int]]:
+        """:meth:`_move` with Python scalars (and the ``global_robots`` plane kept current)."""
+        pos = self._pos_list
+        opened = self._open_bytes
+        target = [p + d for p, d in zip(pos, map(self._delta_list.__getitem__, actions))]
+        free = [opened[t] == 1 for t in target]
+        wanted = [t if f else p for t, f, p in zip(target, free, pos)]
+        if len(set(wanted)) == len(wanted):
+            moved = free
+        else:  # contested cells block all their claimants
+            moved = [f and wanted.count(c) == 1 for f, c in zip(free, wanted)]
+        if not any(moved):
+            return moved, pos
+        new = [t if m else p for t, m, p in zip(target, moved, pos)]
+        robots = self._robots
+        for old, m in zip(pos, moved):
+            if m:
+                opened[old] = 1
+                robots[old] = 0.0
+        blocks = self._block_list
+        counts, plane, inv_area = self._robot_counts, self._robot_plane.reshape(-1), self._inv_area
+        for old, cell, m in zip(pos, new, moved):
+            if m:
+                opened[cell] = 0
+                robots[cell] = 1.0
+                before, after = blocks[old], blocks[cell]
+                if before != after:
+                    counts[before] -= 1
+                    counts[after] += 1
+                    plane[before] = counts[before] * inv_area
+                    plane[after] = counts[after] * inv_area
+        self._pos_list = new
+        self._pos = np.array(new, dtype=np.intp)
+        return moved, new
+
+    # Rule "time": the step's time is the table entry of (heading, effective action), a blocked
+    # move counting as a wait; a robot that moved takes the move's heading.
     def _turn(self, acts: np.ndarray, moved: np.ndarray) -> np.ndarray:
-        """Time of the step per robot; moved robots take the move's heading."""
+        """Time of the step per robot; moved robots take the move's heading (vectorised)."""
         effective = acts * moved
         step_time = self._time_table[self._heading5 + effective]
         self._heading5 = np.where(moved, self._five[acts], self._heading5)
         return step_time
 
+    def _turn_scalar(self, actions: list[int], moved: list[bool]) -> list[float]:
+        """:meth:`_turn` with Python scalars."""
+        times = self._time_list
+        heading = self._heading_list
+        step_time = [times[h + a] if m else times[h] for h, a, m in zip(heading, actions, moved)]
+        if any(moved):
+            self._heading_list = heading = [5 * a if m else h for h, a, m in zip(heading, actions, moved)]
+            self._heading5 = np.array(heading, dtype=np.intp)
+        return step_time
+
+    # Rule "coverage": a robot covers the cell it stands on after the move.
     def _mark(self, pos: np.ndarray) -> np.ndarray:
-        """Cover the robots' cells; return which robots covered a new one."""
+        """Cover the robots' cells; return which robots covered a new one (vectorised)."""
         newly = self._covered[pos] == 0.0
         count = int(np.count_nonzero(newly))
         if count:
@@ -479,8 +513,26 @@ class CoverageCore:
             self._global_dirty = True
         return newly
 
+    def _mark_scalar(self, new: list[int]) -> list[bool]:
+        """:meth:`_mark` with Python scalars."""
+        covered = self._covered_bytes
+        newly = [not covered[cell] for cell in new]
+        if any(newly):
+            blocks = self._block_list
+            for robot, (cell, fresh) in enumerate(zip(new, newly)):
+                if fresh:
+                    covered[cell] = 1
+                    self._covered[cell] = 1.0
+                    self._owner[cell] = robot
+                    self._uncovered_counts[blocks[cell]] -= 1.0
+                    self.n_covered += 1
+            self._global_dirty = True
+        return newly
+
+    # Rule "rewards": the weighted terms per robot (or the team's sums, completion once); a
+    # blocked move is an action other than stay that did not move.
     def _finish(self, acts: np.ndarray, moved: np.ndarray, newly: np.ndarray, step_time: np.ndarray) -> StepResult:
-        """Record the step, compute the rewards and the episode flags."""
+        """Record the step, compute the rewards and the episode flags (vectorised)."""
         terminated, truncated = self._record(acts)
         blocked = acts.astype(bool)
         blocked ^= moved
@@ -503,61 +555,14 @@ class CoverageCore:
                 rewards += w_done
         return StepResult(rewards, newly, step_time, blocked, terminated, truncated)
 
-    def _step_scalar(self, acts: np.ndarray) -> StepResult:
-        """:meth:`step` with Python scalars, for a few robots: the same rules, the same floats."""
-        actions = acts.tolist()
-        pos = self._pos_list
-        opened = self._open_bytes
-        target = [p + d for p, d in zip(pos, map(self._delta_list.__getitem__, actions))]
-        free = [opened[t] == 1 for t in target]
-        wanted = [t if f else p for t, f, p in zip(target, free, pos)]
-        if len(set(wanted)) == len(wanted):
-            moved = free
-        else:  # contested cells block all their claimants
-            moved = [f and wanted.count(c) == 1 for f, c in zip(free, wanted)]
-        new = [t if m else p for t, m, p in zip(target, moved, pos)]
-        times = self._time_list
-        heading = self._heading_list
-        step_time = [times[h + a] if m else times[h] for h, a, m in zip(heading, actions, moved)]
-        if any(moved):
-            robots = self._robots
-            for old, m in zip(pos, moved):
-                if m:
-                    opened[old] = 1
-                    robots[old] = 0.0
-            blocks = self._block_list
-            counts, plane, inv_area = self._robot_counts, self._robot_plane.reshape(-1), self._inv_area
-            for old, cell, m in zip(pos, new, moved):
-                if m:
-                    opened[cell] = 0
-                    robots[cell] = 1.0
-                    before, after = blocks[old], blocks[cell]
-                    if before != after:
-                        counts[before] -= 1
-                        counts[after] += 1
-                        plane[before] = counts[before] * inv_area
-                        plane[after] = counts[after] * inv_area
-            self._pos_list = new
-            self._pos = np.array(new, dtype=np.intp)
-            self._heading_list = heading = [5 * a if m else h for h, a, m in zip(heading, actions, moved)]
-            self._heading5 = np.array(heading, dtype=np.intp)
-        covered = self._covered_bytes
-        newly = [not covered[cell] for cell in new]
-        if any(newly):
-            blocks = self._block_list
-            for robot, (cell, fresh) in enumerate(zip(new, newly)):
-                if fresh:
-                    covered[cell] = 1
-                    self._covered[cell] = 1.0
-                    self._owner[cell] = robot
-                    self._uncovered_counts[blocks[cell]] -= 1.0
-                    self.n_covered += 1
-            self._global_dirty = True
+    def _finish_scalar(
+        self, acts: np.ndarray, actions: list[int], moved: list[bool], newly: list[bool], step_time: list[float]
+    ) -> StepResult:
+        """:meth:`_finish` with Python scalars: the same float operations, in the same order."""
         terminated, truncated = self._record(acts)
         blocked = [a != 0 and not m for a, m in zip(actions, moved)]
         w_cover, w_time, w_block, w_done = self._weight_list
         if self._team:
-            # The same float operations, in the same order, as the vectorised step.
             team = w_cover * sum(newly) + w_time * sum(step_time) + w_block * sum(blocked) + w_done * terminated
             rewards = [team] * len(actions)
         else:
@@ -629,7 +634,16 @@ class CoverageCore:
             else:
                 out[:, _N_LOCAL + 6] = (np.bincount(own, minlength=w * w) * self._inv_area).reshape(w, w)
             out[:, _N_LOCAL + 7] = self._self_planes[own]
+        if self._extras is not None:
+            self._extras.fill(self, out[:, self._n_base :])
         return out
+
+    def last_blocked(self) -> np.ndarray:
+        """``(n_robots,)`` bool: the robot's last action was a move that was blocked."""
+        steps = self.steps
+        if not steps:
+            return np.zeros(self.n_robots, dtype=bool)
+        return (self._actions[steps - 1] != 0) & (self._history[steps] == self._history[steps - 1])
 
     def action_masks(self) -> np.ndarray:
         """A new ``(n_robots, 5)`` int8 array: 1 for stay and for moves not into an obstacle or wall."""
@@ -712,127 +726,13 @@ class CoverageCore:
         )
 
 
-class CoreEnvMixin:
-    """Episode accessors shared by the PettingZoo and the Gym adapters (valid after ``reset``).
-
-    The adapter sets ``core`` (the engine, for vectorised adapters), ``_source`` (its
-    :class:`EpisodeSource`) and ``render_mode``.
-    """
-
-    core: CoverageCore
-    _source: EpisodeSource
-    render_mode: str | None
-    _renderer: Any = None
-    _state_shape: tuple[int, int] | None = None
-
-    def _setup_core(self, config: EnvConfig) -> None:
-        self.core = CoverageCore(config)
-        self._source = EpisodeSource(config)
-        self.render_mode = config.render_mode
-        self._state_shape = self._source.fixed_map.shape if self._source.fixed_map is not None else None
-
-    def _reset_core(self, rng: np.random.Generator) -> None:
-        grid_map, starts = self._source.draw(rng)
-        expected = self._state_shape
-        if expected is not None and grid_map.shape != expected:
-            raise ValueError(
-                f"the generator made a {grid_map.shape[0]} x {grid_map.shape[1]} map but the state space "
-                f"is {expected[0]} x {expected[1]}: a generator must always make maps of one shape"
-            )
-        self._state_shape = grid_map.shape
-        self.core.reset(grid_map, starts)
-
-    def _require_episode(self) -> CoverageCore:
-        if not self.core.started:
-            raise RuntimeError("no episode yet: call reset() first")
-        return self.core
-
-    @property
-    def config(self) -> EnvConfig:
-        """The :class:`EnvConfig` of this environment."""
-        return self.core.config
-
-    @property
-    def max_cycles(self) -> int | None:
-        """Truncation step: the configured value, or this episode's default when ``None``."""
-        if self.core.config.max_cycles is None and self.core.started:
-            return self.core.max_cycles
-        return self.core.config.max_cycles
-
-    @max_cycles.setter
-    def max_cycles(self, value: int | None) -> None:
-        self.core.config = dataclasses.replace(self.core.config, max_cycles=value)
-        self._source.config = self.core.config
-        if self.core.started:
-            self.core.max_cycles = self.core.config.episode_max_cycles(self.core.n_reachable)
-
-    @property
-    def grid_map(self) -> GridMap:
-        """The :class:`GridMap` of this episode."""
-        return self._require_episode().grid_map
-
-    @property
-    def starts(self) -> list[Cell]:
-        """The robots' ``(row, col)`` starts in this episode."""
-        return list(self._require_episode().starts)
-
-    @property
-    def positions(self) -> np.ndarray:
-        """``(n_robots, 2)`` int64 ``(row, col)`` of each robot (a copy)."""
-        return self._require_episode().positions
-
-    @property
-    def covered(self) -> np.ndarray:
-        """``(rows, cols)`` bool mask of covered cells (a copy)."""
-        return self._require_episode().covered
-
-    @property
-    def trajectories(self) -> list[list[Cell]]:
-        """Per robot the ``(row, col)`` after each step, starting with the start (a blocked move or a
-        wait repeats the cell)."""
-        return self._require_episode().trajectories
-
-    def episode_metrics(self) -> dict[str, object]:
-        """``compute_metrics(trajectories, grid_map, t_s, t_t, steps=..., collisions=...)`` so far;
-        what ``info[agent]["metrics"]`` holds at the end of an episode."""
-        return self._require_episode().metrics()
-
-    def _state_space_shape(self) -> tuple[int, int, int]:
-        if self._state_shape is None:
-            self._state_shape = self._source.probe_shape()
-        return (len(STATE_CHANNELS), *self._state_shape)
-
-    def _render_frame(self) -> np.ndarray | str | None:
-        if self.render_mode is None:
-            gymnasium.logger.warn(
-                "render() was called without a render_mode; pass render_mode='rgb_array', 'ansi' or 'human'"
-            )
-            return None
-        core = self._require_episode()
-        if self._renderer is None:
-            self._renderer = Renderer(core.n_robots, core.config.render_tile_size)
-        if self.render_mode == "rgb_array":
-            return self._renderer.rgb_array(core)
-        if self.render_mode == "ansi":
-            return self._renderer.ansi(core)
-        self._renderer.human(core)
-        return None
-
-    def _close_renderer(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-
 __all__ = [
     "GLOBAL_CHANNELS",
     "HEADING_CHANNELS",
     "LOCAL_CHANNELS",
     "REWARD_COMPONENTS",
     "STATE_CHANNELS",
-    "CoreEnvMixin",
     "CoverageCore",
-    "EpisodeSource",
     "StepResult",
     "observation_channels",
 ]

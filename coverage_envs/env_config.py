@@ -7,6 +7,7 @@ fields, so a bad value fails when the environment is built, with a message namin
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -17,10 +18,36 @@ import numpy as np
 
 from coverage_envs.grid_map import GridMap, as_cell
 from coverage_envs.map_generators import generator_from_spec
+from coverage_envs.metrics import MAX_STEP_TIME, check_number
 from coverage_envs.starts import START_MODES
 
 MapGenerator = Callable[[np.random.Generator], GridMap]
 RenderMode = Literal["human", "rgb_array", "ansi"]
+ObsLayout = Literal["channels_first", "channels_last", "flat"]
+
+#: Values of ``obs_layout``.
+OBS_LAYOUTS: tuple[str, ...] = ("channels_first", "channels_last", "flat")
+
+#: The on/off keywords of the extra observation channels and formats (all off by default).
+BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = ("work_distance", "teammates", "last_blocked", "action_mask_in_obs")
+
+#: Every keyword that shapes what a policy sees: a model trained with some values needs the same
+#: ones back (:meth:`EnvConfig.observation_kwargs`).
+OBSERVATION_KEYWORDS: tuple[str, ...] = (
+    "view_radius",
+    "global_context",
+    "work_distance",
+    "pooled_scales",
+    "teammates",
+    "last_blocked",
+    "obs_layout",
+    "action_mask_in_obs",
+)
+
+#: At most this many ``pooled_scales``, each at most ``max(rows, cols)`` of the map, or this
+#: value on smaller maps.
+MAX_POOLED_SCALES = 4
+POOLED_SCALE_FLOOR = 9
 
 #: Render modes of every environment in this package.
 RENDER_MODES: tuple[str, ...] = ("human", "rgb_array", "ansi")
@@ -39,14 +66,12 @@ MAX_CYCLES_FACTOR = 4.0
 #: multiplied by the :class:`EnvConfig` field of the same name (HighwayEnv style).
 REWARD_COMPONENTS: tuple[str, ...] = ("coverage_reward", "time_reward", "collision_reward", "completion_reward")
 
+#: Largest magnitude of a reward weight (larger ones overflow an episode's reward sums).
+MAX_REWARD_WEIGHT = 1e6
 
-def _check_finite(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return number
+#: ``view_radius`` is accepted up to ``max(rows, cols)`` of the map (a window that wide sees the
+#: whole map from any cell), and always up to this value (the default), on any map.
+VIEW_RADIUS_FLOOR = 5
 
 
 def _check_int(name: str, value: object, minimum: int) -> int:
@@ -55,6 +80,18 @@ def _check_int(name: str, value: object, minimum: int) -> int:
     if int(value) < minimum:
         raise ValueError(f"{name} must be at least {minimum}, got {value}")
     return int(value)
+
+
+def _check_scales(value: object) -> tuple[int, ...]:
+    """``pooled_scales`` as a tuple of distinct odd ints >= 3 (a list, e.g. from JSON, is fine)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)):
+        raise ValueError(f"pooled_scales must be a tuple of odd block sizes such as (3, 9), got {value!r}")
+    scales = tuple(_check_int("pooled_scales", s, 3) for s in value)
+    if any(s % 2 == 0 for s in scales):
+        raise ValueError(f"pooled_scales must be odd (a block centred on the robot), got {scales}")
+    if len(set(scales)) != len(scales) or len(scales) > MAX_POOLED_SCALES:
+        raise ValueError(f"pooled_scales must be at most {MAX_POOLED_SCALES} distinct sizes, got {scales}")
+    return scales
 
 
 @dataclass(frozen=True)
@@ -82,11 +119,13 @@ class EnvConfig:
             ``2 * reachable_cells`` moves), so a complete plan always fits, even when robots
             boxed in by others leave one robot to cover nearly everything.
         render_mode: ``None``, ``"human"`` (pygame window), ``"rgb_array"`` or ``"ansi"``.
-        t_s: Time of a straight move, of a robot's first move and of a wait or blocked move.
+        t_s: Time of a straight move, of a robot's first move and of a wait or blocked move;
+            positive, at most ``MAX_STEP_TIME`` (1e6).
         t_t: Time of a 90-degree turn and a move; a reversal costs ``t_s + 2 (t_t - t_s)``.
-            Must be at least ``t_s``.
+            Must be at least ``t_s`` (and at most 1e6).
         view_radius: Radius ``r`` of the egocentric window; observations are
-            ``(2r + 1) x (2r + 1)`` per channel.
+            ``(2r + 1) x (2r + 1)`` per channel. At least 1, at most ``max(rows, cols)`` of the
+            map (that window sees the whole map from any cell), or 5 on smaller maps.
         global_context: Add four channels with the whole map pooled to the window size
             (uncovered cells, obstacles, robots, own position), so a policy can find
             uncovered cells beyond the window.
@@ -100,6 +139,31 @@ class EnvConfig:
         completion_reward: Weight of ``completion_reward``: 1 for every robot at the step when
             every reachable free cell is covered.
         render_tile_size: Pixels per cell side in ``rgb_array`` and ``human`` rendering.
+        work_distance: Add the ``work_distance`` channel: per window cell, the BFS distance
+            (4-connected, over free cells, through the whole map) to the nearest reachable
+            uncovered cell, as ``min(d, rows + cols) / (rows + cols)``; 1 on obstacles, outside
+            the map and where no uncovered cell can be reached.
+        pooled_scales: Odd block sizes ``s >= 3`` (at most 4, distinct, each at most
+            ``max(rows, cols)`` of the map, or 9): per scale three channels ``pooled{s}_obstacle``,
+            ``pooled{s}_uncovered``, ``pooled{s}_robots``, the window's ``w x w`` pixels each
+            an ``s x s`` block centred on the robot's cell plus ``s`` times the pixel's offset
+            (so the view spans ``s w`` cells), holding the block's share of obstacle/outside
+            cells, of reachable uncovered cells and of other robots.
+        teammates: Add five channels: ``teammates`` (share of the other robots on each window
+            cell; a robot outside the window is drawn on the window's edge, each coordinate
+            clipped to the window) and ``teammate_heading_up/left/down/right`` (the same, per
+            heading of those robots).
+        last_blocked: Add the constant plane ``last_move_blocked``: 1 when this robot's last
+            action was a move that was blocked.
+        obs_layout: Layout of each agent's observation in the parallel env (and of each
+            robot's view in the Gym env): ``"channels_first"`` ``(C, w, w)`` (the default),
+            ``"channels_last"`` ``(w, w, C)`` (RLlib's convolution layout) or ``"flat"``
+            ``(C * w * w,)``.
+        action_mask_in_obs: Give each observation as a Dict
+            ``{"observations": ..., "action_mask": (5,) int8}`` (what RLlib's masking
+            modules read; the mask also stays in the infos).
+
+    Each reward weight is a finite number in ``[-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]`` (1e6).
     """
 
     map: str | os.PathLike[str] | GridMap | None = None
@@ -118,6 +182,12 @@ class EnvConfig:
     collision_reward: float = -0.5
     completion_reward: float = 10.0
     render_tile_size: int = field(default=16)
+    work_distance: bool = False
+    pooled_scales: tuple[int, ...] = ()
+    teammates: bool = False
+    last_blocked: bool = False
+    obs_layout: ObsLayout = "channels_first"
+    action_mask_in_obs: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -157,8 +227,8 @@ class EnvConfig:
             set_(self, "max_cycles", _check_int("max_cycles", self.max_cycles, 1))
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(f"unknown render_mode {self.render_mode!r}; use one of {RENDER_MODES} or None")
-        t_s = _check_finite("t_s", self.t_s)
-        t_t = _check_finite("t_t", self.t_t)
+        t_s = check_number("t_s", self.t_s, -math.inf, MAX_STEP_TIME)
+        t_t = check_number("t_t", self.t_t, -math.inf, MAX_STEP_TIME)
         if t_s <= 0:
             raise ValueError(f"t_s must be positive, got {t_s}")
         if t_t < t_s:
@@ -167,12 +237,15 @@ class EnvConfig:
         set_(self, "t_t", t_t)
         set_(self, "view_radius", _check_int("view_radius", self.view_radius, 1))
         set_(self, "render_tile_size", _check_int("render_tile_size", self.render_tile_size, 4))
-        for name in ("global_context", "team_reward"):
+        set_(self, "pooled_scales", _check_scales(self.pooled_scales))
+        if self.obs_layout not in OBS_LAYOUTS:
+            raise ValueError(f"unknown obs_layout {self.obs_layout!r}; use one of {OBS_LAYOUTS}")
+        for name in ("global_context", "team_reward", *BOOL_OBSERVATION_KEYWORDS):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
             set_(self, name, bool(getattr(self, name)))
         for name in REWARD_COMPONENTS:
-            set_(self, name, _check_finite(name, getattr(self, name)))
+            set_(self, name, check_number(name, getattr(self, name), -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT))
 
     # -- derived values --------------------------------------------------------------------
     @property
@@ -191,6 +264,38 @@ class EnvConfig:
         """``(len(REWARD_COMPONENTS),)`` float64 weights in component order."""
         return np.array([getattr(self, name) for name in REWARD_COMPONENTS], dtype=np.float64)
 
+    def check_fits(self, shape: tuple[int, int], free_cells: int) -> None:
+        """``ValueError`` naming the keyword when ``n_robots`` or ``view_radius`` cannot serve a
+        map of ``shape`` with (at most) ``free_cells`` free cells; cheap, run before any
+        per-robot or per-window array is built."""
+        rows, cols = shape
+        if self.num_robots > free_cells:
+            raise ValueError(
+                f"n_robots={self.num_robots} but the {rows} x {cols} map has at most {free_cells} free cells "
+                "(one robot per cell)"
+            )
+        limit = max(rows, cols, VIEW_RADIUS_FLOOR)
+        if self.view_radius > limit:
+            raise ValueError(
+                f"view_radius={self.view_radius} is more than a {rows} x {cols} map needs: at most {limit} "
+                "(a window of radius max(rows, cols) already sees the whole map from any cell)"
+            )
+        scale_limit = max(rows, cols, POOLED_SCALE_FLOOR)
+        if self.pooled_scales and max(self.pooled_scales) > scale_limit:
+            raise ValueError(
+                f"pooled_scales={self.pooled_scales}: a block of {max(self.pooled_scales)} is larger than "
+                f"a {rows} x {cols} map needs; use sizes up to {scale_limit}"
+            )
+
+    def observation_kwargs(self) -> dict[str, Any]:
+        """The keywords that shape the observations (``OBSERVATION_KEYWORDS``), as plain JSON
+        values: store them with a trained model and pass them back
+        (``parallel_env(**kwargs)``, ``EnvConfig(**kwargs)``) to see what it was trained on."""
+        return {
+            name: list(value) if isinstance(value := getattr(self, name), tuple) else value
+            for name in OBSERVATION_KEYWORDS
+        }
+
     def map_generator(self) -> MapGenerator | None:
         """The generator as a callable (``None`` for a fixed map)."""
         if self.map is not None:
@@ -206,10 +311,28 @@ class EnvConfig:
         return max(1, balanced, 2 * reachable_cells)
 
     @classmethod
-    def from_kwargs(cls, **kwargs: Any) -> EnvConfig:
-        """Build a config from env keyword arguments, naming any unknown one."""
+    def from_kwargs(cls, owner: str = "EnvConfig", extra: Sequence[str] = (), /, **kwargs: Any) -> EnvConfig:
+        """Build a config from env keyword arguments.
+
+        An unknown keyword raises ``TypeError`` in Python's own wording,
+        ``<owner>.__init__() got an unexpected keyword argument 'frameskip'`` (clients such as
+        TorchRL's ``GymEnv`` retry without the keyword on exactly that text), followed by a close
+        match and the known keywords (the fields, plus ``extra``: the owner's own parameters).
+        """
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(kwargs) - known)
+        unknown = [name for name in kwargs if name not in known]
         if unknown:
-            raise TypeError(f"unknown keyword argument(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+            raise TypeError(unknown_keyword_message(f"{owner}.__init__", unknown, sorted(known | set(extra))))
         return cls(**kwargs)
+
+
+def unknown_keyword_message(function: str, unknown: Sequence[str], known: Sequence[str]) -> str:
+    """``"f() got an unexpected keyword argument 'x'"`` (Python's text) + a hint + the known names."""
+    first, *others = unknown
+    message = f"{function}() got an unexpected keyword argument {first!r}"
+    if others:
+        message += f" (and {', '.join(map(repr, others))})"
+    close = difflib.get_close_matches(first, known, n=1)
+    if close:
+        message += f"; did you mean {close[0]!r}?"
+    return f"{message}; known keywords: {', '.join(known)}"
