@@ -19,6 +19,7 @@ MODEL_KINDS = {
     "ppo": "train.sb3_policy:load_policy",
     "maskable-ppo": "train.sb3_policy:load_policy",
     "bc": "train.sb3_policy:load_policy",
+    "mappo": "train.mappo_policy:load_policy",
 }
 
 

@@ -1,4 +1,4 @@
-"""``coverage-envs train ppo`` and ``coverage-envs train bc``.
+"""``coverage-envs train ppo``, ``coverage-envs train bc`` and ``coverage-envs train mappo``.
 
 Heavy imports (torch, SB3) happen inside the run functions, so ``coverage-envs --help`` stays
 fast and works without the ``train`` extra.
@@ -7,6 +7,7 @@ fast and works without the ``train`` extra.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Any
 
@@ -14,12 +15,21 @@ from coverage_envs.cli import non_negative_int, positive_float, positive_int, un
 
 
 def _add_common(parser: argparse.ArgumentParser) -> None:
+    _add_run_flags(parser)
+    parser.add_argument("--mask", action="store_true", help="MaskablePPO: mask moves into obstacles/walls")
+    parser.add_argument("--batch-size", type=positive_int, default=512, help="PPO minibatch size")
+    parser.add_argument(
+        "--checkpoint-freq", type=non_negative_int, default=100_000, help="checkpoint every N timesteps (0: none)"
+    )
+
+
+def _add_run_flags(parser: argparse.ArgumentParser) -> None:
+    """Flags of every trainer: maps, robots, env options, evaluation, common hyper-parameters."""
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--map", help="train on one map: a bundled name or a map file")
     where.add_argument("--generator", help="a new map per episode, e.g. random-16-16-10")
     parser.add_argument("--robots", type=positive_int, default=2, help="robots per episode (default: %(default)s)")
-    parser.add_argument("--out", type=Path, required=True, help="output directory (model.zip, report.md, tb/)")
-    parser.add_argument("--mask", action="store_true", help="MaskablePPO: mask moves into obstacles/walls")
+    parser.add_argument("--out", type=Path, required=True, help="output directory (model.zip, report.md, ...)")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="seed (default: %(default)s)")
     parser.add_argument(
         "--n-envs", type=positive_int, default=8, help="env copies stepped together (default: %(default)s)"
@@ -39,6 +49,14 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         metavar="NAME=W",
         help="reward weight, e.g. time_reward=-0.1 (repeatable; names as in EnvConfig)",
     )
+    parser.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="another env keyword, e.g. view_radius=4 or global_context=false (repeatable; JSON values; "
+        "observation keywords are stored with the model)",
+    )
     parser.add_argument("--eval-freq", type=non_negative_int, default=50_000, help="timesteps between evaluations")
     parser.add_argument("--eval-episodes", type=positive_int, default=20, help="held-out episodes per evaluation")
     parser.add_argument("--final-episodes", type=positive_int, default=50, help="held-out episodes of the final report")
@@ -52,17 +70,15 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--lr", type=positive_float, default=3e-4, help="PPO learning rate (default: %(default)s)")
     parser.add_argument("--ent-coef", type=float, default=0.01, help="PPO entropy bonus (default: %(default)s)")
     parser.add_argument("--n-steps", type=positive_int, default=128, help="PPO rollout length per sub-env")
-    parser.add_argument("--batch-size", type=positive_int, default=512, help="PPO minibatch size")
     parser.add_argument("--n-epochs", type=positive_int, default=4, help="PPO epochs per rollout")
     parser.add_argument("--gamma", type=unit_interval, default=0.99, help="discount (default: %(default)s)")
-    parser.add_argument("--max-minutes", type=positive_float, default=None, help="stop PPO after this wall-clock time")
     parser.add_argument(
-        "--checkpoint-freq", type=non_negative_int, default=100_000, help="checkpoint every N timesteps (0: none)"
+        "--max-minutes", type=positive_float, default=None, help="stop training after this wall-clock time"
     )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add ``train ppo`` and ``train bc``."""
+    """Add ``train ppo``, ``train bc`` and ``train mappo``."""
     train = subparsers.add_parser("train", help="train PPO / behaviour-cloning policies (needs the train extra)")
     commands = train.add_subparsers(dest="train_command", metavar="ALGORITHM", required=True)
     ppo = commands.add_parser("ppo", help="PPO / MaskablePPO with shared parameters over robots")
@@ -87,6 +103,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     bc.add_argument("--finetune-ent-coef", type=float, default=0.001, help="fine-tuning entropy bonus")
     bc.set_defaults(func=run_bc)
 
+    mappo = commands.add_parser(
+        "mappo", help="MAPPO: one shared masked actor, a centralised critic on the env state (Yu et al. 2022)"
+    )
+    _add_run_flags(mappo)
+    mappo.add_argument("--timesteps", type=positive_int, required=True, help="total robot-steps")
+    mappo.add_argument(
+        "--init-from", type=Path, default=None, help="start the actor from a BC / PPO / MAPPO model zip (fine-tuning)"
+    )
+    mappo.add_argument("--critic-lr", type=positive_float, default=5e-4, help="critic learning rate")
+    mappo.add_argument("--n-minibatches", type=positive_int, default=2, help="minibatches per epoch")
+    mappo.add_argument("--gae-lambda", type=unit_interval, default=0.95, help="GAE lambda (default: %(default)s)")
+    mappo.add_argument("--clip-range", type=positive_float, default=0.2, help="PPO clip (default: %(default)s)")
+    mappo.add_argument(
+        "--critic-warmup", type=non_negative_int, default=0, help="first iterations train only the critic"
+    )
+    mappo.add_argument(
+        "--individual-reward", action="store_true", help="each robot's own reward instead of the team reward"
+    )
+    mappo.set_defaults(func=run_mappo, n_envs=16, lr=5e-4, n_epochs=4, eval_freq=100_000)
+
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     kwargs: dict[str, Any] = {"starts": args.starts}
@@ -100,40 +136,62 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
             kwargs[name.strip()] = float(value)
         except ValueError:
             raise ValueError(f"--reward {item!r}: {value!r} is not a number") from None
+    for item in args.env:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise ValueError(f"--env {item!r}: use NAME=VALUE, e.g. view_radius=4")
+        try:
+            kwargs[name.strip()] = json.loads(value)
+        except json.JSONDecodeError:
+            kwargs[name.strip()] = {"true": True, "false": False}.get(value.strip().lower(), value.strip())
+    from coverage_envs.env_config import EnvConfig
+
+    try:
+        EnvConfig.from_kwargs(**kwargs)  # names an unknown keyword or a bad value before any work
+    except TypeError as error:
+        raise ValueError(f"--env / --reward: {error}") from None
     return kwargs
 
 
-def _ppo_config(args: argparse.Namespace, timesteps: int) -> Any:
-    from train.ppo import PPOConfig, parse_curriculum
+def _run_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options every trainer's config shares, from the flags of :func:`_add_run_flags`."""
+    from train.ppo import parse_curriculum
     from train.vec_env import MapSource
 
-    source = MapSource("map", args.map) if args.map else MapSource("generator", args.generator)
+    return {
+        "source": MapSource("map", args.map) if args.map else MapSource("generator", args.generator),
+        "n_robots": args.robots,
+        "out": args.out,
+        "seed": args.seed,
+        "n_envs": args.n_envs,
+        "arch": args.arch,
+        "curriculum": parse_curriculum(args.curriculum) if args.curriculum else None,
+        "env_kwargs": _env_kwargs(args),
+        "n_steps": args.n_steps,
+        "n_epochs": args.n_epochs,
+        "learning_rate": args.lr,
+        "ent_coef": args.ent_coef,
+        "gamma": args.gamma,
+        "eval_freq": args.eval_freq,
+        "eval_episodes": args.eval_episodes,
+        "final_eval_episodes": args.final_episodes,
+        "threads": args.threads,
+        "max_minutes": args.max_minutes,
+        "references": tuple(r.strip() for r in args.references.split(",") if r.strip()),
+    }
+
+
+def _ppo_config(args: argparse.Namespace, timesteps: int) -> Any:
+    from train.ppo import PPOConfig
+
     return PPOConfig(
-        source=source,
-        n_robots=args.robots,
+        **_run_options(args),
         timesteps=timesteps,
-        out=args.out,
         mask=args.mask,
-        seed=args.seed,
-        n_envs=args.n_envs,
-        arch=args.arch,
-        curriculum=parse_curriculum(args.curriculum) if args.curriculum else None,
-        env_kwargs=_env_kwargs(args),
-        n_steps=args.n_steps,
         batch_size=args.batch_size,
-        n_epochs=args.n_epochs,
-        learning_rate=args.lr,
-        ent_coef=args.ent_coef,
-        gamma=args.gamma,
-        eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes,
-        final_eval_episodes=args.final_episodes,
         checkpoint_freq=args.checkpoint_freq,
-        threads=args.threads,
-        max_minutes=args.max_minutes,
         init_weights=getattr(args, "init", None),
         progress_bar=not args.quiet,
-        references=tuple(r.strip() for r in args.references.split(",") if r.strip()),
     )
 
 
@@ -177,4 +235,26 @@ def run_bc(args: argparse.Namespace) -> int:
         print("after PPO fine-tuning:")
         _print_scores(result["finetune"]["final"])
         print(f"model {args.out / 'finetune' / 'model.zip'}; report {result['finetune']['report']}")
+    return 0
+
+
+def run_mappo(args: argparse.Namespace) -> int:
+    """``coverage-envs train mappo``."""
+    from train.mappo import MAPPOConfig, train_mappo
+
+    config = MAPPOConfig(
+        **_run_options(args),
+        timesteps=args.timesteps,
+        team_reward=not args.individual_reward,
+        n_minibatches=args.n_minibatches,
+        critic_lr=args.critic_lr,
+        gae_lambda=args.gae_lambda,
+        clip_range=args.clip_range,
+        critic_warmup=args.critic_warmup,
+        init_from=args.init_from,
+        progress=not args.quiet,
+    )
+    result = train_mappo(config)
+    _print_scores(result["final"])
+    print(f"{result['fps']:,.0f} fps; model {args.out / 'model.zip'}; report {result['report']}")
     return 0

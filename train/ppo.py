@@ -124,16 +124,23 @@ class PPOConfig:
 
     def summary(self) -> dict[str, Any]:
         """A JSON-friendly record of the options (written to ``OUT/config.json``)."""
-        data = asdict(self)
-        data["source"] = self.source.label
-        data["out"] = str(self.out)
-        data["init_weights"] = str(self.init_weights) if self.init_weights else None
-        data["curriculum"] = (
-            [{"source": s.source.label, "until": s.until} for s in self.curriculum] if self.curriculum else None
-        )
-        data["env_kwargs"] = {k: v for k, v in self.env_kwargs.items() if _jsonable(v)}
-        data["references"] = list(self.references)
-        return data
+        return config_summary(self)
+
+
+def config_summary(config: Any) -> dict[str, Any]:
+    """A JSON-friendly record of a trainer's options dataclass (with ``source``, ``curriculum``,
+    ``env_kwargs`` and ``references`` fields): paths as strings, map sources by their label."""
+    data = asdict(config)
+    for key in data:
+        if isinstance(getattr(config, key), Path):
+            data[key] = str(getattr(config, key))
+    data["source"] = config.source.label
+    data["curriculum"] = (
+        [{"source": s.source.label, "until": s.until} for s in config.curriculum] if config.curriculum else None
+    )
+    data["env_kwargs"] = {k: v for k, v in config.env_kwargs.items() if _jsonable(v)}
+    data["references"] = list(config.references)
+    return data
 
 
 def _jsonable(value: Any) -> bool:
@@ -405,16 +412,34 @@ def train_ppo(config: PPOConfig, init_model: Any | None = None) -> dict[str, Any
 
 def final_evaluation(model: Any, config: PPOConfig, name: str = "trained") -> dict[str, Any]:
     """The trained model and the references on ``final_eval_episodes`` held-out seeds."""
+    policy = SB3Policy(model, name=name)
+    seeds = eval_seeds(config.final_eval_episodes)
+    return evaluate_with_references(policy, config.source, config.n_robots, seeds, config.env_kwargs, config.references)
+
+
+def evaluate_with_references(
+    policy: Any | None,
+    source: MapSource,
+    n_robots: int,
+    seeds: Sequence[int],
+    env_kwargs: dict[str, Any],
+    references: Sequence[str],
+) -> dict[str, Any]:
+    """``policy`` (if given) and the usable ``references`` on the same episodes.
+
+    Returns:
+        ``rows`` (the episodes of :func:`baselines.evaluate`) and ``scores`` (:func:`score` per
+        policy, ``policy`` first).
+    """
     from baselines.evaluation import evaluate
 
-    seeds = eval_seeds(config.final_eval_episodes)
-    rows = evaluate_model(model, config.source, config.n_robots, seeds, config.env_kwargs, name=name)
-    references = available_references(config.references)
-    if references:
-        rows += evaluate(references, [config.source.eval_spec], [config.n_robots], seeds, config.env_kwargs)
+    rows = evaluate([policy], [source.eval_spec], [n_robots], seeds, env_kwargs) if policy is not None else []
+    names = available_references(references)
+    if names:
+        rows += evaluate(names, [source.eval_spec], [n_robots], seeds, env_kwargs)
     scores: dict[str, dict[str, float]] = {}
-    for policy in dict.fromkeys(r["policy"] for r in rows):
-        scores[policy] = score([r for r in rows if r["policy"] == policy])
+    for label in dict.fromkeys(r["policy"] for r in rows):
+        scores[label] = score([r for r in rows if r["policy"] == label])
     return {"rows": rows, "scores": scores}
 
 
@@ -480,11 +505,7 @@ def write_report(
     references: dict[str, dict[str, float]] | None = None,
 ) -> Path:
     """``OUT/report.md``: options, final held-out scores beside the references, learning curve."""
-    out = config.out
-    curve = write_learning_curve(history, references or {}, out / "learning_curve.png")
-    lines = [
-        f"# Training report: {kind} on {config.source.label}, {config.n_robots} robots",
-        "",
+    bullets = [
         (
             f"- timesteps: {config.timesteps:,} requested; training time {seconds / 60:.1f} min, {fps:,.0f} fps"
             if config.timesteps
@@ -494,12 +515,33 @@ def write_report(
         f"{config.n_envs} env copies x {config.n_robots} robots",
         f"- held-out seeds {EVAL_SEED_OFFSET}..{EVAL_SEED_OFFSET + config.final_eval_episodes - 1}",
         *extra,
-        "",
-        "## Final evaluation (held-out seeds, scored by the env)",
-        "",
-        *score_table(final["scores"]),
-        "",
     ]
+    return write_training_report(
+        config.out,
+        title=f"# Training report: {kind} on {config.source.label}, {config.n_robots} robots",
+        bullets=bullets,
+        final=final,
+        history=history,
+        references=references or {},
+        model_spec=f"{kind}:{config.out / 'model.zip'}",
+    )
+
+
+def write_training_report(
+    out: Path,
+    *,
+    title: str,
+    bullets: Sequence[str],
+    final: dict[str, Any],
+    history: Sequence[dict[str, float]],
+    references: dict[str, dict[str, float]],
+    model_spec: str,
+    heading: str = "Final evaluation (held-out seeds, scored by the env)",
+) -> Path:
+    """``OUT/report.md`` (title, bullets, the final score table, the learning curve and its
+    table), ``OUT/learning_curve.png`` and ``OUT/scores.json``; shared by every trainer."""
+    curve = write_learning_curve(history, references, out / "learning_curve.png")
+    lines = [title, "", *bullets, "", f"## {heading}", "", *score_table(final["scores"]), ""]
     if curve is not None:
         lines += ["## Learning curve", "", f"![learning curve]({curve.name})", ""]
     if history:
@@ -510,7 +552,8 @@ def write_report(
                 f"{100 * h['complete']:.0f} | {h['makespan']:.1f} |"
             )
         lines.append("")
-    lines += [f"Model: `{out / 'model.zip'}` (evaluate with `--policies {kind}:{out / 'model.zip'}`).", ""]
+    model = model_spec.partition(":")[2]
+    lines += [f"Model: `{model}` (evaluate with `--policies {model_spec}`).", ""]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     (out / "scores.json").write_text(

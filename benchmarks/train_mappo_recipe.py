@@ -1,0 +1,180 @@
+"""MAPPO recipes on 16 x 16 generated maps with 10 % obstacles (random-16-16-10) and 2 robots.
+
+Variants (``--variant``), each within ``--minutes`` of wall-clock time, everything counted
+(teacher episodes, BC, DAgger, MAPPO and its periodic validations):
+
+* ``bc-mappo`` (default): behaviour cloning of the greedy teacher plus DAgger rounds
+  (:func:`train.bc.train_bc`, the CNN MaskablePPO network of the default recipe), then MAPPO
+  (:func:`train.mappo.train_mappo`) from the cloned actor for the rest of the budget: the
+  critic first learns alone (``--critic-warmup`` iterations, the cloned actor frozen), then
+  both networks with a low learning rate and entropy bonus.
+* ``scratch``: MAPPO without any teacher, MLP actor (on this machine about ten times cheaper
+  per sample than the CNN, so it sees ten times more experience in the budget), with
+  ``--curriculum`` (default: 8 x 8, then 12 x 12, then 16 x 16 maps).
+
+Hyper-parameters were chosen on validation seeds only (``2,000,000-2,000,999``, the seeds of
+:data:`train.mappo.VALIDATION_SEED_OFFSET`); training maps come from the env copies' own seeded
+streams. The held-out suites are never used here.
+
+Usage::
+
+    python benchmarks/train_mappo_recipe.py [--variant bc-mappo|scratch] [--minutes 30] [--out DIR]
+
+Writes ``OUT/recipe.md``, ``OUT/recipe.json``, ``OUT/recipe.png`` and the MAPPO run's files
+(``OUT/model.zip``, ``OUT/best_model.zip``, ``report.md``, ``learning_curve.png``,
+``progress.csv``); ``bc-mappo`` also writes the cloned model under ``OUT/bc/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+from train_recipe import summary_figure
+
+from train.mappo import MAPPOConfig, train_mappo
+from train.ppo import parse_curriculum, score_table
+from train.vec_env import MapSource
+
+SOURCE = MapSource("generator", "random-16-16-10")
+#: Minutes kept free at the end of the budget for the final validation of the model.
+FINAL_EVALUATION_MINUTES = 1.5
+
+
+def clone_greedy(args: argparse.Namespace) -> tuple[object, float, list[str]]:
+    """BC + DAgger of the greedy teacher: the MAPPO actor converted from it, minutes, report lines."""
+    from train.bc import BCConfig, train_bc
+    from train.mappo_policy import actor_from_sb3_state
+    from train.ppo import PPOConfig
+
+    ppo = PPOConfig(
+        source=SOURCE,
+        n_robots=2,
+        out=args.out / "bc",
+        mask=True,
+        seed=args.seed,
+        arch="cnn",
+        final_eval_episodes=1,  # a smoke figure only: MAPPO validates the cloned actor at step 0
+        references=(),
+        progress_bar=False,
+    )
+    config = BCConfig(
+        ppo=ppo,
+        teacher="greedy",
+        episodes=args.episodes,
+        dagger_rounds=args.dagger_rounds,
+        dagger_episodes=args.dagger_episodes,
+        epochs=args.epochs,
+    )
+    result = train_bc(config)
+    model = result["model"]
+    shape = tuple(int(s) for s in model.observation_space.shape)
+    actor = actor_from_sb3_state(model.policy.state_dict(), "cnn", shape)  # type: ignore[arg-type]
+    lines = [
+        f"- BC of the greedy teacher + {args.dagger_rounds} DAgger rounds: {result['dataset']:,} robot-steps, "
+        f"teacher-action accuracy {100 * result['history'][-1]['accuracy']:.1f} %, {result['seconds'] / 60:.1f} min",
+    ]
+    return actor, result["seconds"] / 60, lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--variant", choices=("bc-mappo", "scratch"), default="bc-mappo")
+    parser.add_argument("--out", type=Path, default=Path("runs/mappo-recipe"))
+    parser.add_argument("--minutes", type=float, default=30.0, help="total wall-clock budget (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--timesteps", type=int, default=50_000_000, help="MAPPO cap (the budget stops it first)")
+    parser.add_argument("--episodes", type=int, default=200, help="greedy teacher episodes (bc-mappo)")
+    parser.add_argument("--dagger-rounds", type=int, default=2, help="(bc-mappo)")
+    parser.add_argument("--dagger-episodes", type=int, default=100, help="(bc-mappo)")
+    parser.add_argument("--epochs", type=int, default=10, help="BC epochs (bc-mappo)")
+    parser.add_argument("--lr", type=float, default=None, help="actor learning rate (default: per variant)")
+    parser.add_argument("--ent-coef", type=float, default=None, help="entropy bonus (default: per variant)")
+    parser.add_argument("--critic-warmup", type=int, default=None, help="critic-only iterations (default: per variant)")
+    parser.add_argument(
+        "--curriculum",
+        default="random-8-8-10:300000,random-12-12-10:1000000,random-16-16-10",
+        help="map stages of the scratch variant ('none': 16 x 16 only)",
+    )
+    parser.add_argument("--eval-freq", type=int, default=None, help="timesteps between validations")
+    parser.add_argument("--replot", action="store_true", help="only redraw OUT/recipe.png from OUT/recipe.json")
+    args = parser.parse_args()
+    title = "random-16-16-10, 2 robots, 50 validation seeds"
+    if args.replot:
+        record = json.loads((args.out / "recipe.json").read_text())
+        summary_figure(record["scores"], args.out / "recipe.png", title)
+        return
+    started = time.perf_counter()
+    torch.set_num_threads(1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    lines: list[str] = []
+    init_actor = None
+    if args.variant == "bc-mappo":
+        init_actor, bc_minutes, lines = clone_greedy(args)
+        defaults = {"lr": 1e-4, "ent_coef": 0.001, "critic_warmup": 10, "arch": "cnn", "eval_freq": 50_000}
+        curriculum = None
+    else:
+        bc_minutes = 0.0
+        defaults = {"lr": 5e-4, "ent_coef": 0.01, "critic_warmup": 0, "arch": "mlp", "eval_freq": 250_000}
+        curriculum = None if args.curriculum == "none" else parse_curriculum(args.curriculum)
+    elapsed = (time.perf_counter() - started) / 60
+    config = MAPPOConfig(
+        source=SOURCE,
+        n_robots=2,
+        timesteps=args.timesteps,
+        out=args.out,
+        seed=args.seed,
+        arch=str(defaults["arch"]),
+        curriculum=curriculum,
+        learning_rate=float(args.lr if args.lr is not None else defaults["lr"]),
+        ent_coef=float(args.ent_coef if args.ent_coef is not None else defaults["ent_coef"]),
+        critic_warmup=int(args.critic_warmup if args.critic_warmup is not None else defaults["critic_warmup"]),
+        eval_freq=int(args.eval_freq if args.eval_freq is not None else defaults["eval_freq"]),
+        eval_episodes=20,
+        final_eval_episodes=50,
+        max_minutes=max(0.5, args.minutes - elapsed - FINAL_EVALUATION_MINUTES),
+    )
+    result = train_mappo(config, init_actor=init_actor)  # type: ignore[arg-type]
+    minutes = (time.perf_counter() - started) / 60
+    trainer = result["trainer"]
+    lines.append(
+        f"- MAPPO ({config.arch} actor): {trainer.timesteps:,} robot-steps in {result['seconds'] / 60:.1f} min "
+        f"of training ({result['fps']:,.0f} fps), lr {config.learning_rate:g}, entropy {config.ent_coef:g}, "
+        f"critic warm-up {config.critic_warmup} iterations"
+        + (f", curriculum {args.curriculum}" if curriculum else "")
+    )
+    scores = dict(result["final"])
+    label = "BC greedy + DAgger + MAPPO" if args.variant == "bc-mappo" else "MAPPO from scratch"
+    scores = {f"{label} ({config.arch})": scores.pop("trained"), **scores}
+    history = result["history"]
+    if args.variant == "bc-mappo":
+        lines.append(
+            f"- the cloned actor before MAPPO, on the first {config.eval_episodes} validation seeds: complete "
+            f"{100 * history[0]['complete']:.0f} %, makespan {history[0]['makespan']:.1f}"
+        )
+    summary_figure(scores, args.out / "recipe.png", title)
+    text = [
+        f"# MAPPO recipe ({args.variant}): {title}",
+        "",
+        f"- wall-clock: {minutes:.1f} min in all (BC {bc_minutes:.1f} min), budget {args.minutes:g} min",
+        *lines,
+        "- best periodic validation checkpoint: `best_model.zip`; final weights: `model.zip` (scored below)",
+        "",
+        *score_table(scores),
+        "",
+        "![recipe](recipe.png)",
+        "",
+        "![learning curve](learning_curve.png)",
+        "",
+    ]
+    (args.out / "recipe.md").write_text("\n".join(text))
+    record = {"minutes": minutes, "bc_minutes": bc_minutes, "scores": scores, "history": history, "args": vars(args)}
+    (args.out / "recipe.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    print("\n".join(text))
+
+
+if __name__ == "__main__":
+    main()

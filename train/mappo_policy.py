@@ -1,0 +1,357 @@
+"""The MAPPO actor, its model file and the policy that plays it (``mappo:PATH`` in ``evaluate``).
+
+A MAPPO model file is a zip of plain data, no pickled code:
+
+* ``mappo.json``: the format tag and version, the actor's architecture (``arch``,
+  ``features_dim``, ``hidden``, ``obs_shape``), the env's **observation settings** the actor was
+  trained with (every :class:`~coverage_envs.env_config.EnvConfig` keyword that shapes an
+  observation, see :func:`observation_settings`) and a summary of the training run;
+* ``actor.pt`` / ``critic.pt``: ``torch.save`` of the networks' ``state_dict`` (tensors only),
+  read back with ``torch.load(weights_only=True)``.
+
+:class:`MAPPOPolicy` computes the observations the actor was trained on itself, whatever
+observation keywords the evaluation env was built with: it mirrors the episode in its own
+:class:`~coverage_envs.coverage_core.CoverageCore` built from the stored settings (same map,
+same starts, the same actions; it checks every step that its robots stand where the env's do).
+Actions are the most likely unmasked ones, with the deadlock breaking (``unstick``) of
+:class:`~train.sb3_policy.SB3Policy`.
+
+:class:`Actor` has the same layers, under the same names, as the policy half of the SB3
+(Maskable)PPO network of :func:`train.networks.policy_kwargs`, so a BC or PPO model zip's
+weights (its ``policy.pth``, also a plain ``state_dict``) load into it (:func:`actor_from_sb3_zip`).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import zipfile
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from baselines.policy import EnvView
+from coverage_envs.coverage_core import CoverageCore
+from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig
+from train.networks import ARCHITECTURES, SmallCNN
+from train.sb3_policy import SB3Policy
+
+#: ``format`` tag of ``mappo.json``.
+MODEL_FORMAT = "coverage-envs-mappo"
+#: Version of the model file layout.
+MODEL_VERSION = 1
+
+#: EnvConfig fields that do not change what a robot observes (the map source, the team, the
+#: clock, the rewards, rendering). Every other field is an observation setting and is stored
+#: with the model, so observation keywords added later are stored without a change here.
+NON_OBSERVATION_FIELDS = frozenset(
+    {
+        "map",
+        "generator",
+        "n_robots",
+        "starts",
+        "max_cycles",
+        "render_mode",
+        "t_s",
+        "t_t",
+        "team_reward",
+        "render_tile_size",
+        *REWARD_COMPONENTS,
+    }
+)
+
+#: Steps of the policy's mirror core before it would truncate (never, in practice).
+_MIRROR_MAX_CYCLES = 2**31 - 1
+
+
+def observation_settings(config: EnvConfig) -> dict[str, Any]:
+    """The observation keywords of ``config`` (``view_radius``, ``global_context``, ...) as JSON values."""
+    settings = {f.name: getattr(config, f.name) for f in fields(EnvConfig) if f.name not in NON_OBSERVATION_FIELDS}
+    for name, value in settings.items():
+        try:
+            json.dumps(value)
+        except TypeError:
+            raise ValueError(f"observation setting {name}={value!r} cannot be stored in a model file") from None
+    return settings
+
+
+def check_observation_settings(settings: dict[str, Any], source: str) -> dict[str, Any]:
+    """``settings`` if every key is an observation keyword of this version's :class:`EnvConfig`."""
+    known = {f.name for f in fields(EnvConfig)} - NON_OBSERVATION_FIELDS
+    unknown = sorted(set(settings) - known)
+    if unknown:
+        raise ValueError(
+            f"{source}: the model was trained with observation keyword(s) {', '.join(unknown)} that this "
+            f"version of coverage-envs does not know (known: {', '.join(sorted(known))})"
+        )
+    return dict(settings)
+
+
+def _orthogonal(module: nn.Module, gain: float) -> None:
+    for layer in module.modules():
+        if isinstance(layer, (nn.Linear, nn.Conv2d)):
+            nn.init.orthogonal_(layer.weight, gain=gain)
+            if layer.bias is not None:
+                nn.init.zeros_(layer.bias)
+
+
+class Actor(nn.Module):
+    """The shared policy network: one robot's observation -> 5 action logits (masked to ``-inf``).
+
+    Args:
+        obs_shape: ``(channels, window, window)``.
+        arch: ``"cnn"`` (:class:`SmallCNN` features, one hidden layer) or ``"mlp"`` (the flattened
+            observation, two hidden layers), as :func:`train.networks.policy_kwargs`.
+        features_dim: Output size of the CNN features.
+        hidden: Width of the hidden layers.
+    """
+
+    def __init__(
+        self, obs_shape: tuple[int, int, int], arch: str = "cnn", features_dim: int = 128, hidden: int = 128
+    ) -> None:
+        super().__init__()
+        if arch not in ARCHITECTURES:
+            raise ValueError(f"unknown architecture {arch!r}; choose from {', '.join(ARCHITECTURES)}")
+        self.obs_shape = tuple(int(s) for s in obs_shape)
+        self.arch, self.features_dim, self.hidden = arch, features_dim, hidden
+        self.features: nn.Module
+        if arch == "cnn":
+            self.features = SmallCNN(spaces.Box(0.0, 1.0, self.obs_shape, dtype=np.float32), features_dim)
+            width, sizes = features_dim, [hidden]
+        else:
+            self.features = nn.Flatten()
+            width, sizes = math.prod(self.obs_shape), [2 * hidden, hidden]
+        layers: list[nn.Module] = []
+        for size in sizes:
+            layers += [nn.Linear(width, size), nn.Tanh()]
+            width = size
+        self.policy_net = nn.Sequential(*layers)
+        self.action_net = nn.Linear(width, 5)
+        _orthogonal(self.features, math.sqrt(2))
+        _orthogonal(self.policy_net, math.sqrt(2))
+        _orthogonal(self.action_net, 0.01)
+
+    def forward(self, observations: torch.Tensor, masks: torch.Tensor | None = None) -> torch.Tensor:
+        """``(B, 5)`` logits; ``-inf`` where ``masks`` (``(B, 5)`` bool) is False."""
+        logits: torch.Tensor = self.action_net(self.policy_net(self.features(observations)))
+        if masks is not None:
+            logits = logits.masked_fill(~masks, -math.inf)
+        return logits
+
+    def spec(self) -> dict[str, Any]:
+        """The constructor arguments (stored in ``mappo.json``)."""
+        return {
+            "arch": self.arch,
+            "features_dim": self.features_dim,
+            "hidden": self.hidden,
+            "obs_shape": self.obs_shape,
+        }
+
+
+#: Prefixes of an SB3 ActorCriticPolicy ``state_dict`` -> the :class:`Actor`'s.
+_SB3_PREFIXES = {
+    "features_extractor.": "features.",
+    "mlp_extractor.policy_net.": "policy_net.",
+    "action_net.": "action_net.",
+}
+
+
+def _read_zip_tensors(archive: zipfile.ZipFile, name: str, path: Path) -> dict[str, torch.Tensor]:
+    try:
+        raw = archive.read(name)
+    except KeyError:
+        raise ValueError(f"{path}: no {name} in the model zip") from None
+    state = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+    if not isinstance(state, dict):
+        raise ValueError(f"{path}: {name} is not a state_dict")
+    return state
+
+
+def actor_from_sb3_zip(path: str | Path, arch: str, obs_shape: tuple[int, int, int]) -> Actor:
+    """An :class:`Actor` with the policy weights of an SB3 PPO / MaskablePPO (BC) model zip.
+
+    Only ``policy.pth`` (a ``state_dict``) is read, with ``torch.load(weights_only=True)``.
+
+    Raises:
+        ValueError: when the weights do not fit ``arch`` and ``obs_shape`` (other network or
+            observation settings).
+    """
+    target = Path(path)
+    with zipfile.ZipFile(target) as archive:
+        state = _read_zip_tensors(archive, "policy.pth", target)
+    return actor_from_sb3_state(state, arch, obs_shape, str(target))
+
+
+def actor_from_sb3_state(
+    state: dict[str, torch.Tensor], arch: str, obs_shape: tuple[int, int, int], source: str = "the SB3 model"
+) -> Actor:
+    """An :class:`Actor` with the policy half of an SB3 ActorCriticPolicy ``state_dict``
+    (``model.policy.state_dict()`` of a PPO / MaskablePPO model of :func:`train.networks.policy_kwargs`)."""
+    mapped = {}
+    for key, value in state.items():
+        for old, new in _SB3_PREFIXES.items():
+            if key.startswith(old):
+                mapped[new + key[len(old) :]] = value
+    actor = Actor(obs_shape, arch)
+    try:
+        actor.load_state_dict(mapped)
+    except RuntimeError as error:
+        raise ValueError(
+            f"{source}: its policy weights do not fit a {arch} actor on observations of shape {obs_shape} "
+            f"(same --arch and observation settings as that model?): {error}"
+        ) from None
+    return actor
+
+
+def is_mappo_zip(path: str | Path) -> bool:
+    """Whether ``path`` is a MAPPO model zip (else, for example, an SB3 one)."""
+    with zipfile.ZipFile(path) as archive:
+        return "mappo.json" in archive.namelist()
+
+
+def save_model(
+    path: str | Path,
+    actor: Actor,
+    observation: dict[str, Any],
+    *,
+    critic: nn.Module | None = None,
+    critic_spec: dict[str, Any] | None = None,
+    info: dict[str, Any] | None = None,
+) -> Path:
+    """Write a MAPPO model zip (see the module docstring) and return its path."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        "actor": actor.spec(),
+        "observation": observation,
+        "critic": critic_spec,
+        "info": info or {},
+    }
+    with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("mappo.json", json.dumps(meta, indent=2, default=str) + "\n")
+        for name, module in (("actor.pt", actor), ("critic.pt", critic)):
+            if module is not None:
+                buffer = io.BytesIO()
+                torch.save(module.state_dict(), buffer)
+                archive.writestr(name, buffer.getvalue())
+    return target
+
+
+def read_model(path: str | Path) -> tuple[dict[str, Any], Actor, dict[str, torch.Tensor] | None]:
+    """``(meta, actor, critic_state)`` of a MAPPO model zip (``critic_state`` ``None`` if absent)."""
+    target = Path(path)
+    if not target.is_file():
+        raise FileNotFoundError(f"no model file {str(target)!r}")
+    with zipfile.ZipFile(target) as archive:
+        try:
+            meta = json.loads(archive.read("mappo.json"))
+        except KeyError:
+            raise ValueError(f"{target}: not a MAPPO model (no mappo.json); use its own kind (ppo, bc, ...)") from None
+        if meta.get("format") != MODEL_FORMAT or int(meta.get("version", 0)) > MODEL_VERSION:
+            raise ValueError(f"{target}: unsupported model format {meta.get('format')!r} v{meta.get('version')}")
+        spec = meta["actor"]
+        actor = Actor(tuple(spec["obs_shape"]), spec["arch"], int(spec["features_dim"]), int(spec["hidden"]))
+        actor.load_state_dict(_read_zip_tensors(archive, "actor.pt", target))
+        critic = _read_zip_tensors(archive, "critic.pt", target) if "critic.pt" in archive.namelist() else None
+    meta["observation"] = check_observation_settings(meta.get("observation", {}), str(target))
+    actor.eval()
+    return meta, actor, critic
+
+
+class _ActorModel:
+    """What :class:`SB3Policy` reads of a model: its observation space."""
+
+    def __init__(self, actor: Actor) -> None:
+        self.actor = actor
+        self.observation_space = spaces.Box(0.0, 1.0, actor.obs_shape, dtype=np.float32)
+
+
+class MAPPOPolicy(SB3Policy):
+    """The MAPPO actor acting for every robot, on observations built with its own settings.
+
+    Args:
+        actor: The shared policy network.
+        observation: The observation settings it was trained with (:func:`observation_settings`).
+        name: Label in evaluation tables.
+        deterministic: Most likely action (else sampled).
+        unstick: Deadlock breaking of :class:`SB3Policy`.
+    """
+
+    def __init__(
+        self,
+        actor: Actor,
+        observation: dict[str, Any],
+        name: str = "mappo",
+        deterministic: bool = True,
+        unstick: bool = True,
+    ) -> None:
+        super().__init__(_ActorModel(actor), name=name, deterministic=deterministic, use_masks=True, unstick=unstick)
+        self.actor = actor
+        self.observation = dict(observation)
+        self._mirrors: dict[int, CoverageCore] = {}
+        self.mirror: CoverageCore | None = None
+
+    def _mirror_for(self, n_robots: int) -> CoverageCore:
+        if n_robots not in self._mirrors:
+            config = EnvConfig(n_robots=n_robots, max_cycles=_MIRROR_MAX_CYCLES, **self.observation)
+            core = CoverageCore(config)
+            if (core.n_channels, core.window, core.window) != self.obs_shape:
+                raise ValueError(
+                    f"{self.name}: its observation settings {self.observation} give observations of shape "
+                    f"{(core.n_channels, core.window, core.window)}, but the actor takes {self.obs_shape}"
+                )
+            self._mirrors[n_robots] = core
+        return self._mirrors[n_robots]
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Start mirroring ``env``'s episode (same map and starts) and reset the deadlock breaking."""
+        view = EnvView(env)
+        self.mirror = self._mirror_for(view.n_robots)
+        self.mirror.reset(view.grid_map, view.starts)
+        # The env's own observations are never used, so SB3Policy's check of their shape is moot.
+        base = view.env
+        own_shape = self.obs_shape
+        if view.agents:
+            self.obs_shape = tuple(base.observation_space(base.possible_agents[0]).shape)
+        try:
+            super().reset(env, seed)
+        finally:
+            self.obs_shape = own_shape
+
+    def probabilities(self, observations: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+        """``(n, 5)`` masked action probabilities for a ``(n, C, H, W)`` batch."""
+        obs = torch.as_tensor(np.asarray(observations, dtype=np.float32))
+        mask_tensor = None if masks is None else torch.as_tensor(np.asarray(masks, dtype=bool))
+        with torch.no_grad():
+            probs = torch.softmax(self.actor(obs, mask_tensor), dim=1)
+        return np.asarray(probs.numpy(), dtype=np.float64)
+
+    def act(self, observations: Any, infos: Any) -> Any:
+        """Actions for every robot from the mirrored observations, in the env's format."""
+        view, mirror = self.view, self.mirror
+        if view is None or mirror is None:
+            raise RuntimeError(f"{self.name}.act called before reset(env)")
+        if not np.array_equal(mirror.positions, view.positions):
+            raise RuntimeError(
+                f"{self.name}: the env's robots are not where this policy's actions put them; "
+                "was the env stepped with other actions, or reset without policy.reset(env)?"
+            )
+        actions = self._actions_for(view, mirror.observations(), mirror.action_masks().astype(bool))
+        mirror.step(actions)
+        return view.format(actions)
+
+
+def load_policy(path: str | Path, kind: str = "mappo") -> MAPPOPolicy:
+    """A MAPPO model zip as a :class:`~baselines.policy.Policy` (``make_policy("mappo:PATH")``)."""
+    if kind != "mappo":
+        raise ValueError(f"{path}: MAPPO models load as kind 'mappo', not {kind!r}")
+    meta, actor, _ = read_model(path)
+    return MAPPOPolicy(actor, meta["observation"], name=f"{kind}:{path}")
