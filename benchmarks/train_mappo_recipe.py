@@ -1,7 +1,8 @@
 """MAPPO recipes on 16 x 16 generated maps with 10 % obstacles (random-16-16-10) and 2 robots.
 
 Variants (``--variant``), each within ``--minutes`` of wall-clock time, everything counted
-(teacher episodes, BC, DAgger, MAPPO and its periodic validations):
+(teacher episodes, BC, DAgger, MAPPO and its periodic validations) but the final scoring of the
+model and the references (as in ``train_recipe.py``):
 
 * ``bc-mappo`` (default): behaviour cloning of the greedy teacher plus DAgger rounds
   (:func:`train.bc.train_bc`, the CNN MaskablePPO network of the default recipe), then MAPPO
@@ -39,10 +40,6 @@ from train.mappo import MAPPOConfig, train_mappo
 from train.ppo import parse_curriculum, score_table
 from train.vec_env import MapSource
 
-SOURCE = MapSource("generator", "random-16-16-10")
-#: Minutes kept free at the end of the budget for the final validation of the model.
-FINAL_EVALUATION_MINUTES = 1.5
-
 
 def clone_greedy(args: argparse.Namespace) -> tuple[object, float, list[str]]:
     """BC + DAgger of the greedy teacher: the MAPPO actor converted from it, minutes, report lines."""
@@ -51,12 +48,13 @@ def clone_greedy(args: argparse.Namespace) -> tuple[object, float, list[str]]:
     from train.ppo import PPOConfig
 
     ppo = PPOConfig(
-        source=SOURCE,
+        source=MapSource("generator", args.generator),
         n_robots=2,
         out=args.out / "bc",
         mask=True,
         seed=args.seed,
         arch="cnn",
+        env_kwargs=_env_kwargs(args),
         final_eval_episodes=1,  # a smoke figure only: MAPPO validates the cloned actor at step 0
         references=(),
         progress_bar=False,
@@ -80,6 +78,10 @@ def clone_greedy(args: argparse.Namespace) -> tuple[object, float, list[str]]:
     return actor, result["seconds"] / 60, lines
 
 
+def _env_kwargs(args: argparse.Namespace) -> dict[str, object]:
+    return {"max_cycles": args.max_cycles} if args.max_cycles else {}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--variant", choices=("bc-mappo", "scratch"), default="bc-mappo")
@@ -96,13 +98,20 @@ def main() -> None:
     parser.add_argument("--critic-warmup", type=int, default=None, help="critic-only iterations (default: per variant)")
     parser.add_argument(
         "--curriculum",
-        default="random-8-8-10:300000,random-12-12-10:1000000,random-16-16-10",
+        default="random-8-8-10:250000,random-12-12-10:600000,random-16-16-10",
         help="map stages of the scratch variant ('none': 16 x 16 only)",
     )
     parser.add_argument("--eval-freq", type=int, default=None, help="timesteps between validations")
+    parser.add_argument("--generator", default="random-16-16-10", help="training and validation maps")
+    parser.add_argument("--eval-episodes", type=int, default=20, help="validation episodes per periodic evaluation")
+    parser.add_argument("--final-episodes", type=int, default=50, help="validation episodes of the final scores")
+    parser.add_argument("--references", default="expert,greedy,random", help="policies scored beside the model")
+    parser.add_argument("--n-envs", type=int, default=16, help="env copies of MAPPO")
+    parser.add_argument("--n-steps", type=int, default=128, help="MAPPO rollout length per copy")
+    parser.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
     parser.add_argument("--replot", action="store_true", help="only redraw OUT/recipe.png from OUT/recipe.json")
     args = parser.parse_args()
-    title = "random-16-16-10, 2 robots, 50 validation seeds"
+    title = f"{args.generator}, 2 robots, {args.final_episodes} validation seeds"
     if args.replot:
         record = json.loads((args.out / "recipe.json").read_text())
         summary_figure(record["scores"], args.out / "recipe.png", title)
@@ -118,11 +127,11 @@ def main() -> None:
         curriculum = None
     else:
         bc_minutes = 0.0
-        defaults = {"lr": 5e-4, "ent_coef": 0.01, "critic_warmup": 0, "arch": "mlp", "eval_freq": 250_000}
+        defaults = {"lr": 5e-4, "ent_coef": 0.01, "critic_warmup": 0, "arch": "mlp", "eval_freq": 300_000}
         curriculum = None if args.curriculum == "none" else parse_curriculum(args.curriculum)
     elapsed = (time.perf_counter() - started) / 60
     config = MAPPOConfig(
-        source=SOURCE,
+        source=MapSource("generator", args.generator),
         n_robots=2,
         timesteps=args.timesteps,
         out=args.out,
@@ -133,12 +142,17 @@ def main() -> None:
         ent_coef=float(args.ent_coef if args.ent_coef is not None else defaults["ent_coef"]),
         critic_warmup=int(args.critic_warmup if args.critic_warmup is not None else defaults["critic_warmup"]),
         eval_freq=int(args.eval_freq if args.eval_freq is not None else defaults["eval_freq"]),
-        eval_episodes=20,
-        final_eval_episodes=50,
-        max_minutes=max(0.5, args.minutes - elapsed - FINAL_EVALUATION_MINUTES),
+        env_kwargs=_env_kwargs(args),
+        n_envs=args.n_envs,
+        n_steps=args.n_steps,
+        eval_episodes=args.eval_episodes,
+        final_eval_episodes=args.final_episodes,
+        references=tuple(name for name in args.references.split(",") if name),
+        progress=True,
+        max_minutes=max(0.1, args.minutes - elapsed),
     )
     result = train_mappo(config, init_actor=init_actor)  # type: ignore[arg-type]
-    minutes = (time.perf_counter() - started) / 60
+    minutes = elapsed + result["minutes"]
     trainer = result["trainer"]
     lines.append(
         f"- MAPPO ({config.arch} actor): {trainer.timesteps:,} robot-steps in {result['seconds'] / 60:.1f} min "
@@ -159,7 +173,8 @@ def main() -> None:
     text = [
         f"# MAPPO recipe ({args.variant}): {title}",
         "",
-        f"- wall-clock: {minutes:.1f} min in all (BC {bc_minutes:.1f} min), budget {args.minutes:g} min",
+        f"- wall-clock: {minutes:.1f} min of training in all (BC {bc_minutes:.1f} min), budget {args.minutes:g} min; "
+        f"the final scoring took {(time.perf_counter() - started) / 60 - minutes:.1f} min more",
         *lines,
         "- best periodic validation checkpoint: `best_model.zip`; final weights: `model.zip` (scored below)",
         "",

@@ -280,3 +280,29 @@ def test_cli_train_mappo_and_evaluate(tmp_path: Path) -> None:
     base = ["train", "mappo", "--generator", "random-8-8-10", "--timesteps", "1", "--out", str(out)]
     assert main([*base, "--env", "telepathy=1"]) == 2
     assert main([*base, "--init-from", str(tmp_path / "missing.zip")]) == 2
+
+
+@pytest.mark.parametrize("variant", ["bc-mappo", "scratch"])
+def test_recipe_smoke_run_trains_saves_and_evaluates(
+    tmp_path: Path, variant: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib
+    import sys
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    recipe = importlib.import_module("train_mappo_recipe")
+    out = tmp_path / variant
+    argv = [
+        "train_mappo_recipe.py", "--variant", variant, "--out", str(out), "--minutes", "0.2",
+        "--generator", "random-8-8-10", "--max-cycles", "30", "--eval-episodes", "1", "--final-episodes", "2",
+        "--references", "greedy", "--n-envs", "2", "--n-steps", "16", "--timesteps", "128",
+        "--episodes", "2", "--dagger-rounds", "1", "--dagger-episodes", "1", "--epochs", "1",
+        "--curriculum", "random-6-6-10:64,random-8-8-10",
+    ]  # fmt: skip
+    monkeypatch.setattr(sys, "argv", argv)
+    recipe.main()
+    for name in ("model.zip", "best_model.zip", "recipe.md", "recipe.json", "recipe.png", "report.md"):
+        assert (out / name).is_file(), name
+    assert "| greedy |" in (out / "recipe.md").read_text()
+    rows = evaluate([f"mappo:{out / 'model.zip'}"], ["gen:random-8-8-10"], [2], [VALIDATION_SEED_OFFSET], FAST_ENV)
+    assert 0 < rows[0]["coverage_rate"] <= 1

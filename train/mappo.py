@@ -586,7 +586,8 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     Returns:
         A dict with ``trainer`` (its ``actor`` and ``critic``), ``history`` (validations),
         ``final`` (per-policy scores on ``final_eval_episodes`` validation seeds), ``rows``,
-        ``seconds``, ``fps`` and ``report`` (the path of ``report.md``).
+        ``seconds`` (of rollouts and updates), ``minutes`` (wall-clock up to the final scoring, the
+        periodic validations included), ``fps`` and ``report`` (the path of ``report.md``).
     """
     if config.threads > 0:
         torch.set_num_threads(config.threads)
@@ -650,6 +651,9 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     trainer.save(out / "model.zip")
     if history[-1]["timesteps"] < trainer.timesteps:
         history.append(_validate(trainer, seeds, started))
+        if (history[-1]["complete"], -history[-1]["makespan"]) > best:
+            trainer.save(out / "best_model.zip")
+    minutes = (time.perf_counter() - started) / 60
     final = evaluate_with_references(
         trainer.policy("trained"),
         config.source,
@@ -663,7 +667,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     bullets = [
         f"- {trainer.timesteps:,} robot-steps ({trainer.iteration} iterations of {config.n_steps} x "
         f"{config.n_envs} copies x {config.n_robots} robots) in {train_seconds / 60:.1f} min of training, "
-        f"{fps:,.0f} fps; {(time.perf_counter() - started) / 60:.1f} min with the evaluations",
+        f"{fps:,.0f} fps; {minutes:.1f} min with the periodic validations",
         f"- actor: {config.arch}, masked, shared by all robots"
         + (f", started from `{config.init_from}`" if config.init_from else "")
         + (", started from a given actor" if init_actor is not None else "")
@@ -692,6 +696,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
         "final": final["scores"],
         "rows": final["rows"],
         "seconds": train_seconds,
+        "minutes": minutes,
         "fps": fps,
         "report": report,
     }
