@@ -36,7 +36,7 @@ from pathlib import Path
 import torch
 from train_recipe import summary_figure
 
-from train.mappo import MAPPOConfig, train_mappo
+from train.mappo import MAPPOConfig, plot_progress, train_mappo
 from train.ppo import parse_curriculum, score_table
 from train.vec_env import MapSource
 
@@ -109,12 +109,15 @@ def main() -> None:
     parser.add_argument("--n-envs", type=int, default=16, help="env copies of MAPPO")
     parser.add_argument("--n-steps", type=int, default=128, help="MAPPO rollout length per copy")
     parser.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
-    parser.add_argument("--replot", action="store_true", help="only redraw OUT/recipe.png from OUT/recipe.json")
+    parser.add_argument(
+        "--replot", action="store_true", help="only redraw OUT/recipe.png and OUT/training_curve.png from OUT/"
+    )
     args = parser.parse_args()
     title = f"{args.generator}, 2 robots, {args.final_episodes} validation seeds"
     if args.replot:
         record = json.loads((args.out / "recipe.json").read_text())
         summary_figure(record["scores"], args.out / "recipe.png", title)
+        plot_progress(args.out / "progress.csv", args.out / "training_curve.png")
         return
     started = time.perf_counter()
     torch.set_num_threads(1)
@@ -183,6 +186,8 @@ def main() -> None:
         "![recipe](recipe.png)",
         "",
         "![learning curve](learning_curve.png)",
+        "",
+        "![training curve](training_curve.png)",
         "",
     ]
     (args.out / "recipe.md").write_text("\n".join(text))

@@ -183,6 +183,7 @@ def test_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path) -> None:
     result = train_mappo(config)
     for name in ("model.zip", "best_model.zip", "report.md", "learning_curve.png", "config.json", "scores.json"):
         assert (out / name).is_file(), name
+    assert (out / "training_curve.png").is_file() or "nan" in (out / "progress.csv").read_text()
     assert [h["timesteps"] for h in result["history"]] == [0, 256, 512]
     assert set(result["final"]) == {"trained", "greedy"}
     assert "| greedy |" in (out / "report.md").read_text()

@@ -25,9 +25,9 @@ not pushed around by the advantages of an untrained critic.
 Deterministic: the same config and seed give the same weights (torch and numpy RNGs are
 seeded; the env copies draw maps and starts from ``SeedSequence(seed).spawn(n_envs)``, never
 from the validation seeds). Outputs in ``out``: ``model.zip`` (:mod:`train.mappo_policy`),
-``best_model.zip``, ``config.json``, ``progress.csv`` (per iteration), ``report.md``,
-``learning_curve.png`` and ``scores.json``; periodic and final evaluations run on the
-validation seeds (:data:`VALIDATION_SEED_OFFSET`) through :func:`baselines.evaluate`.
+``best_model.zip``, ``config.json``, ``progress.csv`` (per iteration) and its figure
+``training_curve.png``, ``report.md``, ``learning_curve.png`` and ``scores.json``; periodic and
+final evaluations run on the validation seeds (:data:`VALIDATION_SEED_OFFSET`) through :func:`baselines.evaluate`.
 """
 
 from __future__ import annotations
@@ -575,6 +575,37 @@ def _validate(trainer: Trainer, seeds: list[int], started: float) -> dict[str, f
     return result
 
 
+def plot_progress(progress_csv: Path, path: Path) -> Path | None:
+    """``path``: the training episodes' coverage and completion per iteration (from
+    ``progress.csv``), with the curriculum stages shaded; ``None`` without matplotlib or rows."""
+    with progress_csv.open() as handle:
+        rows = [r for r in csv.DictReader(handle) if r["rollout_coverage"] not in ("", "nan")]
+    if not rows:
+        return None
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    steps = [float(r["timesteps"]) for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    ax.plot(steps, [100 * float(r["rollout_coverage"]) for r in rows], label="coverage % (training episodes)")
+    ax.plot(steps, [100 * float(r["rollout_complete"]) for r in rows], label="complete % (training episodes)")
+    stages = [int(r["stage"]) for r in rows]
+    for stage in sorted(set(stages))[1:]:
+        ax.axvline(steps[stages.index(stage)], color="grey", linestyle=":", linewidth=1)
+    ax.set_xlabel("timesteps (robot steps); dotted: next curriculum stage")
+    ax.set_ylim(0, 102)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[str, Any]:
     """Train, validate periodically, save and report (see the module docstring).
 
@@ -664,6 +695,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     )
     fps = trainer.timesteps / max(train_seconds, 1e-9)
     first = VALIDATION_SEED_OFFSET
+    progress_figure = plot_progress(progress_path, out / "training_curve.png")
     bullets = [
         f"- {trainer.timesteps:,} robot-steps ({trainer.iteration} iterations of {config.n_steps} x "
         f"{config.n_envs} copies x {config.n_robots} robots) in {train_seconds / 60:.1f} min of training, "
@@ -680,6 +712,8 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
         f"- validation seeds {first}..{first + config.final_eval_episodes - 1} (periodic: the first "
         f"{config.eval_episodes}); per-iteration statistics in `progress.csv`",
     ]
+    if progress_figure is not None:
+        bullets.append(f"- training episodes: ![training curve]({progress_figure.name})")
     report = write_training_report(
         out,
         title=f"# Training report: MAPPO on {config.source.label}, {config.n_robots} robots",
@@ -689,6 +723,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
         references=references["scores"],
         model_spec=f"mappo:{out / 'model.zip'}",
         heading="Final evaluation (validation seeds, scored by the env)",
+        seeds="validation",
     )
     return {
         "trainer": trainer,

@@ -444,7 +444,10 @@ def evaluate_with_references(
 
 
 def write_learning_curve(
-    history: Sequence[dict[str, float]], references: dict[str, dict[str, float]], path: Path
+    history: Sequence[dict[str, float]],
+    references: dict[str, dict[str, float]],
+    path: Path,
+    seeds: str = "held-out",
 ) -> Path | None:
     """Coverage and makespan of the periodic evaluations, with the references (scored on the
     same seeds) as horizontal lines."""
@@ -467,7 +470,7 @@ def write_learning_curve(
         ax_cov.axhline(100 * s["coverage"], linestyle=style, color="grey", label=name)
         ax_time.axhline(s["makespan"], linestyle=style, color="grey", label=name)
     ax_cov.set_xlabel("timesteps (robot steps)")
-    ax_cov.set_ylabel("coverage on held-out seeds (%)")
+    ax_cov.set_ylabel(f"coverage on {seeds} seeds (%)")
     ax_time.set_xlabel("timesteps (robot steps)")
     ax_time.set_ylabel("makespan (mean, incl. truncated)")
     for ax in (ax_cov, ax_time):
@@ -537,10 +540,11 @@ def write_training_report(
     references: dict[str, dict[str, float]],
     model_spec: str,
     heading: str = "Final evaluation (held-out seeds, scored by the env)",
+    seeds: str = "held-out",
 ) -> Path:
     """``OUT/report.md`` (title, bullets, the final score table, the learning curve and its
     table), ``OUT/learning_curve.png`` and ``OUT/scores.json``; shared by every trainer."""
-    curve = write_learning_curve(history, references, out / "learning_curve.png")
+    curve = write_learning_curve(history, references, out / "learning_curve.png", seeds)
     lines = [title, "", *bullets, "", f"## {heading}", "", *score_table(final["scores"]), ""]
     if curve is not None:
         lines += ["## Learning curve", "", f"![learning curve]({curve.name})", ""]
