@@ -9,8 +9,8 @@ model and the references (as in ``train_recipe.py``):
   (:func:`train.mappo.train_mappo`) from the cloned actor for the rest of the budget: the
   critic first learns alone (``--critic-warmup`` iterations, the cloned actor frozen), then
   both networks with a low learning rate and entropy bonus.
-* ``scratch``: MAPPO without any teacher, MLP actor (on this machine about ten times cheaper
-  per sample than the CNN, so it sees ten times more experience in the budget), with
+* ``scratch``: MAPPO without any teacher, MLP actor (in an unscripted check on this machine
+  about ten times cheaper per sample than the CNN, so it sees more experience in the budget), with
   ``--curriculum`` (default: 8 x 8, then 12 x 12, then 16 x 16 maps).
 
 Hyper-parameters were chosen on validation seeds only (``2,000,000-2,000,999``, the seeds of
