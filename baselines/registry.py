@@ -22,6 +22,7 @@ MODEL_KINDS = {
     "ppo": "train.sb3_policy:load_policy",
     "maskable-ppo": "train.sb3_policy:load_policy",
     "bc": "train.sb3_policy:load_policy",
+    "mappo": "train.mappo_policy:load_policy",
 }
 
 #: The source checkout: shipped models live under its ``docs/training/``.
