@@ -17,7 +17,7 @@ TRUST_HELP = "unpickle model files the SB3 way (runs code from them): only for m
 
 
 def _trust_models(args: argparse.Namespace) -> None:
-    if args.trust_models:
+    if getattr(args, "trust_models", False):  # a Namespace built by hand may not have it
         os.environ[TRUST_ENV] = "1"
 
 
