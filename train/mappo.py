@@ -44,7 +44,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from coverage_envs.coverage_core import CoverageCore, EpisodeSource
+from coverage_envs.coverage_core import CoverageCore
+from coverage_envs.episode_source import EpisodeSource
 from coverage_envs.env_config import EnvConfig
 from train.mappo_policy import (
     Actor,
