@@ -40,3 +40,22 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .mypy_cache .ruff_cache
+
+# Ray RLlib (`coverage-envs train rllib`, tests/test_rllib.py) in its own venv: Ray pins its own
+# gymnasium and friends, which stay out of .venv. Same CPU torch wheel first.
+RLLIB_VENV := .venv-rllib
+RLLIB_STAMP := $(RLLIB_VENV)/.installed
+
+.PHONY: rllib rllib-test
+
+$(RLLIB_STAMP): pyproject.toml
+	$(PY) -m venv $(RLLIB_VENV)
+	$(RLLIB_VENV)/bin/pip install -q --upgrade pip
+	$(RLLIB_VENV)/bin/pip install -q torch==2.13.0
+	$(RLLIB_VENV)/bin/pip install -q -e ".[rllib,train,render,dev]"
+	touch $(RLLIB_STAMP)
+
+rllib: $(RLLIB_STAMP)
+
+rllib-test: $(RLLIB_STAMP)
+	$(RLLIB_VENV)/bin/python -m pytest tests/test_rllib.py -q

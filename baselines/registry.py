@@ -3,7 +3,8 @@
 Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
 :class:`~baselines.expert.ExpertPolicy`; ``greedy``; ``random``; ``boustrophedon``; and
 ``KIND:PATH`` for a trained model (``ppo``, ``maskable-ppo``, ``bc``), loaded by
-``train.sb3_policy.load_policy`` (needs the ``train`` extra).
+``train.sb3_policy.load_policy`` (needs the ``train`` extra), or an RLlib checkpoint
+(``rllib:DIR``, ``train.rllib.policy.load_policy``, needs the ``rllib`` extra).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ MODEL_KINDS = {
     "ppo": "train.sb3_policy:load_policy",
     "maskable-ppo": "train.sb3_policy:load_policy",
     "bc": "train.sb3_policy:load_policy",
+    "rllib": "train.rllib.policy:load_policy",
 }
 
 

@@ -13,23 +13,15 @@ from typing import Any
 from coverage_envs.cli import non_negative_int, positive_float, positive_int, unit_interval
 
 
-def _add_common(parser: argparse.ArgumentParser) -> None:
+def add_shared_options(parser: argparse.ArgumentParser) -> None:
+    """The flags of every ``train`` command: map source, robots, output, seed, env options,
+    held-out evaluation, references and the PPO terms all of them have."""
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--map", help="train on one map: a bundled name or a map file")
     where.add_argument("--generator", help="a new map per episode, e.g. random-16-16-10")
     parser.add_argument("--robots", type=positive_int, default=2, help="robots per episode (default: %(default)s)")
-    parser.add_argument("--out", type=Path, required=True, help="output directory (model.zip, report.md, tb/)")
-    parser.add_argument("--mask", action="store_true", help="MaskablePPO: mask moves into obstacles/walls")
+    parser.add_argument("--out", type=Path, required=True, help="output directory (model, report.md, curve)")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="seed (default: %(default)s)")
-    parser.add_argument(
-        "--n-envs", type=positive_int, default=8, help="env copies stepped together (default: %(default)s)"
-    )
-    parser.add_argument("--arch", choices=("cnn", "mlp"), default="cnn", help="network (default: %(default)s)")
-    parser.add_argument(
-        "--curriculum",
-        help="map sources used in turn, e.g. random-8-8-10:100000,random-12-12-10:250000,random-16-16-10 "
-        "(gen:SPEC or map:NAME items; each but the last ends with the timestep at which the next starts)",
-    )
     parser.add_argument("--starts", default="spread", choices=("spread", "random"), help="start positions")
     parser.add_argument("--max-cycles", type=positive_int, default=None, help="episode step limit (env default)")
     parser.add_argument(
@@ -39,7 +31,6 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         metavar="NAME=W",
         help="reward weight, e.g. time_reward=-0.1 (repeatable; names as in EnvConfig)",
     )
-    parser.add_argument("--eval-freq", type=non_negative_int, default=50_000, help="timesteps between evaluations")
     parser.add_argument("--eval-episodes", type=positive_int, default=20, help="held-out episodes per evaluation")
     parser.add_argument("--final-episodes", type=positive_int, default=50, help="held-out episodes of the final report")
     parser.add_argument(
@@ -47,22 +38,37 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
         default="expert,greedy,random",
         help="policies scored beside the model on the held-out seeds (default: %(default)s)",
     )
-    parser.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (default: %(default)s)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("--lr", type=positive_float, default=3e-4, help="PPO learning rate (default: %(default)s)")
     parser.add_argument("--ent-coef", type=float, default=0.01, help="PPO entropy bonus (default: %(default)s)")
-    parser.add_argument("--n-steps", type=positive_int, default=128, help="PPO rollout length per sub-env")
-    parser.add_argument("--batch-size", type=positive_int, default=512, help="PPO minibatch size")
     parser.add_argument("--n-epochs", type=positive_int, default=4, help="PPO epochs per rollout")
     parser.add_argument("--gamma", type=unit_interval, default=0.99, help="discount (default: %(default)s)")
-    parser.add_argument("--max-minutes", type=positive_float, default=None, help="stop PPO after this wall-clock time")
+    parser.add_argument("--max-minutes", type=positive_float, default=None, help="stop training after this wall time")
+
+
+def _add_common(parser: argparse.ArgumentParser) -> None:
+    add_shared_options(parser)
+    parser.add_argument("--mask", action="store_true", help="MaskablePPO: mask moves into obstacles/walls")
+    parser.add_argument(
+        "--n-envs", type=positive_int, default=8, help="env copies stepped together (default: %(default)s)"
+    )
+    parser.add_argument("--arch", choices=("cnn", "mlp"), default="cnn", help="network (default: %(default)s)")
+    parser.add_argument(
+        "--curriculum",
+        help="map sources used in turn, e.g. random-8-8-10:100000,random-12-12-10:250000,random-16-16-10 "
+        "(gen:SPEC or map:NAME items; each but the last ends with the timestep at which the next starts)",
+    )
+    parser.add_argument("--eval-freq", type=non_negative_int, default=50_000, help="timesteps between evaluations")
+    parser.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (default: %(default)s)")
+    parser.add_argument("--n-steps", type=positive_int, default=128, help="PPO rollout length per sub-env")
+    parser.add_argument("--batch-size", type=positive_int, default=512, help="PPO minibatch size")
     parser.add_argument(
         "--checkpoint-freq", type=non_negative_int, default=100_000, help="checkpoint every N timesteps (0: none)"
     )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add ``train ppo`` and ``train bc``."""
+    """Add ``train ppo``, ``train bc`` and ``train rllib``."""
     train = subparsers.add_parser("train", help="train PPO / behaviour-cloning policies (needs the train extra)")
     commands = train.add_subparsers(dest="train_command", metavar="ALGORITHM", required=True)
     ppo = commands.add_parser("ppo", help="PPO / MaskablePPO with shared parameters over robots")
@@ -86,6 +92,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     bc.add_argument("--finetune-lr", type=positive_float, default=1e-4, help="fine-tuning learning rate")
     bc.add_argument("--finetune-ent-coef", type=float, default=0.001, help="fine-tuning entropy bonus")
     bc.set_defaults(func=run_bc)
+
+    from train.rllib.cli import add_rllib_parser
+
+    add_rllib_parser(commands)
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:

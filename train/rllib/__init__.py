@@ -1,0 +1,1 @@
+"""Multi-agent PPO on Ray RLlib (the ``rllib`` extra)."""
