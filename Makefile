@@ -58,4 +58,4 @@ $(RLLIB_STAMP): pyproject.toml
 rllib: $(RLLIB_STAMP)
 
 rllib-test: $(RLLIB_STAMP)
-	$(RLLIB_VENV)/bin/python -m pytest tests/test_rllib.py -q
+	$(RLLIB_VENV)/bin/python -m pytest tests/test_rllib.py

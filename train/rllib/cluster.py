@@ -7,6 +7,7 @@ cannot be reached is a ``ValueError`` naming the address.
 
 from __future__ import annotations
 
+import os
 import re
 import socket
 from typing import Any
@@ -48,6 +49,7 @@ def connect(address: str | None, *, num_cpus: int = LOCAL_CPUS, quiet: bool = Tr
     Raises:
         ValueError: ``address`` is malformed or no cluster answers there.
     """
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # Ray would otherwise report usage over the network
     import ray
 
     check_address(address)
