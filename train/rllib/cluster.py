@@ -58,6 +58,7 @@ def connect(address: str | None, *, num_cpus: int = LOCAL_CPUS, quiet: bool = Tr
     common: dict[str, Any] = {"log_to_driver": not quiet, "logging_level": "ERROR" if quiet else "INFO"}
     if address is None:
         ray.init(
+            address="local",  # a new instance, even where a stopped cluster left its address file
             num_cpus=num_cpus,
             include_dashboard=False,
             object_store_memory=LOCAL_OBJECT_STORE_BYTES,

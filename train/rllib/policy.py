@@ -10,6 +10,7 @@ does for SB3 models: the most likely action under the env's action mask, with th
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -83,15 +84,27 @@ class RLlibPolicy(SB3Policy):
 
 
 def load_module(path: str | Path) -> Any:
-    """The shared RLModule of the checkpoint at ``path`` (``ValueError`` if there is none)."""
-    directory = module_dir(path)
+    """The shared RLModule of the checkpoint at ``path`` (``ValueError`` if there is none).
+
+    Loaded once per process and checkpoint state (``baselines.evaluate`` builds the policy
+    anew for every episode); the module is only read, never trained, so sharing it is safe.
+    """
+    directory = module_dir(path).resolve()
+    state = directory / "module_state.pkl"
+    return _load_module(str(directory), state.stat().st_mtime_ns if state.exists() else 0)
+
+
+@functools.lru_cache(maxsize=4)
+def _load_module(directory: str, stamp: int) -> Any:
     try:
         from ray.rllib.core.rl_module.rl_module import RLModule
     except ImportError as error:
         raise ValueError(
-            f"rllib:{path} needs Ray RLlib: make rllib, or pip install 'coverage-envs[rllib]' ({error})"
+            f"rllib:{directory} needs Ray RLlib: make rllib, or pip install 'coverage-envs[rllib]' ({error})"
         ) from None
-    return RLModule.from_checkpoint(str(directory.resolve()))
+    module = RLModule.from_checkpoint(directory)
+    module.eval()
+    return module
 
 
 def load_policy(path: str | Path, kind: str = "rllib") -> RLlibPolicy:

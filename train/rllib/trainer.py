@@ -58,7 +58,8 @@ class RLlibConfig:
         eval_episodes: Held-out episodes per periodic evaluation.
         final_episodes: Held-out episodes of the final report.
         references: Policies scored beside the model on the held-out seeds.
-        max_minutes: Stop after this wall-clock time of training (``None``: no limit).
+        max_minutes: Wall-clock budget of training (``None``: no limit): no iteration starts
+            when the longest one so far (evaluation included) would not fit in what is left.
         quiet: Print nothing per iteration.
     """
 
@@ -114,6 +115,9 @@ def algorithm_config(config: RLlibConfig) -> Any:
             num_env_runners=config.num_env_runners,
             num_envs_per_env_runner=config.envs_per_runner,
             num_cpus_per_env_runner=1,
+            # RLlib's 60 s default drops the batch of a runner that is late (a loaded machine):
+            # the 16 x 16 run lost 1.5 of 15 iterations to it
+            sample_timeout_s=600.0,
         )
         .learners(num_learners=0)
         .multi_agent(policies={MODULE_ID}, policy_mapping_fn=shared_policy)
@@ -248,6 +252,7 @@ def train_rllib(config: RLlibConfig) -> dict[str, Any]:
             result.update(timesteps=record["agent_steps"], minutes=(time.perf_counter() - started) / 60)
             history.append(result)
 
+        lap_start, longest = started, 0.0
         for index in range(1, config.iterations + 1):
             record = iteration_record(algorithm.train(), timer)
             record.update(iteration=float(index), minutes=(time.perf_counter() - started) / 60)
@@ -260,7 +265,9 @@ def train_rllib(config: RLlibConfig) -> dict[str, Any]:
                 )
             if config.eval_every > 0 and index % config.eval_every == 0:
                 evaluate_now(record)
-            if time.perf_counter() >= deadline:
+            longest = max(longest, time.perf_counter() - lap_start)
+            lap_start = time.perf_counter()
+            if lap_start + longest >= deadline:  # the next iteration (and evaluation) may not fit
                 break
         seconds = time.perf_counter() - started
         if config.eval_every > 0 and iterations:
