@@ -49,14 +49,14 @@ class MaskedCoverageEnv(ParallelPettingZooEnv):  # type: ignore[misc]
     def __init__(self, config: dict[str, Any] | None = None) -> None:
         super().__init__(GridCoverageEnv(**dict(config or {})))
         env = self.par_env
-        self.possible_agents = list(env.possible_agents)
+        self.possible_agents: list[Any] = list(env.possible_agents)
         self.agents = list(env.agents)
         self._agent_ids = set(self.possible_agents)
-        self.observation_spaces: dict[str, spaces.Space[Any]] = {
+        self.observation_spaces: dict[Any, spaces.Space[Any]] = {
             agent: masked_space(env.observation_space(agent), int(env.action_space(agent).n))
             for agent in self.possible_agents
         }
-        self.action_spaces: dict[str, spaces.Space[Any]] = {
+        self.action_spaces: dict[Any, spaces.Space[Any]] = {
             agent: env.action_space(agent) for agent in self.possible_agents
         }
         self.observation_space = spaces.Dict(self.observation_spaces)
@@ -72,12 +72,12 @@ class MaskedCoverageEnv(ParallelPettingZooEnv):  # type: ignore[misc]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, Any], dict[str, Any]]:
+    ) -> tuple[dict[Any, Any], dict[Any, Any]]:
         observations, infos = super().reset(seed=seed, options=options)
         self.agents = list(self.par_env.agents)
         return self.with_masks(observations, infos), infos
 
-    def step(self, action_dict: dict[str, Any]) -> tuple[Any, Any, Any, Any, Any]:
+    def step(self, action_dict: dict[Any, Any]) -> tuple[Any, Any, Any, Any, Any]:
         observations, rewards, terminateds, truncateds, infos = super().step(action_dict)
         self.agents = list(self.par_env.agents)
         return self.with_masks(observations, infos), rewards, terminateds, truncateds, infos

@@ -31,11 +31,13 @@ class MaskedCoverageModule(TorchRLModule, ValueFunctionAPI):  # type: ignore[mis
     """Shared-parameter actor-critic for one robot's ``Dict`` observation (PPO)."""
 
     def setup(self) -> None:
-        config = self.model_config or {}
+        config: dict[str, Any] = self.model_config if isinstance(self.model_config, dict) else {}
         features = int(config.get("features_dim", 128))
         hidden = int(config.get("hidden", 128))
-        window = self.observation_space[OBS_KEY]
-        n_actions = int(self.action_space.n)
+        observation_space: Any = self.observation_space
+        action_space: Any = self.action_space
+        window = observation_space[OBS_KEY]
+        n_actions = int(action_space.n)
         self.encoder = SmallCNN(window, features_dim=features)
         self.pi = nn.Sequential(nn.Linear(features, hidden), nn.ReLU(), nn.Linear(hidden, n_actions))
         self.vf = nn.Sequential(nn.Linear(features, hidden), nn.ReLU(), nn.Linear(hidden, 1))

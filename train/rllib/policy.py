@@ -102,7 +102,7 @@ def _load_module(directory: str, stamp: int) -> Any:
         raise ValueError(
             f"rllib:{directory} needs Ray RLlib: make rllib, or pip install 'coverage-envs[rllib]' ({error})"
         ) from None
-    module = RLModule.from_checkpoint(directory)
+    module: Any = RLModule.from_checkpoint(directory)
     module.eval()
     return module
 
