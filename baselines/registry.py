@@ -3,8 +3,10 @@
 Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
 :class:`~baselines.expert.ExpertPolicy`; ``greedy``; ``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
-trained model (``ppo``, ``maskable-ppo``, ``bc``), loaded by ``train.sb3_policy.load_policy``
-(needs the ``train`` extra).
+trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
+``train.sb3_policy.load_policy`` / ``train.mappo_policy.load_policy``, need the ``train`` extra;
+``rllib:DIR``, an RLlib checkpoint loaded by ``train.rllib.policy.load_policy``, needs the
+``rllib`` extra).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ MODEL_KINDS = {
     "maskable-ppo": "train.sb3_policy:load_policy",
     "bc": "train.sb3_policy:load_policy",
     "mappo": "train.mappo_policy:load_policy",
+    "rllib": "train.rllib.policy:load_policy",
 }
 
 #: The source checkout: shipped models live under its ``docs/training/``.

@@ -1,4 +1,4 @@
-"""``coverage-envs train ppo``, ``coverage-envs train bc`` and ``coverage-envs train mappo``.
+"""``coverage-envs train ppo``, ``train bc``, ``train mappo`` and ``train rllib``.
 
 Heavy imports (torch, SB3) happen inside the run functions, so ``coverage-envs --help`` stays
 fast and works without the ``train`` extra.
@@ -24,13 +24,8 @@ def _add_common(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_run_flags(parser: argparse.ArgumentParser) -> None:
-    """Flags of every trainer: maps, robots, env options, evaluation, common hyper-parameters."""
-    where = parser.add_mutually_exclusive_group(required=True)
-    where.add_argument("--map", help="train on one map: a bundled name or a map file")
-    where.add_argument("--generator", help="a new map per episode, e.g. random-16-16-10")
-    parser.add_argument("--robots", type=positive_int, default=2, help="robots per episode (default: %(default)s)")
-    parser.add_argument("--out", type=Path, required=True, help="output directory (model.zip, report.md, ...)")
-    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed (default: %(default)s)")
+    """Flags of the SB3 and MAPPO trainers: the shared ones plus vector env, network and rollout."""
+    add_shared_options(parser)
     parser.add_argument(
         "--n-envs", type=positive_int, default=8, help="env copies stepped together (default: %(default)s)"
     )
@@ -40,6 +35,20 @@ def _add_run_flags(parser: argparse.ArgumentParser) -> None:
         help="map sources used in turn, e.g. random-8-8-10:100000,random-12-12-10:250000,random-16-16-10 "
         "(gen:SPEC or map:NAME items; each but the last ends with the timestep at which the next starts)",
     )
+    parser.add_argument("--eval-freq", type=non_negative_int, default=50_000, help="timesteps between evaluations")
+    parser.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (default: %(default)s)")
+    parser.add_argument("--n-steps", type=positive_int, default=128, help="PPO rollout length per sub-env")
+
+
+def add_shared_options(parser: argparse.ArgumentParser) -> None:
+    """The flags of every ``train`` command (``train rllib`` too): map source, robots, output, seed,
+    env options, held-out evaluation, references and the PPO terms all of them have."""
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--map", help="train on one map: a bundled name or a map file")
+    where.add_argument("--generator", help="a new map per episode, e.g. random-16-16-10")
+    parser.add_argument("--robots", type=positive_int, default=2, help="robots per episode (default: %(default)s)")
+    parser.add_argument("--out", type=Path, required=True, help="output directory (model, report.md, curve)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed (default: %(default)s)")
     parser.add_argument("--starts", default="spread", choices=("spread", "random"), help="start positions")
     parser.add_argument("--max-cycles", type=positive_int, default=None, help="episode step limit (env default)")
     parser.add_argument(
@@ -57,7 +66,6 @@ def _add_run_flags(parser: argparse.ArgumentParser) -> None:
         help="another env keyword, e.g. view_radius=4 or global_context=false (repeatable; JSON values; "
         "observation keywords are stored with the model)",
     )
-    parser.add_argument("--eval-freq", type=non_negative_int, default=50_000, help="timesteps between evaluations")
     parser.add_argument("--eval-episodes", type=positive_int, default=20, help="held-out episodes per evaluation")
     parser.add_argument("--final-episodes", type=positive_int, default=50, help="held-out episodes of the final report")
     parser.add_argument(
@@ -65,11 +73,9 @@ def _add_run_flags(parser: argparse.ArgumentParser) -> None:
         default="expert,greedy,random",
         help="policies scored beside the model on the held-out seeds (default: %(default)s)",
     )
-    parser.add_argument("--threads", type=non_negative_int, default=1, help="torch threads (default: %(default)s)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("--lr", type=positive_float, default=3e-4, help="PPO learning rate (default: %(default)s)")
     parser.add_argument("--ent-coef", type=float, default=0.01, help="PPO entropy bonus (default: %(default)s)")
-    parser.add_argument("--n-steps", type=positive_int, default=128, help="PPO rollout length per sub-env")
     parser.add_argument("--n-epochs", type=positive_int, default=4, help="PPO epochs per rollout")
     parser.add_argument("--gamma", type=unit_interval, default=0.99, help="discount (default: %(default)s)")
     parser.add_argument(
@@ -78,7 +84,7 @@ def _add_run_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    """Add ``train ppo``, ``train bc`` and ``train mappo``."""
+    """Add ``train ppo``, ``train bc``, ``train mappo`` and ``train rllib``."""
     train = subparsers.add_parser("train", help="train PPO / behaviour-cloning policies (needs the train extra)")
     commands = train.add_subparsers(dest="train_command", metavar="ALGORITHM", required=True)
     ppo = commands.add_parser("ppo", help="PPO / MaskablePPO with shared parameters over robots")
@@ -122,6 +128,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
         "--individual-reward", action="store_true", help="each robot's own reward instead of the team reward"
     )
     mappo.set_defaults(func=run_mappo, n_envs=16, lr=5e-4, n_epochs=4, eval_freq=100_000)
+
+    from train.rllib.cli import add_rllib_parser
+
+    add_rllib_parser(commands)
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:

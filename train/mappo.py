@@ -45,8 +45,8 @@ import torch
 from torch import nn
 
 from coverage_envs.coverage_core import CoverageCore
-from coverage_envs.episode_source import EpisodeSource
 from coverage_envs.env_config import EnvConfig
+from coverage_envs.episode_source import EpisodeSource
 from train.mappo_policy import (
     Actor,
     MAPPOPolicy,
