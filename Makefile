@@ -48,7 +48,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
 
 clean:
-	rm -rf $(VENV) results .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(RLLIB_VENV) results .pytest_cache .mypy_cache .ruff_cache
 
 # Ray RLlib (`coverage-envs train rllib`, tests/test_rllib.py) in its own venv: Ray pins its own
 # gymnasium and friends, which stay out of .venv. Same CPU torch wheel first.
