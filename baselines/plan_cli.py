@@ -8,7 +8,7 @@ from coverage_envs.cli import non_negative_int
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    from planners.plan import DEFAULT_METHOD, PRESETS
+    from planners import DEFAULT_METHOD, PRESETS
 
     parser = subparsers.add_parser(
         "plan", help="plan multi-robot coverage paths (A*-DARP + UF-STC) and draw them"

@@ -13,7 +13,7 @@ import numpy as np
 from coverage_envs.grid_map import GridMap
 
 if TYPE_CHECKING:
-    from planners.plan import Plan
+    from planners import Plan
 
 
 def draw_plan(grid_map: GridMap, result: Plan, out: str | Path, title: str | None = None) -> Path:

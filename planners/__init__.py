@@ -2,7 +2,16 @@
 
 Implements Huang, Li and Zhao, "A Multi-robot Coverage Path Planning Algorithm Based on Improved
 DARP Algorithm", on DARP (Kapoutsis et al., J. Intell. Robot. Syst. 86, 2017) and STC
-(Gabriely and Rimon, AMAI 31, 2001). Pure functions over numpy arrays.
+(Gabriely and Rimon, AMAI 31, 2001). Pure functions over numpy arrays, in one folder per stage:
+
+* :mod:`planners.paper`: the paper's method (distances, mega cells, DARP, spanning tree, STC
+  path, UF compensation);
+* :mod:`planners.walks`: the expert's walk portfolio (greedy, lookahead, segment, corridor and
+  cover tours, shortcuts);
+* :mod:`planners.division`: the expert's candidate divisions and their refinement;
+* :mod:`planners.pipeline`: :func:`plan`, the stages that put them together.
+
+``docs/planner.md`` walks through them.
 
 Example:
     >>> from coverage_envs.map_io import load_map
@@ -12,15 +21,22 @@ Example:
     1.0
 """
 
-from planners.darp import DarpOptions, DarpResult, darp
-from planners.distances import astar, euclidean_distance_maps, geodesic_distance_maps
-from planners.mega_grid import MegaGrid
-from planners.plan import PRESETS, Plan, RobotPlan, plan
-from planners.spanning_tree import spanning_tree
-from planners.stc_path import circumnavigation
-from planners.uf_compensation import territory_walk
+from planners.paper import (
+    DarpOptions,
+    DarpResult,
+    MegaGrid,
+    astar,
+    circumnavigation,
+    darp,
+    euclidean_distance_maps,
+    geodesic_distance_maps,
+    spanning_tree,
+    territory_walk,
+)
+from planners.pipeline import DEFAULT_METHOD, PRESETS, Plan, RobotPlan, plan
 
 __all__ = [
+    "DEFAULT_METHOD",
     "PRESETS",
     "DarpOptions",
     "DarpResult",

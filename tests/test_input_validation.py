@@ -13,8 +13,7 @@ import pytest
 from coverage_envs import GridMap, compute_metrics, grid_coverage_v0, load_map
 from coverage_envs.cli import build_parser, main
 from coverage_envs.starts import resolve_starts
-from planners.darp import darp
-from planners.distances import astar, euclidean_distance_maps, geodesic_distance_maps
+from planners import astar, darp, euclidean_distance_maps, geodesic_distance_maps
 
 
 def _usage_error(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:

@@ -1,4 +1,4 @@
-"""The recursive-bisection division (planners.bisection) and its use as a plan candidate."""
+"""The recursive-bisection division (planners.division.bisection) and its use as a plan candidate."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from scipy import ndimage
 from coverage_envs.grid_map import FOUR_CONNECTED, GridMap
 from coverage_envs.starts import spread_starts
 from planners import plan
-from planners.bisection import bisection_division
+from planners.division.bisection import bisection_division
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -9,7 +9,7 @@ import pytest
 
 from coverage_envs.grid_map import GridMap
 from planners import PRESETS, astar, plan
-from planners.mega_grid import MegaGrid
+from planners.paper.mega_grid import MegaGrid
 
 
 def ascii_map(text: str) -> GridMap:

@@ -156,7 +156,7 @@ def test_expert_fast_preset_is_valid_and_complete(case: tuple[GridMap, list[tupl
 
 
 def test_corridor_share_counts_only_long_corridors_on_request() -> None:
-    from planners.corridor_tour import corridor_share
+    from planners.walks.corridor_tour import corridor_share
 
     # A 1-wide ring of 12 cells around a 2x2 block: every cell has two neighbours.
     ring = np.zeros((4, 4), dtype=bool)

@@ -10,11 +10,11 @@ from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED
 from coverage_envs.metrics import path_timing
-from planners.fine_walks import greedy_walk
-from planners.plan import PRESETS, _base_kinds
-from planners.portfolio import WALKS, best_walk, candidate_walk
-from planners.rebalance import rebalance_territories
-from planners.regions import grow
+from planners.division.rebalance import rebalance_territories
+from planners.paper.regions import grow
+from planners.pipeline import PRESETS, _base_kinds
+from planners.walks.fine_walks import greedy_walk
+from planners.walks.portfolio import WALKS, best_walk, candidate_walk
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -1,4 +1,4 @@
-"""Property tests of :func:`planners.shortcuts.shorten_returns` (shortcuts through covered cells)."""
+"""Property tests of :func:`planners.walks.shortcuts.shorten_returns` (shortcuts through covered cells)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ from hypothesis import strategies as st
 from test_planner_refine import SETTINGS, check_walk, territories
 
 from coverage_envs.metrics import path_timing
-from planners.fine_walks import tree_walk
-from planners.portfolio import return_leg
-from planners.shortcuts import shorten_returns
-from planners.uf_compensation import territory_walk
+from planners.paper.uf_compensation import territory_walk
+from planners.walks.fine_walks import tree_walk
+from planners.walks.portfolio import return_leg
+from planners.walks.shortcuts import shorten_returns
 
 
 def first_visits(path: list[tuple[int, int]]) -> list[tuple[int, int]]:
@@ -70,7 +70,7 @@ def test_turn_aware_shortcut_prefers_the_leg_without_turns() -> None:
 
 def test_turn_aware_search_times_moves_as_the_shared_metric_does() -> None:
     # A reversal is two turns in path_timing; the leg search must cost it the same way.
-    from planners.shortcuts import _Search
+    from planners.walks.shortcuts import _Search
 
     width = 5
     search = _Search([], width, 1.0, 1.5)

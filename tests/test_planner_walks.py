@@ -1,4 +1,4 @@
-"""Property tests of the turn-aware walks of :mod:`planners.walk_search`."""
+"""Property tests of the turn-aware walks of :mod:`planners.walks.walk_search`."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ from hypothesis import strategies as st
 from test_planner_refine import SETTINGS, check_walk, territories
 
 from coverage_envs.metrics import path_timing
-from planners.fine_walks import greedy_walk
-from planners.portfolio import ScoredWalk, candidate_walk, improve_walk
-from planners.segment_tour import segment_order_tour
-from planners.walk_search import lookahead_walk, two_opt
+from planners.walks.fine_walks import greedy_walk
+from planners.walks.portfolio import ScoredWalk, candidate_walk, improve_walk
+from planners.walks.segment_tour import segment_order_tour
+from planners.walks.walk_search import lookahead_walk, two_opt
 
 
 @SETTINGS
@@ -76,7 +76,7 @@ def test_segment_candidates_in_the_portfolio(
 def test_corridor_tour_covers_its_territory_deterministically(
     case: tuple[np.ndarray, tuple[int, int]], prefer: str | None
 ) -> None:
-    from planners.corridor_tour import corridor_tour
+    from planners.walks.corridor_tour import corridor_tour
 
     territory, start = case
     path = corridor_tour(territory, start, prefer=prefer)
@@ -90,7 +90,7 @@ def test_corridor_tour_covers_its_territory_deterministically(
 
 
 def test_corridor_tour_joining_rows_first_turns_less_in_open_blocks() -> None:
-    from planners.corridor_tour import corridor_tour
+    from planners.walks.corridor_tour import corridor_tour
 
     for shape in [(4, 6), (6, 8), (5, 9)]:
         block = np.ones(shape, dtype=bool)
@@ -110,7 +110,7 @@ def test_corridor_tour_joining_rows_first_turns_less_in_open_blocks() -> None:
 def test_full_stc_walk_covers_its_territory(
     case: tuple[np.ndarray, tuple[int, int]], tree: str, return_to_start: bool
 ) -> None:
-    from planners.uf_compensation import territory_walk
+    from planners.paper.uf_compensation import territory_walk
 
     territory, start = case
     walk = territory_walk(
@@ -124,7 +124,7 @@ def test_full_stc_walk_covers_its_territory(
 
 
 def test_repair_cycle_bypasses_a_blocked_corner_through_the_diagonal_cell() -> None:
-    from planners.uf_compensation import repair_cycle
+    from planners.paper.uf_compensation import repair_cycle
 
     # One mega cell with its top-right sub-cell blocked: the STC cycle TL, BL, BR, TR
     # becomes TL, BL, BR, BL (back through the diagonal) and closes at TL.
@@ -139,7 +139,7 @@ def test_repair_cycle_bypasses_a_blocked_corner_through_the_diagonal_cell() -> N
 @SETTINGS
 @given(territories())
 def test_min_turn_cover_links_agree_and_the_start_is_an_end(case: tuple[np.ndarray, tuple[int, int]]) -> None:
-    from planners.cover_tour import min_turn_cover
+    from planners.walks.cover_tour import min_turn_cover
 
     territory, start = case
     links = min_turn_cover(territory, start)
@@ -160,7 +160,7 @@ def test_min_turn_cover_links_agree_and_the_start_is_an_end(case: tuple[np.ndarr
 def test_cover_tour_covers_its_territory_deterministically(
     case: tuple[np.ndarray, tuple[int, int]], return_to_start: bool
 ) -> None:
-    from planners.cover_tour import cover_tour
+    from planners.walks.cover_tour import cover_tour
 
     territory, start = case
     path = cover_tour(territory, start)
@@ -174,7 +174,7 @@ def test_cover_tour_covers_its_territory_deterministically(
 
 
 def test_cover_tour_sweeps_an_open_rectangle_with_few_turns() -> None:
-    from planners.cover_tour import cover_tour
+    from planners.walks.cover_tour import cover_tour
 
     territory = np.ones((6, 9), dtype=bool)
     path = cover_tour(territory, (0, 0))
@@ -188,8 +188,8 @@ def test_cover_tour_sweeps_an_open_rectangle_with_few_turns() -> None:
 @SETTINGS
 @given(territories())
 def test_walk_cache_gives_the_same_walks_and_skips_repeats(case: tuple[np.ndarray, tuple[int, int]]) -> None:
-    import planners.portfolio as portfolio
-    from planners.portfolio import RANDOM_WALKS, WALKS, best_walk
+    import planners.walks.portfolio as portfolio
+    from planners.walks.portfolio import RANDOM_WALKS, WALKS, best_walk
 
     territory, start = case
     plain = best_walk(territory, start, np.random.default_rng(0))

@@ -1,6 +1,6 @@
 """Turn-aware coverage walks of one territory and a local search that shortens any walk.
 
-Both are part of the ``expert`` preset's path portfolio (:mod:`planners.portfolio`):
+Both are part of the ``expert`` preset's path portfolio (:mod:`planners.walks.portfolio`):
 
 * :func:`lookahead_walk` is a greedy nearest-uncovered walk whose step choice weighs, for
   each uncovered neighbour, the turn it costs, its number of uncovered neighbours

@@ -17,7 +17,7 @@ sizes, the cut with the best balance is taken, halves preferred.
 
 Each free component is divided among the robots that start in it. Obstacles can leave a part
 in several pieces, so the division ends with
-:func:`planners.regions.repair`: each robot keeps the piece that holds its start and the other
+:func:`planners.paper.regions.repair`: each robot keeps the piece that holds its start and the other
 pieces go to the geodesically nearest territory, so territories are 4-connected. The
 planner's refinement then balances the walk times.
 """
@@ -30,7 +30,7 @@ import numpy as np
 from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
-from planners.regions import repair
+from planners.paper.regions import repair
 
 #: Score penalty per unit of ``|group size / robots - 1/2|``: prefer halving the robots when the
 #: balance is nearly the same.

@@ -1,7 +1,7 @@
 """Per-territory path portfolio: several coverage walks of one territory, keep the fastest.
 
 Every candidate starts at the robot's start, moves between 4-neighbours, stays inside the
-territory and covers all of it (:mod:`planners.uf_compensation`, :mod:`planners.fine_walks`),
+territory and covers all of it (:mod:`planners.paper.uf_compensation`, :mod:`planners.walks.fine_walks`),
 so picking the one with the lowest turn-weighted time (:func:`coverage_envs.metrics.path_timing`)
 keeps every invariant of the plan. Candidates (:data:`WALKS`):
 
@@ -15,11 +15,11 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
 * ``"tree-dfs"``: depth-first tour of the breadth-first tree, deepest branch last (optimal on
   one-cell corridors), returns shortened;
 * ``"lookahead"``: the turn-aware greedy walk of
-  :mod:`planners.walk_search` (turn cost, Warnsdorff degree and isolated cells left behind);
-* ``"segment"``: the segment tour of :mod:`planners.segment_tour` (every maximal run along
+  :mod:`planners.walks.walk_search` (turn cost, Warnsdorff degree and isolated cells left behind);
+* ``"segment"``: the segment tour of :mod:`planners.walks.segment_tour` (every maximal run along
   the axis with fewer runs swept in one piece, runs ordered by greedy-edge joins, 2-opt and
   Or-opt; best on territories cut by scattered single-cell obstacles);
-* ``"corridor"``: the route-inspection tour of :mod:`planners.corridor_tour` (one-cell
+* ``"corridor"``: the route-inspection tour of :mod:`planners.walks.corridor_tour` (one-cell
   corridors as edges, odd junctions paired by a greedy matching improved by 2-opt exchanges,
   Euler path from the start; ``"corridor-rows"`` / ``"corridor-cols"`` join its components
   along rows / columns first;
@@ -27,7 +27,7 @@ keeps every invariant of the plan. Candidates (:data:`WALKS`):
   tree walk stands in).
 
 The planner's final walks are then improved by :func:`improve_walk` (turn-aware shortcuts through
-covered cells, then sub-walk reversals of :func:`planners.walk_search.two_opt` that save turns).
+covered cells, then sub-walk reversals of :func:`planners.walks.walk_search.two_opt` that save turns).
 
 The STC walk is best on open territories (few turns per cell), the greedy walks on territories
 made mostly of small cells and one-cell corridors.
@@ -42,14 +42,14 @@ import numpy as np
 
 from coverage_envs.grid_map import Cell
 from coverage_envs.metrics import path_timing
-from planners.corridor_tour import corridor_share, corridor_tour
-from planners.cover_tour import cover_tour
-from planners.distances import astar
-from planners.fine_walks import greedy_walk, tree_walk
-from planners.segment_tour import run_count, segment_order_tour
-from planners.shortcuts import shorten_returns
-from planners.uf_compensation import end_at_last_new, territory_walk
-from planners.walk_search import lookahead_walk, two_opt
+from planners.paper.distances import astar
+from planners.paper.uf_compensation import end_at_last_new, territory_walk
+from planners.walks.corridor_tour import corridor_share, corridor_tour
+from planners.walks.cover_tour import cover_tour
+from planners.walks.fine_walks import greedy_walk, tree_walk
+from planners.walks.segment_tour import run_count, segment_order_tour
+from planners.walks.shortcuts import shorten_returns
+from planners.walks.walk_search import lookahead_walk, two_opt
 
 #: Walks that draw from the random generator (spanning-tree tie-breaks): never cached.
 RANDOM_WALKS = ("stc-uf", "stc-full")
@@ -78,15 +78,15 @@ POLISH_WALKS = tuple(
     if k not in ("tree-dfs", "greedy-warnsdorff-1", "greedy-heading-1", "greedy-heading-2", "greedy-heading-3")
 )
 #: Candidates run only on request (the planner's ``cover`` option): the cover tour of
-#: :mod:`planners.cover_tour` (an integer program per territory, so only for the slowest robots).
+#: :mod:`planners.walks.cover_tour` (an integer program per territory, so only for the slowest robots).
 EXTRA_WALKS = ("cover",)
 #: The corridor-tour candidates and the order in which each joins its components.
 CORRIDOR_PREFER: dict[str, str | None] = {"corridor": None, "corridor-rows": "rows", "corridor-cols": "cols"}
-#: Candidate moves :func:`planners.segment_tour.segment_order_tour` may examine per cell.
+#: Candidate moves :func:`planners.walks.segment_tour.segment_order_tour` may examine per cell.
 SEGMENT_WORK_PER_CELL = 20
 #: Share of corridor cells (two territory neighbours) below which the corridor tour is skipped.
 CORRIDOR_MIN_SHARE = 0.03
-#: Candidate reversals :func:`planners.walk_search.two_opt` may examine per cell of the walk.
+#: Candidate reversals :func:`planners.walks.walk_search.two_opt` may examine per cell of the walk.
 TWO_OPT_WORK_PER_CELL = 40
 
 
@@ -209,8 +209,8 @@ def best_walk(
 
 def improve_walk(walk: ScoredWalk, *, return_to_start: bool = False, t_s: float = 1.0, t_t: float = 1.5) -> ScoredWalk:
     """``walk`` after turn-aware shortcuts through the cells it has covered
-    (:func:`planners.shortcuts.shorten_returns` with ``turns=True``) and
-    :func:`planners.walk_search.two_opt` (kept only when it is faster); a reversed tail that
+    (:func:`planners.walks.shortcuts.shorten_returns` with ``turns=True``) and
+    :func:`planners.walks.walk_search.two_opt` (kept only when it is faster); a reversed tail that
     ends on a covered cell is cut back to the last newly covered one."""
     cells = np.array(walk.path, dtype=np.int64).reshape(-1, 2)
     covered = np.zeros((int(cells[:, 0].max()) + 1, int(cells[:, 1].max()) + 1), dtype=bool)

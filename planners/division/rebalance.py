@@ -26,8 +26,8 @@ import numpy as np
 from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
-from planners.distances import NEIGHBOURS, distance_to_set
-from planners.portfolio import ScoredWalk
+from planners.paper.distances import NEIGHBOURS, distance_to_set
+from planners.walks.portfolio import ScoredWalk
 
 WalkFn = Callable[[np.ndarray, Cell, int], ScoredWalk]
 

@@ -9,7 +9,7 @@ the tree path. The result is the STC loop with "spikes".
 Generalised here so that the walk covers every cell of any 4-connected territory:
 
 * the territory's *loop units* are the 4-connected groups of mega cells lying wholly inside
-  it; each gets its own spanning tree and STC cycle (:mod:`planners.stc_path`);
+  it; each gets its own spanning tree and STC cycle (:mod:`planners.paper.stc_path`);
 * the robot starts with the unit holding its start (or, from a small-cell start, with the
   UF branching itself); whenever a branch steps into a cell of a unit not yet entered, the
   robot runs that unit's whole cycle (with its own spikes) and comes back to the branch;
@@ -29,10 +29,10 @@ from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
 from coverage_envs.metrics import path_timing
-from planners.distances import NEIGHBOURS, astar
-from planners.mega_grid import full_mega_cells, partial_mega_cells
-from planners.spanning_tree import spanning_tree
-from planners.stc_path import circumnavigation
+from planners.paper.distances import NEIGHBOURS, astar
+from planners.paper.mega_grid import full_mega_cells, partial_mega_cells
+from planners.paper.spanning_tree import spanning_tree
+from planners.paper.stc_path import circumnavigation
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,7 @@ def unit_cycle(
     """STC cycle of one unit (mega mask) from fine cell ``entry``; turn-aware tries both axes."""
     if tree == "kruskal":
         return circumnavigation(unit, spanning_tree(unit, rng, mode="kruskal"), entry)
-    from planners.spanning_tree import is_tree_region
+    from planners.paper.spanning_tree import is_tree_region
 
     best: tuple[float, np.ndarray] | None = None
     # A region whose graph is a tree has one spanning tree: one orientation is enough.

@@ -15,7 +15,7 @@ Fekete and Krupke, "Covering tours and cycle covers with turn costs", ALENEX 201
 The cycles are then merged into neighbouring paths or cycles where two of them run side by
 side (two parallel links of one 2 x 2 block swapped for the two crossing ones, cheapest in
 turns first), the cycles left are cut open, and the paths are ordered and joined by the tour
-of :func:`planners.segment_tour.piece_tour` (greedy-edge construction, 2-opt, Or-opt, joins
+of :func:`planners.walks.segment_tour.piece_tour` (greedy-edge construction, 2-opt, Or-opt, joins
 by shortest ways), starting with the start's path.
 """
 
@@ -29,7 +29,7 @@ from scipy.sparse.csgraph import connected_components
 
 from coverage_envs.grid_map import Cell
 from coverage_envs.lower_bounds import visit_program
-from planners.segment_tour import piece_tour
+from planners.walks.segment_tour import piece_tour
 
 #: Headings 0 up, 1 left, 2 down, 3 right; each configuration lists the headings it links to.
 CONFIGURATIONS: tuple[tuple[int, ...], ...] = (

@@ -33,8 +33,8 @@ import numpy as np
 from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell, as_cell
-from planners.distances import distance_to_set, euclidean_distance_maps, geodesic_distance_maps, grid_graph
-from planners.regions import repair
+from planners.paper.distances import distance_to_set, euclidean_distance_maps, geodesic_distance_maps, grid_graph
+from planners.paper.regions import repair
 
 DIVISIONS = ("geodesic", "euclidean")
 #: Weight of the Euclidean tie-break added to geodesic distances.

@@ -1,7 +1,7 @@
 """Fine-grid coverage walks of one territory: greedy nearest-uncovered walks.
 
 These are the candidates of the ``expert`` preset's per-territory *path portfolio* next to the
-STC + UF walk (:mod:`planners.uf_compensation`): every candidate starts at the robot's start,
+STC + UF walk (:mod:`planners.paper.uf_compensation`): every candidate starts at the robot's start,
 moves between 4-neighbours, stays inside the territory and visits every territory cell, so
 the planner may keep whichever is fastest in turn-weighted time.
 
@@ -115,7 +115,7 @@ def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
     On a territory that is itself a tree (one-cell corridors) this is the shortest covering
     walk: every edge twice except those on the way to the farthest cell. Children are
     visited in order of subtree height (then in UF priority), and the walk ends at its last
-    newly covered cell (:func:`planners.shortcuts.shorten_returns` then cuts returns
+    newly covered cell (:func:`planners.walks.shortcuts.shorten_returns` then cuts returns
     through covered cells short).
     """
     rows, cols = territory.shape

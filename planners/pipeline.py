@@ -15,21 +15,21 @@ Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The 
    attached to its geodesically nearest divided mega cell, whose weight grows by its cost
    (2 per small cell: in and out of a UF spike; 1 per cell of an extra STC loop), so DARP
    balances the time of the walks, not only the mega cells.
-4. *DARP* (:mod:`planners.darp`) on each mega-cell component with the robots seeded in it.
+4. *DARP* (:mod:`planners.paper.darp`) on each mega-cell component with the robots seeded in it.
 5. *Territories.* The fine cells of each robot's mega cells, its chain and its start; every
    other reachable cell joins the geodesically nearest territory (which keeps territories
    connected). Territories are disjoint, 4-connected and contain their robot's start.
-6. *Walks* (:mod:`planners.uf_compensation`): STC cycle(s) plus UF spikes, inside the
+6. *Walks* (:mod:`planners.paper.uf_compensation`): STC cycle(s) plus UF spikes, inside the
    territory only, so robots never share a cell and run collision-free. With ``portfolio``
-   (:mod:`planners.portfolio`) greedy and tree walks of the territory are tried too and the
+   (:mod:`planners.walks.portfolio`) greedy and tree walks of the territory are tried too and the
    fastest is kept.
 7. *Rebalancing* (``rebalance`` passes): the fair shares are rescaled by each robot's measured
    walk time and DARP runs again (warm-started); the plan with the lowest makespan is kept.
    Skipped when the growth division is tried (step 8).
-8. *Candidate divisions and refinement* (``refine``, :mod:`planners.rebalance`): next to
+8. *Candidate divisions and refinement* (``refine``, :mod:`planners.division.rebalance`): next to
    DARP's division, ``growth`` adds load-balanced growth from the starts on the fine grid (maps
    with few free mega cells) and ``bisection`` near-rectangular territories by recursive
-   bisection (:mod:`planners.bisection`: long sweeps on open maps; with both of those in play
+   bisection (:mod:`planners.division.bisection`: long sweeps on open maps; with both of those in play
    DARP's division is left out). In each candidate chunks of the slowest robots' territories
    move to faster neighbours while that lowers the pair's time; only the two walks are
    recomputed. Territories stay disjoint, 4-connected and hold their starts. On maps of over
@@ -37,7 +37,7 @@ Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The 
    :data:`CANDIDATE_SLACK` times the best one's are not refined. The candidate with the lowest
    refined makespan is kept (``diagnostics["division_kind"]``).
 9. *Polish* (with ``portfolio``): every final walk gets turn-aware shortcuts and turn-saving
-   reversals (:func:`planners.portfolio.improve_walk`); the slowest robot then tries the rest
+   reversals (:func:`planners.walks.portfolio.improve_walk`); the slowest robot then tries the rest
    of the portfolio, then the new slowest, until the slowest has tried it (the makespan is
    the same as if every robot had; the others keep their walks).
 10. *Second round* (``second_round``; by default on maps of at most
@@ -72,17 +72,17 @@ from coverage_envs.metrics import (
     makespan_lower_bound,
     path_timing,
 )
-from planners.bisection import bisection_division
-from planners.corridor_tour import corridor_share
-from planners.darp import DIVISIONS, DarpOptions, DarpResult, darp
-from planners.distances import NEIGHBOURS, distance_to_set
-from planners.mega_grid import MegaGrid, full_mega_cells, to_fine
-from planners.portfolio import BASE_WALKS, EXTRA_WALKS, POLISH_WALKS, ScoredWalk, best_walk, improve_walk
-from planners.rebalance import rebalance_territories
-from planners.regions import grow, grow_balanced, repair, territories_valid
-from planners.shortcuts import shorten_returns
-from planners.spanning_tree import TREES
-from planners.uf_compensation import territory_walk
+from planners.division.bisection import bisection_division
+from planners.division.rebalance import rebalance_territories
+from planners.paper.darp import DIVISIONS, DarpOptions, DarpResult, darp
+from planners.paper.distances import NEIGHBOURS, distance_to_set
+from planners.paper.mega_grid import MegaGrid, full_mega_cells, to_fine
+from planners.paper.regions import grow, grow_balanced, repair, territories_valid
+from planners.paper.spanning_tree import TREES
+from planners.paper.uf_compensation import territory_walk
+from planners.walks.corridor_tour import corridor_share
+from planners.walks.portfolio import BASE_WALKS, EXTRA_WALKS, POLISH_WALKS, ScoredWalk, best_walk, improve_walk
+from planners.walks.shortcuts import shorten_returns
 
 COMPENSATIONS = ("uf", None)
 
@@ -328,14 +328,14 @@ def plan(
         rebalance: Number of time-based rebalancing passes (DARP re-runs; none when the
             growth division is tried).
         portfolio: Walk each territory several ways and keep the fastest
-            (:mod:`planners.portfolio`; only with ``compensation="uf"``).
-        refine: Cell-moving rebalancing (:mod:`planners.rebalance`) after the passes, with a
+            (:mod:`planners.walks.portfolio`; only with ``compensation="uf"``).
+        refine: Cell-moving rebalancing (:mod:`planners.division.rebalance`) after the passes, with a
             budget of ``refine`` x reachable cells (at most 12,000) walked per division; 0 = off.
         growth: On maps where DARP divides less than half the cells, also try a division grown
             straight on the fine grid (load-balanced growth from the starts) and keep whichever
             division ends with the lower makespan.
         bisection: Also try a division into near-rectangular territories by recursive
-            bisection (:func:`planners.bisection.bisection_division`) and keep whichever
+            bisection (:func:`planners.division.bisection.bisection_division`) and keep whichever
             division ends with the lowest makespan (on by default in ``expert``; on empty
             maps it cuts the makespan by about 5 %).
         second_round: Step 10 of the module docstring (with ``portfolio``): ``True`` always,
@@ -344,7 +344,7 @@ def plan(
             planning-time target. It lowers makespans on larger maps too, for about twice the
             planning time (README, gaps table with ``--second-round``).
         cover: Finally also walk the slowest robot's territory along a minimum-turn path
-            cover (:mod:`planners.cover_tour`), then the new slowest robot's, until the slowest
+            cover (:mod:`planners.walks.cover_tour`), then the new slowest robot's, until the slowest
             has been tried (territories of up to 4,000 cells; with ``portfolio``). Off in
             every preset: on the bundled maps it lowers makespans by 0-2 % for up to about 3 x
             the planning time (``benchmarks/planner_tables.py --only gaps --cover``).
@@ -352,7 +352,7 @@ def plan(
             territories made largely of corridors at least 3 cells long (aisles), not those of
             short corridors and corners too (maps of scattered obstacles). Faster there, with
             longer makespans (preset ``"expert-fast"``).
-        darp_options: DARP loop tuning (default :class:`planners.darp.DarpOptions`, with
+        darp_options: DARP loop tuning (default :class:`planners.paper.darp.DarpOptions`, with
             at most 100 iterations when other candidate divisions are tried too).
         certify: Also solve the linear relaxation of the coverage problem
             (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, a fraction of a second
@@ -733,7 +733,7 @@ class _Walker:
         return [self.walk(labels == i, i) for i in range(len(self.cells))]
 
     def improve(self, walk: ScoredWalk) -> ScoredWalk:
-        """:func:`planners.portfolio.improve_walk` with this plan's times."""
+        """:func:`planners.walks.portfolio.improve_walk` with this plan's times."""
         return improve_walk(walk, return_to_start=self.return_to_start, t_s=self.t_s, t_t=self.t_t)
 
     def refine(self, labels: np.ndarray, walks: list[ScoredWalk]) -> tuple[np.ndarray, list[ScoredWalk], int]:
@@ -809,7 +809,7 @@ class _Walker:
 
 
 def _polish_kinds(territory: np.ndarray, options: dict[str, Any]) -> tuple[str, ...]:
-    """The walks of the final polish: every one of :data:`planners.portfolio.POLISH_WALKS` not in
+    """The walks of the final polish: every one of :data:`planners.walks.portfolio.POLISH_WALKS` not in
     the base portfolio."""
     tried = _base_kinds(territory, options)
     return tuple(k for k in POLISH_WALKS if k not in tried)

@@ -17,7 +17,7 @@ import numpy as np
 from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
-from planners.distances import distance_to_set
+from planners.paper.distances import distance_to_set
 
 
 def seed_component(mask: np.ndarray, seed: Cell) -> np.ndarray:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_envs.grid_map import Cell
-from planners.spanning_tree import Tree
+from planners.paper.spanning_tree import Tree
 
 
 def successor_map(mask: np.ndarray, tree: Tree) -> np.ndarray:
