@@ -188,8 +188,8 @@ def test_more_robots_than_reachable_cells_and_empty_map() -> None:
 
 
 def test_presets() -> None:
-    assert PRESETS["darp-stc"]["division"] == "euclidean"
-    assert PRESETS["darp-stc"]["compensation"] is None
-    assert PRESETS["astar-darp-uf-stc"]["division"] == "geodesic"
-    assert PRESETS["astar-darp-uf-stc"]["compensation"] == "uf"
-    assert PRESETS["expert"]["tree"] == "turn-aware"
+    assert PRESETS["darp-stc"].division == "euclidean"
+    assert PRESETS["darp-stc"].compensation is None
+    assert PRESETS["astar-darp-uf-stc"].division == "geodesic"
+    assert PRESETS["astar-darp-uf-stc"].compensation == "uf"
+    assert PRESETS["expert"].tree == "turn-aware"

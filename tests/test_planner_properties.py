@@ -57,7 +57,7 @@ def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str, **opti
     recomputed = compute_metrics(result.paths, grid, t_s=1.0, t_t=1.5)
     for key, value in recomputed.items():
         assert result.metrics[key] == value, key
-    if PRESETS[method]["compensation"] == "uf":
+    if PRESETS[method].compensation == "uf":
         assert result.metrics["coverage_rate"] == 1.0
         # A full coverage is never faster than any of the lower bounds.
         m = result.metrics

@@ -10,11 +10,11 @@ from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED
 from coverage_envs.metrics import path_timing
+from planners import PRESETS
 from planners.division.rebalance import rebalance_territories
 from planners.paper.regions import grow
-from planners.pipeline import PRESETS, _base_kinds
 from planners.walks.fine_walks import greedy_walk
-from planners.walks.portfolio import WALKS, best_walk, candidate_walk
+from planners.walks.portfolio import WALKS, base_kinds, best_walk, candidate_walk
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -107,11 +107,11 @@ def test_rebalancing_keeps_territories_valid_and_never_slows_down(
 
 
 def test_base_portfolio_leaves_out_stc_only_where_mega_cells_are_few() -> None:
-    options = dict(PRESETS["expert"])
+    fast = PRESETS["expert"].fast
     open_block = np.ones((8, 8), dtype=bool)
-    assert "stc-uf" in _base_kinds(open_block, options)
+    assert "stc-uf" in base_kinds(open_block, fast)
     comb = np.zeros((9, 9), dtype=bool)  # one-cell aisles off a spine: no free mega cell
     comb[0, :] = True
     comb[:, ::2] = True
-    kinds = _base_kinds(comb, options)
+    kinds = base_kinds(comb, fast)
     assert "stc-uf" not in kinds and "corridor" in kinds

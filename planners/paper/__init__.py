@@ -9,6 +9,8 @@ and Rimon, AMAI 31, 2001). Read the modules in this order:
 * :mod:`~planners.paper.mega_grid`: the 2 x 2 mega-cell grid and its small cells (:class:`MegaGrid`).
 * :mod:`~planners.paper.regions`: connected territories: growth and repair (:func:`grow`,
   :func:`repair`, :func:`territories_valid`).
+* :mod:`~planners.paper.territories`: what DARP divides, its seeds and weights
+  (:func:`prepare_division`), and the fine territories of its division (:func:`territories`).
 * :mod:`~planners.paper.darp`: DARP's iterative division of the mega cells (:func:`darp`).
 * :mod:`~planners.paper.spanning_tree`: a spanning tree of each territory's mega cells
   (:func:`spanning_tree`).
@@ -23,11 +25,13 @@ from planners.paper.mega_grid import MegaGrid
 from planners.paper.regions import grow, repair, territories_valid
 from planners.paper.spanning_tree import spanning_tree
 from planners.paper.stc_path import circumnavigation
+from planners.paper.territories import DivisionSetup, prepare_division, territories
 from planners.paper.uf_compensation import territory_walk
 
 __all__ = [
     "DarpOptions",
     "DarpResult",
+    "DivisionSetup",
     "MegaGrid",
     "astar",
     "circumnavigation",
@@ -35,8 +39,10 @@ __all__ = [
     "euclidean_distance_maps",
     "geodesic_distance_maps",
     "grow",
+    "prepare_division",
     "repair",
     "spanning_tree",
+    "territories",
     "territories_valid",
     "territory_walk",
 ]

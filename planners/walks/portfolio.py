@@ -43,6 +43,7 @@ import numpy as np
 from coverage_envs.grid_map import Cell
 from coverage_envs.metrics import path_timing
 from planners.paper.distances import astar
+from planners.paper.mega_grid import full_mega_cells
 from planners.paper.uf_compensation import end_at_last_new, territory_walk
 from planners.walks.corridor_tour import corridor_share, corridor_tour
 from planners.walks.cover_tour import cover_tour
@@ -88,6 +89,14 @@ SEGMENT_WORK_PER_CELL = 20
 CORRIDOR_MIN_SHARE = 0.03
 #: Candidate reversals :func:`planners.walks.walk_search.two_opt` may examine per cell of the walk.
 TWO_OPT_WORK_PER_CELL = 40
+#: Corridor-cell share from which a territory's base portfolio includes the corridor tour.
+CORRIDOR_BASE_SHARE = 0.2
+#: With ``fast``, only corridors at least this many cells long count (aisles, not corners).
+CORRIDOR_MIN_LENGTH = 3
+#: Share of a territory's cells in its full mega cells below which the base portfolio leaves out
+#: the STC walk (few, small spanning trees and many UF spikes: slow to build and never the
+#: fastest there); the final polish still tries it.
+STC_BASE_SHARE = 0.25
 
 
 @dataclass(frozen=True)
@@ -99,6 +108,25 @@ class ScoredWalk:
     moves: int
     turns: int
     kind: str
+
+
+def base_kinds(territory: np.ndarray, fast: bool) -> tuple[str, ...]:
+    """The walks tried while divisions are compared and refined: :data:`BASE_WALKS`, without the
+    STC walk on territories of few mega cells, with the corridor tour on territories made
+    largely of one-cell corridors (with ``fast``: of corridors of :data:`CORRIDOR_MIN_LENGTH`
+    cells or more)."""
+    kinds: tuple[str, ...] = BASE_WALKS
+    mega_share = 4.0 * float(np.count_nonzero(full_mega_cells(territory))) / max(int(np.count_nonzero(territory)), 1)
+    if mega_share < STC_BASE_SHARE:
+        kinds = tuple(k for k in kinds if k != "stc-uf")
+    share = corridor_share(territory, CORRIDOR_MIN_LENGTH if fast else 1)
+    return kinds + (("corridor",) if share >= CORRIDOR_BASE_SHARE else ())
+
+
+def polish_kinds(territory: np.ndarray, fast: bool) -> tuple[str, ...]:
+    """The walks of the final polish: every one of :data:`POLISH_WALKS` not in :func:`base_kinds`."""
+    tried = base_kinds(territory, fast)
+    return tuple(k for k in POLISH_WALKS if k not in tried)
 
 
 def return_leg(path: list[Cell], territory: np.ndarray) -> list[Cell]:
