@@ -29,6 +29,7 @@ from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
 from coverage_envs.metrics import path_timing
+from planners.padded_grid import PaddedGrid
 from planners.paper.distances import NEIGHBOURS, astar
 from planners.paper.mega_grid import full_mega_cells, partial_mega_cells
 from planners.paper.spanning_tree import spanning_tree
@@ -174,11 +175,12 @@ def territory_walk(
         return _plain_stc(territory, start, unit_labels, boxes, fine_units, rng, tree, return_to_start, t_s, t_t)
     # The walk runs on flat indices of the territory padded by one cell (Python lists: no numpy
     # scalar indexing per step). ``open_cells``: territory cells not claimed yet.
-    width = cols + 2
-    open_cells = np.pad(territory, 1).ravel().tolist()
+    grid = PaddedGrid.of(territory)
+    width = grid.width
+    open_cells = grid.inside
     unit_of = np.pad(fine_units, 1, constant_values=-1).ravel().tolist()
-    offsets = [dr * width + dc for dr, dc in NEIGHBOURS]
-    flat_path: list[int] = [(start[0] + 1) * width + start[1] + 1]
+    offsets = list(grid.offsets())
+    flat_path: list[int] = [grid.index(start)]
     entered = 0
     # Frames: [kind, cell-or-cycle, position, return_to]; kind 0 = branch cell, 1 = unit cycle
     # (a list of flat indices).
@@ -225,7 +227,7 @@ def territory_walk(
         stack.pop()
         if frame[3] is not None:
             flat_path.append(frame[3])
-    path: list[Cell] = [(k // width - 1, k % width - 1) for k in flat_path]
+    path: list[Cell] = grid.cells(flat_path)
     if not return_to_start:
         # The returns of spikes and cycles, and the revisits of repaired cycles, come off.
         path = end_at_last_new(path)

@@ -29,6 +29,7 @@ from scipy.sparse.csgraph import connected_components
 
 from coverage_envs.grid_map import Cell
 from coverage_envs.lower_bounds import visit_program
+from planners.padded_grid import PaddedGrid
 from planners.walks.segment_tour import piece_tour
 
 #: Headings 0 up, 1 left, 2 down, 3 right; each configuration lists the headings it links to.
@@ -126,15 +127,13 @@ def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> 
     along a minimum-turn path cover (see the module docstring), or ``None`` when the solver
     gives no cover. ``budget`` bounds the work of the path ordering."""
     territory = np.asarray(territory, dtype=bool)
-    cols = territory.shape[1]
     if int(territory.sum()) == 1:
         return [start]
     links = min_turn_cover(territory, start)
     if links is None:
         return None
-    width = cols + 2
-    padded = np.pad(territory, 1)
-    offsets = (-width, -1, width, 1)
+    grid = PaddedGrid.of(territory)
+    padded, width, offsets = grid.padded, grid.width, grid.offsets()
     cells = np.flatnonzero(padded.ravel())
     plinks = np.pad(links, ((1, 1), (1, 1), (0, 0))).reshape(-1, 4)
     adj: dict[int, set[int]] = {int(c): {int(c) + offsets[h] for h in range(4) if plinks[c, h]} for c in cells}
@@ -204,6 +203,5 @@ def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> 
         assert len(piece) == len(group), "a merged group is not one path"
         pieces.append(piece)
     pieces.sort(key=lambda p: p[0] != s0)
-    walk = piece_tour(padded, pieces, budget=budget)
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+    return grid.cells(piece_tour(padded, pieces, budget=budget))
 

@@ -18,13 +18,62 @@ the planner may keep whichever is fastest in turn-weighted time.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from planners.padded_grid import PaddedGrid
 
 GREEDY_RULES = ("warnsdorff", "heading")
+
+
+#: ``score(pos, nb, k, heading, todo)``: the key of stepping from ``pos`` onto the uncovered
+#: neighbour ``nb`` (offset ``k``) when arriving with ``heading``; the lowest key wins.
+StepScore = Callable[[int, int, int, int, list[bool]], tuple[float, ...]]
+#: ``transit(pos, heading, todo)``: the cells after ``pos`` up to an uncovered cell, and the
+#: heading on arrival there.
+Transit = Callable[[int, int, list[bool]], tuple[list[int], int]]
+
+
+def frontier_walk(
+    grid: PaddedGrid,
+    start: Cell,
+    offsets: tuple[int, int, int, int],
+    score: StepScore,
+    transit: Transit,
+) -> list[Cell]:
+    """The skeleton of the greedy walks: from ``start``, step onto the adjacent uncovered cell
+    of the lowest ``score`` while there is one, else ``transit`` to an uncovered cell, until
+    every territory cell is covered. Headings index ``offsets``. Ends at the last newly
+    covered cell."""
+    todo = grid.inside
+    left = todo.count(True)
+    pos = grid.start_index(start)
+    todo[pos] = False
+    left -= 1
+    walk = [pos]
+    heading = -1
+    while left:
+        best = -1
+        best_key: tuple[float, ...] = ()
+        for k, off in enumerate(offsets):
+            nb = pos + off
+            if todo[nb]:
+                key = score(pos, nb, k, heading, todo)
+                if best < 0 or key < best_key:
+                    best, best_key = k, key
+        if best >= 0:
+            pos += offsets[best]
+            heading = best
+            walk.append(pos)
+        else:
+            leg, heading = transit(pos, heading, todo)
+            walk.extend(leg)
+            pos = leg[-1]
+        todo[pos] = False
+        left -= 1
+    return grid.cells(walk)
 
 
 def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", priority: int = 0) -> list[Cell]:
@@ -41,43 +90,18 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
     """
     if rule not in GREEDY_RULES:
         raise ValueError(f"unknown greedy rule {rule!r}; use one of {GREEDY_RULES}")
-    rows, cols = territory.shape
-    width = cols + 2
-    padded = np.zeros((rows + 2, width), dtype=bool)
-    padded[1:-1, 1:-1] = territory
-    inside = padded.ravel().tolist()
-    todo = list(inside)
-    left = int(territory.sum())
-    base = (-width, -1, width, 1)  # up, left, down, right (UF priority)
-    offsets = base[priority % 4 :] + base[: priority % 4]
-    pos = (start[0] + 1) * width + start[1] + 1
-    if not inside[pos]:
-        raise ValueError(f"start {start} is not in the territory")
-    todo[pos] = False
-    left -= 1
-    walk = [pos]
-    heading = -1
+    grid = PaddedGrid.of(territory)
+    width = grid.width
+    offsets = grid.offsets(priority)
+    inside = grid.inside
     warnsdorff = rule == "warnsdorff"
-    while left:
-        best = -1
-        best_key = (9, 9, 9)
-        for k, off in enumerate(offsets):
-            nb = pos + off
-            if not todo[nb]:
-                continue
-            degree = todo[nb - width] + todo[nb - 1] + todo[nb + width] + todo[nb + 1]
-            turn = 0 if k == heading or heading < 0 else 1
-            key = (degree, turn, k) if warnsdorff else (turn, degree, k)
-            if key < best_key:
-                best_key = key
-                best = k
-        if best >= 0:
-            pos += offsets[best]
-            heading = best
-            todo[pos] = False
-            left -= 1
-            walk.append(pos)
-            continue
+
+    def score(pos: int, nb: int, k: int, heading: int, todo: list[bool]) -> tuple[float, ...]:
+        degree = todo[nb - width] + todo[nb - 1] + todo[nb + width] + todo[nb + 1]
+        turn = 0 if k == heading or heading < 0 else 1
+        return (degree, turn, k) if warnsdorff else (turn, degree, k)
+
+    def transit(pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
         # Nearest uncovered cell by breadth-first search through the territory.
         parent = {pos: -1}
         queue = deque([pos])
@@ -94,19 +118,22 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
                     queue.append(nb)
         if goal < 0:
             raise ValueError("the territory is not 4-connected")
-        leg = []
-        node = goal
-        while node != pos:
-            leg.append(node)
-            node = parent[node]
-        leg.reverse()
-        walk.extend(leg)
+        leg = search_leg(parent, pos, goal)
         last = leg[-2] if len(leg) > 1 else pos
-        heading = offsets.index(goal - last)
-        pos = goal
-        todo[pos] = False
-        left -= 1
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+        return leg, offsets.index(goal - last)
+
+    return frontier_walk(grid, start, offsets, score, transit)
+
+
+def search_leg(parent: dict[int, int], pos: int, goal: int) -> list[int]:
+    """The cells after ``pos`` up to ``goal`` along the search tree ``parent``."""
+    leg = []
+    node = goal
+    while node != pos:
+        leg.append(node)
+        node = parent[node]
+    leg.reverse()
+    return leg
 
 
 def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
@@ -118,15 +145,10 @@ def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
     newly covered cell (:func:`planners.walks.shortcuts.shorten_returns` then cuts returns
     through covered cells short).
     """
-    rows, cols = territory.shape
-    width = cols + 2
-    padded = np.zeros((rows + 2, width), dtype=bool)
-    padded[1:-1, 1:-1] = territory
-    inside = padded.ravel().tolist()
-    offsets = (-width, -1, width, 1)
-    root = (start[0] + 1) * width + start[1] + 1
-    if not inside[root]:
-        raise ValueError(f"start {start} is not in the territory")
+    grid = PaddedGrid.of(territory)
+    inside = grid.inside
+    offsets = grid.offsets()
+    root = grid.start_index(start)
     parent = {root: -1}
     order = [root]
     k = 0
@@ -162,5 +184,4 @@ def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
         walk.append(child)
         last_new = len(walk) - 1
         stack.append((child, ordered(child)))
-    walk = walk[: last_new + 1]
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+    return grid.cells(walk[: last_new + 1])

@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.cluster.hierarchy import DisjointSet
 
 from coverage_envs.grid_map import Cell
 from coverage_envs.lower_bounds import row_run_ids
+from planners.padded_grid import PaddedGrid
 
 _QUARTERS = (0, 1, 2, 1)
 
@@ -67,7 +69,7 @@ TURN_WEIGHT = 0.5
 #: Run ends at most this many steps apart are joined greedily first.
 RADIUS = 4
 #: The local search tries each run end's nearest run ends, this many of them.
-NEIGHBOURS = 8
+CANDIDATE_ENDS = 8
 
 
 def _join(x: int, hx: int, y: int, hy: int, inside: list[bool], width: int) -> list[int]:
@@ -137,11 +139,9 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
     that sweeps every maximal run along ``axis`` (1: rows, 0: columns) in one piece, runs in
     the order of the module docstring; ``budget`` bounds the candidate moves examined. It ends at
     the last cell of the last run."""
-    padded = np.pad(np.asarray(territory, dtype=bool), 1)
-    width = territory.shape[1] + 2
-    s0 = (start[0] + 1) * width + start[1] + 1
-    if not padded.ravel()[s0]:
-        raise ValueError(f"start {start} is not in the territory")
+    grid = PaddedGrid.of(territory)
+    padded, width = grid.padded, grid.width
+    s0 = grid.start_index(start)
     # Runs as cell lists; the start is a run of its own, first in the order.
     pieces: list[list[int]] = [[s0]]
     for lo, hi in _run_spans(padded, width, axis):
@@ -153,47 +153,91 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
                 pieces.append(list(range(s0 + step, hi + 1, step)))
         else:
             pieces.append(list(range(lo, hi + 1, step)))
-    walk = piece_tour(padded, pieces, budget=budget)
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+    return grid.cells(piece_tour(padded, pieces, budget=budget))
 
 
-def piece_tour(padded: np.ndarray, pieces: list[list[int]], *, budget: int = 200_000) -> list[int]:
+def piece_tour(
+    padded: np.ndarray, pieces: list[list[int]], *, budget: int = 200_000, turn_weight: float = TURN_WEIGHT
+) -> list[int]:
     """One walk through ``pieces`` (lists of flat indices of the padded territory mask
     ``padded``, consecutive cells 4-neighbours, every territory cell in some piece), each
     walked in one go either way round, ``pieces[0]`` first from its first cell; pieces are
-    ordered and joined as in the module docstring. Returns flat padded indices."""
-    turn_weight, radius, neighbours = TURN_WEIGHT, RADIUS, NEIGHBOURS
-    rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
-    width = cols + 2
-    inside = padded.ravel().tolist()
-    offsets = (-width, -1, width, 1)
-    ends: list[tuple[int, int]] = [(piece[0], piece[-1]) for piece in pieces]
-    heads: list[tuple[int, int]] = [
-        (offsets.index(p[1] - p[0]), offsets.index(p[-1] - p[-2])) if len(p) > 1 else (-1, -1) for p in pieces
-    ]
-    n = len(ends)
-    at: dict[int, list[tuple[int, int]]] = {}
-    for s, (lo, hi) in enumerate(ends):
-        at.setdefault(lo, []).append((s, 0))
-        at.setdefault(hi, []).append((s, 1))
+    ordered and joined as in the module docstring, turns weighing ``turn_weight`` in the join
+    estimates. Returns flat padded indices."""
+    graph = _PieceGraph.build(padded, pieces, turn_weight)
+    partner = _greedy_joins(graph, budget)
+    search = _OrderSearch(graph, _chain_order(graph, partner), budget)
+    search.run()
+    return graph.materialise(search.order)
 
-    def entry(s: int, o: int) -> int:
-        return ends[s][o]
 
-    def exit_(s: int, o: int) -> int:
-        return ends[s][1 - o]
+#: A piece walked one way: ``(piece, o)``, ``o = 0`` from its first cell, ``1`` from its last.
+Visit = tuple[int, int]
 
-    def entry_head(s: int, o: int) -> int:
+
+@dataclass
+class _PieceGraph:
+    """The pieces of one territory, their end cells and the estimated cost of joining them.
+
+    ``at[cell]`` lists the ``(piece, end)`` pairs ending at ``cell``; ``near[cell]`` the run
+    ends at most :data:`RADIUS` steps away with their distances, ``cand[cell]`` the
+    :data:`CANDIDATE_ENDS` nearest of them; ``far`` caches longer distances; ``work`` counts
+    the work units spent."""
+
+    pieces: list[list[int]]
+    inside: list[bool]
+    rows: int
+    cols: int
+    turn_weight: float
+    ends: list[tuple[int, int]]
+    heads: list[tuple[int, int]]
+    at: dict[int, list[tuple[int, int]]]
+    offsets: tuple[int, int, int, int]
+    near: dict[int, dict[int, int]] = field(default_factory=dict)
+    cand: dict[int, list[int]] = field(default_factory=dict)
+    far: dict[tuple[int, int], int] = field(default_factory=dict)
+    work: int = 0
+
+    @classmethod
+    def build(cls, padded: np.ndarray, pieces: list[list[int]], turn_weight: float) -> _PieceGraph:
+        """The graph of ``pieces`` with every run end's near run ends."""
+        rows, cols = padded.shape[0] - 2, padded.shape[1] - 2
+        offsets = PaddedGrid(rows, cols, padded).offsets()
+        ends = [(piece[0], piece[-1]) for piece in pieces]
+        heads = [(offsets.index(p[1] - p[0]), offsets.index(p[-1] - p[-2])) if len(p) > 1 else (-1, -1) for p in pieces]
+        at: dict[int, list[tuple[int, int]]] = {}
+        for s, (lo, hi) in enumerate(ends):
+            at.setdefault(lo, []).append((s, 0))
+            at.setdefault(hi, []).append((s, 1))
+        graph = cls(pieces, padded.ravel().tolist(), rows, cols, turn_weight, ends, heads, at, offsets)
+        for cell in at:
+            graph.near[cell] = {q: d for q, d in graph.bfs(cell, RADIUS).items() if q in at and q != cell}
+        graph.cand = {x: sorted(qs, key=lambda q: (qs[q], q))[:CANDIDATE_ENDS] for x, qs in graph.near.items()}
+        return graph
+
+    @property
+    def width(self) -> int:
+        return self.cols + 2
+
+    def entry(self, s: int, o: int) -> int:
+        return self.ends[s][o]
+
+    def exit_(self, s: int, o: int) -> int:
+        return self.ends[s][1 - o]
+
+    def entry_head(self, s: int, o: int) -> int:
         """Heading of the first move through piece ``s`` walked in direction ``o``."""
-        h = heads[s][o]
+        h = self.heads[s][o]
         return h if o == 0 or h < 0 else (h + 2) % 4
 
-    def exit_head(s: int, o: int) -> int:
+    def exit_head(self, s: int, o: int) -> int:
         """Heading of the last move through piece ``s`` walked in direction ``o``."""
-        h = heads[s][1 - o]
+        h = self.heads[s][1 - o]
         return h if o == 0 or h < 0 else (h + 2) % 4
 
-    def bfs(src: int, limit: int) -> dict[int, int]:
+    def bfs(self, src: int, limit: int) -> dict[int, int]:
+        """Steps inside the territory from ``src`` to every cell at most ``limit`` steps away."""
+        inside, offsets = self.inside, self.offsets
         dist = {src: 0}
         queue = deque([src])
         while queue:
@@ -208,32 +252,71 @@ def piece_tour(padded: np.ndarray, pieces: list[list[int]], *, budget: int = 200
                     queue.append(nb)
         return dist
 
-    near: dict[int, dict[int, int]] = {}
-    for cell in at:
-        near[cell] = {q: d for q, d in bfs(cell, radius).items() if q in at and q != cell}
+    def cost(self, s: int, o: int, t: int, p: int, d: int) -> float:
+        """Estimated time of the join from visit ``(s, o)`` to visit ``(t, p)``, ``d`` steps apart."""
+        return _transition(
+            self.exit_(s, o),
+            self.exit_head(s, o),
+            self.entry(t, p),
+            self.entry_head(t, p),
+            d,
+            self.width,
+            self.turn_weight,
+        )
 
-    # Local-search candidates: the ``neighbours`` nearest run ends of each run end.
-    cand = {x: sorted(qs, key=lambda q: (qs[q], q))[:neighbours] for x, qs in near.items()}
+    def between(self, x: int, y: int) -> int:
+        """Steps from ``x`` to ``y`` inside the territory."""
+        if x == y:
+            return 0
+        d = self.near[x].get(y)
+        if d is None:
+            d = self.far.get((x, y))
+            if d is None:
+                d = self.bfs(x, self.rows * self.cols)[y]
+                self.far[(x, y)] = self.far[(y, x)] = d
+        return d
 
-    def cost(s: int, o: int, t: int, p: int, d: int) -> float:
-        return _transition(exit_(s, o), exit_head(s, o), entry(t, p), entry_head(t, p), d, width, turn_weight)
+    def near_steps(self, x: int, y: int) -> int | None:
+        """Steps from ``x`` to ``y`` when they are near (0 for the same cell), else ``None``."""
+        return 0 if x == y else self.near[x].get(y)
 
-    # Greedy-edge construction: the cheapest joins of run ends that keep every run at most
-    # two joins (one per end) and make no cycle, then the chains linked nearest first.
+    def link(self, u: Visit, v: Visit) -> float:
+        """Estimated time of the join from visit ``u`` to visit ``v``."""
+        return self.cost(*u, *v, self.between(self.exit_(*u), self.entry(*v)))
+
+    def materialise(self, order: list[Visit]) -> list[int]:
+        """The walk: each piece in ``order``, joined by :func:`_join` ways."""
+        walk = list(self.pieces[0])
+        heading = self.exit_head(0, 0)
+        for s, o in order[1:]:
+            y = self.entry(s, o)
+            walk.extend(_join(walk[-1], heading, y, self.entry_head(s, o), self.inside, self.width))
+            if len(walk) >= 2:
+                heading = self.offsets.index(walk[-1] - walk[-2])
+            piece = self.pieces[s] if o == 0 else self.pieces[s][::-1]
+            walk.extend(piece[1:])
+            if len(piece) > 1:
+                heading = self.exit_head(s, o)
+        return walk
+
+
+def _greedy_joins(graph: _PieceGraph, budget: int) -> dict[tuple[int, int], tuple[int, int, int]]:
+    """Greedy-edge construction: the cheapest joins of run ends that keep every run at most two
+    joins (one per end) and make no cycle, the chains' free ends looking three times as far
+    each round. Returns ``partner[(piece, end)] = (piece, end, steps)``."""
+    n = len(graph.ends)
     edges: list[tuple[float, int, int, int, int, int]] = []
-    for x, slots in at.items():
-        for q, d in near[x].items():
+    for x, slots in graph.at.items():
+        for q, d in graph.near[x].items():
             for s, e in slots:
-                for t, f in at[q]:
+                for t, f in graph.at[q]:
                     if s < t and t != 0:
-                        edges.append((cost(s, 1 - e, t, f, d), s, e, t, f, d))
+                        edges.append((graph.cost(s, 1 - e, t, f, d), s, e, t, f, d))
     edges.sort()
-    partner: dict[tuple[int, int], tuple[int, int, int]] = {}
-    partner[(0, 0)] = (-1, -1, 0)  # the start is entered by nothing
+    partner: dict[tuple[int, int], tuple[int, int, int]] = {(0, 0): (-1, -1, 0)}  # the start is entered by nothing
     chains = DisjointSet(range(n))
-    work = len(edges)
-    far: dict[tuple[int, int], int] = {}
-    reach = radius
+    graph.work += len(edges)
+    reach = RADIUS
     while True:
         for _, s, e, t, f, d in edges:
             if (s, e) in partner or (t, f) in partner:
@@ -242,187 +325,208 @@ def piece_tour(padded: np.ndarray, pieces: list[list[int]], *, budget: int = 200
                 continue
             partner[(s, e)] = (t, f, d)
             partner[(t, f)] = (s, e, d)
-        # Chains left: join their free ends, looking three times as far each round.
         free = [(s, e) for s in range(n) for e in (0, 1) if (s, e) not in partner]
-        if len(free) <= 2 or work >= budget or reach > rows + cols:
-            break
+        if len(free) <= 2 or graph.work >= budget or reach > graph.rows + graph.cols:
+            return partner
         reach *= 3
-        ends_free: dict[int, list[int]] = {}
-        for s, e in free:
-            ends_free.setdefault(ends[s][e], []).append(e + 2 * s)
-        edges = []
-        for x, slots_x in ends_free.items():
-            reached = bfs(x, reach)
-            work += len(reached)
-            for q, d in reached.items():
-                if q <= x or q not in ends_free:
-                    continue
-                far[(x, q)] = far[(q, x)] = d
-                for se in slots_x:
-                    for tf in ends_free[q]:
-                        s, e, t, f = se // 2, se % 2, tf // 2, tf % 2
-                        if s != t:
-                            edges.append((cost(s, 1 - e, t, f, d), s, e, t, f, d))
-        edges.sort()
+        edges = _free_end_joins(graph, free, reach)
+
+
+def _free_end_joins(
+    graph: _PieceGraph, free: list[tuple[int, int]], reach: int
+) -> list[tuple[float, int, int, int, int, int]]:
+    """The joins between the free ``(piece, end)`` pairs at most ``reach`` steps apart, cheapest first."""
+    ends_free: dict[int, list[int]] = {}
+    for s, e in free:
+        ends_free.setdefault(graph.ends[s][e], []).append(e + 2 * s)
+    edges = []
+    for x, slots_x in ends_free.items():
+        reached = graph.bfs(x, reach)
+        graph.work += len(reached)
+        for q, d in reached.items():
+            if q <= x or q not in ends_free:
+                continue
+            graph.far[(x, q)] = graph.far[(q, x)] = d
+            for se in slots_x:
+                for tf in ends_free[q]:
+                    s, e, t, f = se // 2, se % 2, tf // 2, tf % 2
+                    if s != t:
+                        edges.append((graph.cost(s, 1 - e, t, f, d), s, e, t, f, d))
+    edges.sort()
+    return edges
+
+
+def _chain_order(graph: _PieceGraph, partner: dict[tuple[int, int], tuple[int, int, int]]) -> list[Visit]:
+    """The visits from the start along the joined chains; at a chain's end, on to the cheapest
+    free piece end among the nearest (breadth-first inside the territory)."""
+    n = len(graph.ends)
     done = [False] * n
     done[0] = True
-    order = [(0, 0)]
+    order: list[Visit] = [(0, 0)]
     while len(order) < n:
         s, o = order[-1]
         joined = partner.get((s, 1 - o))
         if joined is not None and joined[0] >= 0 and not done[joined[0]]:
-            t, f, d = joined
-            done[t] = True
-            order.append((t, f))
-            continue
-        x = exit_(s, o)
-        best: tuple[float, int, int] | None = None
-        dist = {x: 0}
-        queue = deque([x])
-        found = -1
-        while queue:
-            cell = queue.popleft()
-            work += 1
-            if found >= 0 and dist[cell] > found:
-                break
-            for t, f in at.get(cell, ()):
-                if not done[t] and (t, f) not in partner:
-                    if found < 0:
-                        found = dist[cell] + 1
-                    price = cost(s, o, t, f, dist[cell])
-                    if best is None or price < best[0]:
-                        best = (price, t, f)
-            for off in offsets:
-                nb = cell + off
-                if inside[nb] and nb not in dist:
-                    dist[nb] = dist[cell] + 1
-                    queue.append(nb)
-        assert best is not None, "the territory is not 4-connected"
-        _, t, f = best
+            t, f, _ = joined
+        else:
+            t, f = _nearest_free_end(graph, partner, done, (s, o))
         done[t] = True
         order.append((t, f))
+    return order
 
-    def between(x: int, y: int) -> int:
-        """Steps from ``x`` to ``y`` inside the territory."""
-        if x == y:
-            return 0
-        d = near[x].get(y)
-        if d is None:
-            d = far.get((x, y))
-            if d is None:
-                d = bfs(x, rows * cols)[y]
-                far[(x, y)] = far[(y, x)] = d
-        return d
 
-    gap: list[float] = []
+def _nearest_free_end(
+    graph: _PieceGraph, partner: dict[tuple[int, int], tuple[int, int, int]], done: list[bool], last: Visit
+) -> Visit:
+    """The cheapest unjoined end of an unvisited piece among the nearest ones to ``last``'s exit."""
+    s, o = last
+    x = graph.exit_(s, o)
+    best: tuple[float, int, int] | None = None
+    dist = {x: 0}
+    queue = deque([x])
+    found = -1
+    while queue:
+        cell = queue.popleft()
+        graph.work += 1
+        if found >= 0 and dist[cell] > found:
+            break
+        for t, f in graph.at.get(cell, ()):
+            if not done[t] and (t, f) not in partner:
+                if found < 0:
+                    found = dist[cell] + 1
+                price = graph.cost(s, o, t, f, dist[cell])
+                if best is None or price < best[0]:
+                    best = (price, t, f)
+        for off in graph.offsets:
+            nb = cell + off
+            if graph.inside[nb] and nb not in dist:
+                dist[nb] = dist[cell] + 1
+                queue.append(nb)
+    assert best is not None, "the territory is not 4-connected"
+    return best[1], best[2]
 
-    def link_at(k: int) -> float:
-        """Cost of the join after ``order[k]`` (cached in ``gap``)."""
-        return gap[k]
 
-    def refresh() -> None:
-        gap[:] = [link(order[k], order[k + 1]) for k in range(n - 1)]
+class _OrderSearch:
+    """2-opt (reverse a stretch of visits) and Or-opt (move one visit, either way round) over
+    an order of visits while they save time and the work budget lasts."""
 
-    def link(u: tuple[int, int], v: tuple[int, int]) -> float:
-        x, y = exit_(*u), entry(*v)
-        return cost(*u, *v, between(x, y))
+    def __init__(self, graph: _PieceGraph, order: list[Visit], budget: int) -> None:
+        self.graph, self.order, self.budget = graph, order, budget
+        self.n = len(order)
+        self.where = [0] * self.n
+        self.gap: list[float] = []
 
-    def gain_2opt(i: int, j: int) -> float:
+    def refresh(self) -> None:
+        """Recompute the cost of every join (``gap[k]``: the join after ``order[k]``)."""
+        order = self.order
+        self.gap[:] = [self.graph.link(order[k], order[k + 1]) for k in range(self.n - 1)]
+
+    def reindex(self) -> None:
+        for k, (s, _) in enumerate(self.order):
+            self.where[s] = k
+
+    def run(self) -> None:
+        graph = self.graph
+        self.refresh()
+        improved = True
+        while improved and graph.work < self.budget:
+            self.reindex()
+            improved = self.two_opt_pass()
+            improved = self.or_opt_pass() or improved
+
+    def gain_2opt(self, i: int, j: int) -> float:
         """Saving of reversing order[i..j] (runs flipped)."""
-        old = link_at(i - 1)
-        new = cost(*order[i - 1], order[j][0], 1 - order[j][1], near[exit_(*order[i - 1])][exit_(*order[j])])
-        if j + 1 < n:
-            back = entry(*order[i])
-            y = entry(*order[j + 1])
-            dd = 0 if back == y else near[back].get(y)
+        graph, order = self.graph, self.order
+        old = self.gap[i - 1]
+        new = graph.cost(
+            *order[i - 1], order[j][0], 1 - order[j][1], graph.near[graph.exit_(*order[i - 1])][graph.exit_(*order[j])]
+        )
+        if j + 1 < self.n:
+            dd = graph.near_steps(graph.entry(*order[i]), graph.entry(*order[j + 1]))
             if dd is None:
                 return 0.0
-            old += link_at(j)
-            new += cost(order[i][0], 1 - order[i][1], *order[j + 1], dd)
+            old += self.gap[j]
+            new += graph.cost(order[i][0], 1 - order[i][1], *order[j + 1], dd)
         return old - new
 
-    where = [0] * n
-    refresh()
-    improved = True
-    while improved and work < budget:
+    def two_opt_pass(self) -> bool:
+        """Reverse order[i..j] when exit(order[i-1]) is near exit(order[j]) and that saves time."""
+        graph, order, where = self.graph, self.order, self.where
         improved = False
-        for k, (s, _) in enumerate(order):
-            where[s] = k
-        # 2-opt: reverse order[i..j] when exit(order[i-1]) is near exit(order[j]).
-        for i in range(1, n):
-            x = exit_(*order[i - 1])
-            for q in cand[x]:
-                for t, e in at[q]:
-                    work += 1
+        for i in range(1, self.n):
+            for q in graph.cand[graph.exit_(*order[i - 1])]:
+                for t, e in graph.at[q]:
+                    graph.work += 1
                     j = where[t]
-                    if j >= i and order[j][1] != e and gain_2opt(i, j) > 1e-9:
+                    if j >= i and order[j][1] != e and self.gain_2opt(i, j) > 1e-9:
                         order[i : j + 1] = [(r, 1 - o) for r, o in reversed(order[i : j + 1])]
                         for k in range(i, j + 1):
                             where[order[k][0]] = k
-                        refresh()
-                        work += n
+                        self.refresh()
+                        graph.work += self.n
                         improved = True
-                        x = exit_(*order[i - 1])
                         break
-            if work >= budget:
+            if graph.work >= self.budget:
                 break
-        # Or-opt: move one run next to a run whose end is near one of its ends (either way round).
-        for k in range(1, n):
-            if work >= budget:
+        return improved
+
+    def or_opt_pass(self) -> bool:
+        """Move one visit next to a visit whose end is near one of its ends, either way round."""
+        graph, order = self.graph, self.order
+        improved = False
+        for k in range(1, self.n):
+            if graph.work >= self.budget:
                 break
-            u = order[k]
-            removed = link_at(k - 1) + (link_at(k) if k + 1 < n else 0.0)
-            if k + 1 < n:
-                x, y = exit_(*order[k - 1]), entry(*order[k + 1])
-                dd = 0 if x == y else near[x].get(y)
-                if dd is None:
-                    continue
-                removed -= cost(*order[k - 1], *order[k + 1], dd)
-            move: tuple[float, int, int] | None = None
-            for cell in {ends[u[0]][0], ends[u[0]][1]}:
-                for q in cand[cell]:
-                    for t, _ in at[q]:
-                        work += 1
-                        p = where[t]
-                        if p in (k - 1, k) or t == u[0]:
-                            continue
-                        # insert u between order[p] and order[p + 1]
-                        for o in (0, 1):
-                            v = (u[0], o)
-                            a1, a2 = exit_(*order[p]), entry(*v)
-                            d1 = 0 if a1 == a2 else near[a1].get(a2)
-                            if d1 is None:
-                                continue
-                            added = cost(*order[p], *v, d1)
-                            if p + 1 < n and p + 1 != k:
-                                b1, b2 = exit_(*v), entry(*order[p + 1])
-                                d2 = 0 if b1 == b2 else near[b1].get(b2)
-                                if d2 is None:
-                                    continue
-                                added += cost(*v, *order[p + 1], d2) - link_at(p)
-                            elif p + 1 == k:
-                                continue
-                            if removed - added > 1e-9 and (move is None or removed - added > move[0]):
-                                move = (removed - added, p, o)
+            move = self.best_move(k)
             if move is not None:
                 _, p, o = move
+                u = order[k]
                 del order[k]
                 order.insert(p + 1 if p < k else p, (u[0], o))
-                for m, (r, _) in enumerate(order):
-                    where[r] = m
-                refresh()
-                work += n
+                self.reindex()
+                self.refresh()
+                graph.work += self.n
                 improved = True
-    # Materialise: walk each piece, join pieces by straight-first shortest paths.
-    walk = list(pieces[0])
-    heading = exit_head(0, 0)
-    for s, o in order[1:]:
-        y = entry(s, o)
-        walk.extend(_join(walk[-1], heading, y, entry_head(s, o), inside, width))
-        if len(walk) >= 2:
-            heading = offsets.index(walk[-1] - walk[-2])
-        piece = pieces[s] if o == 0 else pieces[s][::-1]
-        walk.extend(piece[1:])
-        if len(piece) > 1:
-            heading = exit_head(s, o)
-    return walk
+        return improved
+
+    def best_move(self, k: int) -> tuple[float, int, int] | None:
+        """The best saving ``(saving, p, o)`` of moving ``order[k]`` after ``order[p]`` walked
+        way ``o``, or ``None``."""
+        graph, order, n = self.graph, self.order, self.n
+        u = order[k]
+        removed = self.gap[k - 1] + (self.gap[k] if k + 1 < n else 0.0)
+        if k + 1 < n:
+            dd = graph.near_steps(graph.exit_(*order[k - 1]), graph.entry(*order[k + 1]))
+            if dd is None:
+                return None
+            removed -= graph.cost(*order[k - 1], *order[k + 1], dd)
+        move: tuple[float, int, int] | None = None
+        for cell in {graph.ends[u[0]][0], graph.ends[u[0]][1]}:
+            for q in graph.cand[cell]:
+                for t, _ in graph.at[q]:
+                    graph.work += 1
+                    p = self.where[t]
+                    if p in (k - 1, k) or t == u[0]:
+                        continue
+                    for o in (0, 1):
+                        added = self.insertion_cost(k, p, (u[0], o))
+                        if added is not None and removed - added > 1e-9 and (move is None or removed - added > move[0]):
+                            move = (removed - added, p, o)
+        return move
+
+    def insertion_cost(self, k: int, p: int, v: Visit) -> float | None:
+        """Added time of visit ``v`` (``order[k]`` turned either way) between ``order[p]`` and
+        ``order[p + 1]``, or ``None`` when its ends are not near theirs."""
+        graph, order = self.graph, self.order
+        d1 = graph.near_steps(graph.exit_(*order[p]), graph.entry(*v))
+        if d1 is None:
+            return None
+        added = graph.cost(*order[p], *v, d1)
+        if p + 1 < self.n and p + 1 != k:
+            d2 = graph.near_steps(graph.exit_(*v), graph.entry(*order[p + 1]))
+            if d2 is None:
+                return None
+            added += graph.cost(*v, *order[p + 1], d2) - self.gap[p]
+        elif p + 1 == k:
+            return None
+        return added

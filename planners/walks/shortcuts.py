@@ -22,6 +22,7 @@ import numpy as np
 
 from coverage_envs.actions import turn_quarters
 from coverage_envs.grid_map import Cell
+from planners.padded_grid import PaddedGrid
 
 #: Cost slack below which a leg does not count as faster.
 EPS = 1e-9
@@ -41,9 +42,7 @@ def shorten_returns(
     flat = np.fromiter((r * width + c for r, c in path), dtype=np.int64, count=n) + width + 1
     # First visit index of each cell: -1 off the territory, n + 1 for cells not on the path.
     first = np.full((rows + 2) * width, -1, dtype=np.int64)
-    inside = np.zeros((rows + 2, width), dtype=bool)
-    inside[1:-1, 1:-1] = territory
-    first[inside.ravel()] = n + 1
+    first[PaddedGrid.of(territory).padded.ravel()] = n + 1
     visited, at = np.unique(flat, return_index=True)
     first[visited] = at
     news = np.flatnonzero(first[flat] == np.arange(n)).tolist()

@@ -25,6 +25,8 @@ from collections import deque
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from planners.padded_grid import PaddedGrid
+from planners.walks.fine_walks import frontier_walk, search_leg
 
 _DIRS = {(-1, 0): 0, (0, -1): 1, (1, 0): 2, (0, 1): 3}
 _QUARTERS = (0, 1, 2, 1)
@@ -56,50 +58,24 @@ def lookahead_walk(
     Returns:
         The cells of the walk; it ends at the last newly covered cell.
     """
-    rows, cols = territory.shape
-    width = cols + 2
-    padded = np.zeros((rows + 2, width), dtype=bool)
-    padded[1:-1, 1:-1] = territory
-    inside = padded.ravel().tolist()
-    todo = list(inside)
-    left = int(territory.sum())
-    base = (-width, -1, width, 1)
-    offsets = base[priority % 4 :] + base[: priority % 4]
+    grid = PaddedGrid.of(territory)
+    width = grid.width
+    offsets = grid.offsets(priority)
+    inside = grid.inside
     opposite = [offsets.index(-off) for off in offsets]
-    pos = (start[0] + 1) * width + start[1] + 1
-    if not inside[pos]:
-        raise ValueError(f"start {start} is not in the territory")
-    todo[pos] = False
-    left -= 1
-    walk = [pos]
-    heading = -1
 
-    def degree(c: int) -> int:
+    def degree(c: int, todo: list[bool]) -> int:
         return todo[c - width] + todo[c - 1] + todo[c + width] + todo[c + 1]
 
-    while left:
-        best = -1
-        best_key = (0.0, 0)
-        for k, off in enumerate(offsets):
-            nb = pos + off
-            if not todo[nb]:
-                continue
-            turn = 0 if heading < 0 or k == heading else 1
-            todo[nb] = False
-            orphans = sum(1 for o in offsets if pos + o != nb and todo[pos + o] and degree(pos + o) == 0)
-            todo[nb] = True
-            key = (turn_weight * turn + degree_weight * degree(nb) + orphan_weight * orphans, k)
-            if best < 0 or key < best_key:
-                best_key = key
-                best = k
-        if best >= 0:
-            pos += offsets[best]
-            heading = best
-            todo[pos] = False
-            left -= 1
-            walk.append(pos)
-            continue
-        # Transit: breadth-first search through covered cells, straight on first.
+    def score(pos: int, nb: int, k: int, heading: int, todo: list[bool]) -> tuple[float, ...]:
+        turn = 0 if heading < 0 or k == heading else 1
+        todo[nb] = False
+        orphans = sum(1 for o in offsets if pos + o != nb and todo[pos + o] and degree(pos + o, todo) == 0)
+        todo[nb] = True
+        return (turn_weight * turn + degree_weight * degree(nb, todo) + orphan_weight * orphans, k)
+
+    def transit(pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
+        # Breadth-first search through covered cells, straight on first.
         parent = {pos: -1}
         dist = {pos: 0}
         arrive = {pos: heading}
@@ -128,20 +104,11 @@ def lookahead_walk(
         if not targets:
             raise ValueError("the territory is not 4-connected")
         goal = min(
-            targets, key=lambda g: (dist[g] + turn_weight * turns[g] + target_degree_weight * degree(g), g)
+            targets, key=lambda g: (dist[g] + turn_weight * turns[g] + target_degree_weight * degree(g, todo), g)
         )
-        leg = []
-        node = goal
-        while node != pos:
-            leg.append(node)
-            node = parent[node]
-        leg.reverse()
-        walk.extend(leg)
-        heading = arrive[goal]
-        pos = goal
-        todo[pos] = False
-        left -= 1
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+        return search_leg(parent, pos, goal), arrive[goal]
+
+    return frontier_walk(grid, start, offsets, score, transit)
 
 
 def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) -> list[Cell]:
