@@ -9,7 +9,8 @@ DARP Algorithm", on DARP (Kapoutsis et al., J. Intell. Robot. Syst. 86, 2017) an
 * :mod:`planners.walks`: the expert's walk portfolio (greedy, lookahead, segment, corridor and
   cover tours, shortcuts);
 * :mod:`planners.division`: the expert's candidate divisions and their refinement;
-* :mod:`planners.pipeline`: :func:`plan`, the stages that put them together.
+* :mod:`planners.pipeline`: :func:`plan`, the stages that put them together, with its options
+  (:mod:`planners.options`) and its result (:mod:`planners.result`).
 
 ``docs/planner.md`` walks through them.
 
@@ -21,6 +22,7 @@ Example:
     1.0
 """
 
+from planners.options import DEFAULT_METHOD, PRESETS, PlannerOptions
 from planners.paper import (
     DarpOptions,
     DarpResult,
@@ -33,7 +35,8 @@ from planners.paper import (
     spanning_tree,
     territory_walk,
 )
-from planners.pipeline import DEFAULT_METHOD, PRESETS, Plan, RobotPlan, plan
+from planners.pipeline import plan
+from planners.result import Plan, RobotPlan
 
 __all__ = [
     "DEFAULT_METHOD",
@@ -42,6 +45,7 @@ __all__ = [
     "DarpResult",
     "MegaGrid",
     "Plan",
+    "PlannerOptions",
     "RobotPlan",
     "astar",
     "circumnavigation",

@@ -210,3 +210,28 @@ def test_walk_cache_gives_the_same_walks_and_skips_repeats(case: tuple[np.ndarra
         portfolio.candidate_walk = original  # type: ignore[assignment]
     assert again == plain
     assert sorted(calls) == sorted(k for k in WALKS if k in RANDOM_WALKS)
+
+
+@SETTINGS
+@given(territories(), st.sampled_from([(1.0, 1.5), (1.0, 3.0), (2.0, 3.0)]))
+def test_the_plan_turn_weight_reaches_the_walks(
+    case: tuple[np.ndarray, tuple[int, int]], times: tuple[float, float]
+) -> None:
+    """The portfolio's lookahead and segment walks weigh turns by the plan's ``(t_t - t_s) / t_s``
+    (0.5 at the default times, the value they used to hard-code)."""
+    from planners.walks.portfolio import SEGMENT_WORK_PER_CELL, WALK_KINDS, WalkRequest
+    from planners.walks.segment_tour import run_count
+    from planners.walks.shortcuts import shorten_returns
+
+    territory, start = case
+    t_s, t_t = times
+    weight = (t_t - t_s) / t_s
+    rng = np.random.default_rng(0)
+    path = candidate_walk(territory, start, "lookahead", rng, t_s=t_s, t_t=t_t)
+    assert path == shorten_returns(lookahead_walk(territory, start, turn_weight=weight), territory)
+    request = WalkRequest(territory, start, rng, "turn-aware", False, t_s, t_t)
+    assert request.turn_weight == weight
+    axis = 1 if run_count(territory, 1) <= run_count(territory, 0) else 0
+    budget = SEGMENT_WORK_PER_CELL * int(territory.sum())
+    tour = segment_order_tour(territory, start, axis=axis, budget=budget, turn_weight=weight)
+    assert WALK_KINDS["segment"].walk(request) == tour

@@ -33,7 +33,7 @@ import numpy as np
 from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell, as_cell
-from planners.paper.distances import distance_to_set, euclidean_distance_maps, geodesic_distance_maps, grid_graph
+from planners.paper.distances import cell_graph, distance_to_set, euclidean_distance_maps, geodesic_distance_maps
 from planners.paper.regions import repair
 
 DIVISIONS = ("geodesic", "euclidean")
@@ -257,7 +257,7 @@ def _divide_component(
     local_seeds = [(s[0] - r0, s[1] - c0) for s in seeds]
     n = len(seeds)
     inside = np.flatnonzero(box)
-    graph = grid_graph(box)
+    graph = cell_graph(box)
     if division == "geodesic":
         # A* lengths (eq. 16) plus a small Euclidean tie-break: on a 4-grid many cells are
         # equidistant, so without it shares jump by whole bands and never balance.

@@ -77,8 +77,10 @@ def _source_cells(sources: Sequence[Cell] | np.ndarray, shape: tuple[int, int], 
     return cells
 
 
-def grid_graph(free: np.ndarray) -> csr_matrix:
-    """Unit-weight undirected 4-neighbour graph over all cells (edges only between free cells).
+def cell_graph(free: np.ndarray) -> csr_matrix:
+    """Unit-weight undirected 4-neighbour graph over *every* cell (edges only between free cells).
+
+    Not :func:`coverage_envs.grid_graph.grid_graph`, whose nodes are the free cells only.
 
     Node ``k`` is the cell ``divmod(k, cols)``; blocked cells are isolated nodes.
     """
@@ -101,7 +103,7 @@ def geodesic_distance_maps(free: np.ndarray, sources: Sequence[Cell], graph: csr
     Args:
         free: ``(rows, cols)`` boolean mask of passable cells.
         sources: ``(row, col)`` cells (free).
-        graph: A precomputed :func:`grid_graph` of ``free`` (built when omitted).
+        graph: A precomputed :func:`cell_graph` of ``free`` (built when omitted).
 
     Returns:
         ``(len(sources), rows, cols)`` float array; ``inf`` where a cell is blocked or not
@@ -116,7 +118,7 @@ def geodesic_distance_maps(free: np.ndarray, sources: Sequence[Cell], graph: csr
     if len(sources) == 0:
         return np.zeros((0, rows, cols))
     cells = _source_cells(sources, (rows, cols), free)
-    graph = grid_graph(free) if graph is None else graph
+    graph = cell_graph(free) if graph is None else graph
     indices = (cells[:, 0] * cols + cells[:, 1]).tolist()
     # The grid graph is symmetric, so the directed search is the undirected one without
     # scipy's per-call transpose.
@@ -138,7 +140,7 @@ def distance_to_set(
     targets = np.flatnonzero(np.asarray(mask, dtype=bool) & free)
     if targets.size == 0:
         return np.full((rows, cols), np.inf), np.full((rows, cols), -1, dtype=np.int64)
-    graph = grid_graph(free) if graph is None else graph
+    graph = cell_graph(free) if graph is None else graph
     dist, _, source = dijkstra(
         graph, directed=True, indices=targets, unweighted=True, min_only=True, return_predecessors=True
     )

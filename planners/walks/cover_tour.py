@@ -122,14 +122,16 @@ def _bent(links: set[int], cell: int) -> bool:
     return (a - cell) != -(b - cell)
 
 
-def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> list[Cell] | None:
+def cover_tour(
+    territory: np.ndarray, start: Cell, *, budget: int = 200_000, turn_weight: float = TURN_WEIGHT
+) -> list[Cell] | None:
     """A walk from ``start`` through every cell of the 4-connected ``territory`` (bool mask)
     along a minimum-turn path cover (see the module docstring), or ``None`` when the solver
-    gives no cover. ``budget`` bounds the work of the path ordering."""
+    gives no cover. Turns cost ``turn_weight``; ``budget`` bounds the work of the path ordering."""
     territory = np.asarray(territory, dtype=bool)
     if int(territory.sum()) == 1:
         return [start]
-    links = min_turn_cover(territory, start)
+    links = min_turn_cover(territory, start, turn_weight=turn_weight)
     if links is None:
         return None
     grid = PaddedGrid.of(territory)
@@ -203,5 +205,5 @@ def cover_tour(territory: np.ndarray, start: Cell, *, budget: int = 200_000) -> 
         assert len(piece) == len(group), "a merged group is not one path"
         pieces.append(piece)
     pieces.sort(key=lambda p: p[0] != s0)
-    return grid.cells(piece_tour(padded, pieces, budget=budget))
+    return grid.cells(piece_tour(padded, pieces, budget=budget, turn_weight=turn_weight))
 

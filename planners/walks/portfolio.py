@@ -36,6 +36,7 @@ made mostly of small cells and one-cell corridors.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -68,11 +69,10 @@ WALKS = (
     "corridor-rows",
     "corridor-cols",
 )
-#: The candidates of the planner's final polish: :data:`WALKS` without those that never gave
-#: the fastest walk of a polished robot in a survey of the bundled maps (4 and 8 robots, 3 start
-#: seeds) and the 64 x 64 timing maps (5 robots): the tree walk (the corridor tour is at least as
-#: good wherever it wins), the heading-first greedy walks with rotated tie-breaks and the first
-#: rotation of the Warnsdorff walk.
+#: The candidates of the planner's final polish: :data:`WALKS` without the tree walk (the
+#: corridor tour is at least as good wherever it wins), the heading-first greedy walks with
+#: rotated tie-breaks and the first rotation of the Warnsdorff walk, which a survey found never
+#: the fastest there (``docs/planner.md``).
 POLISH_WALKS = tuple(
     k
     for k in WALKS
@@ -137,6 +137,104 @@ def return_leg(path: list[Cell], territory: np.ndarray) -> list[Cell]:
     return leg[1:]
 
 
+@dataclass(frozen=True)
+class WalkRequest:
+    """What a walk of the portfolio gets: the territory, the start, the random generator and
+    the plan's settings (``turn_weight``: a turn's extra time in moves, ``(t_t - t_s) / t_s``)."""
+
+    territory: np.ndarray
+    start: Cell
+    rng: np.random.Generator
+    tree: str
+    return_to_start: bool
+    t_s: float
+    t_t: float
+
+    @property
+    def turn_weight(self) -> float:
+        return (self.t_t - self.t_s) / self.t_s
+
+    @property
+    def cells(self) -> int:
+        return int(np.count_nonzero(self.territory))
+
+
+def _stc_walk(request: WalkRequest, partial: bool) -> list[Cell]:
+    walk = territory_walk(
+        request.territory,
+        request.start,
+        request.rng,
+        tree=request.tree,
+        compensation="uf",
+        return_to_start=request.return_to_start,
+        t_s=request.t_s,
+        t_t=request.t_t,
+        partial=partial,
+    )
+    return walk.path
+
+
+def _segment_walk(request: WalkRequest) -> list[Cell]:
+    territory = request.territory
+    axis = 1 if run_count(territory, 1) <= run_count(territory, 0) else 0
+    budget = SEGMENT_WORK_PER_CELL * request.cells
+    return segment_order_tour(territory, request.start, axis=axis, budget=budget, turn_weight=request.turn_weight)
+
+
+def _cover_walk(request: WalkRequest) -> list[Cell]:
+    territory, start = request.territory, request.start
+    cover = cover_tour(territory, start, budget=SEGMENT_WORK_PER_CELL * request.cells, turn_weight=request.turn_weight)
+    return cover if cover is not None else greedy_walk(territory, start)
+
+
+def _corridor_walk(request: WalkRequest, prefer: str | None) -> list[Cell]:
+    territory, start = request.territory, request.start
+    enough = corridor_share(territory) >= CORRIDOR_MIN_SHARE
+    tour = corridor_tour(territory, start, prefer=prefer) if enough else None
+    return tour if tour is not None else tree_walk(territory, start)
+
+
+@dataclass(frozen=True)
+class WalkKind:
+    """One entry of :data:`WALK_KINDS`: ``walk(request)`` gives the raw walk; ``closed`` walks
+    return to the start themselves (the others get :func:`return_leg` when asked to)."""
+
+    walk: Callable[[WalkRequest], list[Cell]]
+    closed: bool = False
+
+
+def _greedy(rule: str, rotation: int) -> WalkKind:
+    return WalkKind(lambda r: greedy_walk(r.territory, r.start, rule=rule, priority=rotation))
+
+
+def _lookahead(rotation: int) -> WalkKind:
+    return WalkKind(lambda r: lookahead_walk(r.territory, r.start, priority=rotation, turn_weight=r.turn_weight))
+
+
+def _corridor(prefer: str | None) -> WalkKind:
+    return WalkKind(lambda r: _corridor_walk(r, prefer))
+
+
+#: Every walk of the portfolio by name. All but the greedy walks then get
+#: :func:`planners.walks.shortcuts.shorten_returns`; see :func:`candidate_walk`.
+WALK_KINDS: dict[str, WalkKind] = {
+    "stc-uf": WalkKind(lambda r: _stc_walk(r, partial=False), closed=True),
+    "stc-full": WalkKind(lambda r: _stc_walk(r, partial=True), closed=True),
+    **{
+        f"greedy-{rule}{'-' + str(k) if k else ''}": _greedy(rule, k)
+        for rule in ("warnsdorff", "heading")
+        for k in range(4)
+    },
+    **{f"lookahead{'-' + str(k) if k else ''}": _lookahead(k) for k in range(4)},
+    "segment": WalkKind(_segment_walk),
+    "cover": WalkKind(_cover_walk),
+    **{kind: _corridor(prefer) for kind, prefer in CORRIDOR_PREFER.items()},
+    "tree-dfs": WalkKind(lambda r: tree_walk(r.territory, r.start)),
+}
+#: The walks whose raw path is kept as it is (no shortcuts through covered cells).
+UNSHORTENED_WALKS = tuple(kind for kind in WALK_KINDS if kind.startswith("greedy-"))
+
+
 def candidate_walk(
     territory: np.ndarray,
     start: Cell,
@@ -148,46 +246,20 @@ def candidate_walk(
     t_s: float = 1.0,
     t_t: float = 1.5,
 ) -> list[Cell]:
-    """One candidate walk (``kind`` in :data:`WALKS`) over a 4-connected territory."""
-    if kind in ("stc-uf", "stc-full"):
-        walk = territory_walk(
-            territory,
-            start,
-            rng,
-            tree=tree,
-            compensation="uf",
-            return_to_start=return_to_start,
-            t_s=t_s,
-            t_t=t_t,
-            partial=kind == "stc-full",
-        )
-        return shorten_returns(walk.path, territory)
-    if kind.startswith("greedy-"):
-        rule, _, rotation = kind.removeprefix("greedy-").partition("-")
-        path = greedy_walk(territory, start, rule=rule, priority=int(rotation or 0))
-        return path + return_leg(path, territory) if return_to_start else path
-    if kind.startswith("lookahead"):
-        _, _, rotation = kind.partition("-")
-        path = shorten_returns(lookahead_walk(territory, start, priority=int(rotation or 0)), territory)
-        return path + return_leg(path, territory) if return_to_start else path
-    if kind == "segment":
-        axis = 1 if run_count(territory, 1) <= run_count(territory, 0) else 0
-        budget = SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory))
-        path = shorten_returns(segment_order_tour(territory, start, axis=axis, budget=budget), territory)
-        return path + return_leg(path, territory) if return_to_start else path
-    if kind == "cover":
-        cover = cover_tour(territory, start, budget=SEGMENT_WORK_PER_CELL * int(np.count_nonzero(territory)))
-        path = shorten_returns(cover if cover is not None else greedy_walk(territory, start), territory)
-        return path + return_leg(path, territory) if return_to_start else path
-    if kind in CORRIDOR_PREFER:
-        enough = corridor_share(territory) >= CORRIDOR_MIN_SHARE
-        tour = corridor_tour(territory, start, prefer=CORRIDOR_PREFER[kind]) if enough else None
-        path = shorten_returns(tour if tour is not None else tree_walk(territory, start), territory)
-        return path + return_leg(path, territory) if return_to_start else path
-    if kind == "tree-dfs":
-        path = shorten_returns(tree_walk(territory, start), territory)
-        return path + return_leg(path, territory) if return_to_start else path
-    raise ValueError(f"unknown walk {kind!r}; use one of {(*WALKS, *EXTRA_WALKS)}")
+    """One candidate walk (``kind`` in :data:`WALKS`, :data:`WALK_KINDS`) over a 4-connected
+    territory: the raw walk, shortcuts through covered cells (all but the greedy walks), then
+    the way back to the start when ``return_to_start`` asks for it (the STC walks close
+    their cycles themselves)."""
+    entry = WALK_KINDS.get(kind)
+    if entry is None:
+        raise ValueError(f"unknown walk {kind!r}; use one of {(*WALKS, *EXTRA_WALKS)}")
+    request = WalkRequest(territory, start, rng, tree, return_to_start, t_s, t_t)
+    path = entry.walk(request)
+    if kind not in UNSHORTENED_WALKS:
+        path = shorten_returns(path, territory)
+    if return_to_start and not entry.closed:
+        path = path + return_leg(path, territory)
+    return path
 
 
 def best_walk(

@@ -134,10 +134,13 @@ def _run_spans(free: np.ndarray, width: int, axis: int) -> list[tuple[int, int]]
     return list(zip(lo[order].tolist(), hi[order].tolist(), strict=True))
 
 
-def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, budget: int = 200_000) -> list[Cell]:
+def segment_order_tour(
+    territory: np.ndarray, start: Cell, *, axis: int = 1, budget: int = 200_000, turn_weight: float = TURN_WEIGHT
+) -> list[Cell]:
     """A walk from ``start`` through every cell of the 4-connected ``territory`` (bool mask)
     that sweeps every maximal run along ``axis`` (1: rows, 0: columns) in one piece, runs in
-    the order of the module docstring; ``budget`` bounds the candidate moves examined. It ends at
+    the order of the module docstring (turns weighing ``turn_weight`` moves in the join
+    estimates); ``budget`` bounds the candidate moves examined. It ends at
     the last cell of the last run."""
     grid = PaddedGrid.of(territory)
     padded, width = grid.padded, grid.width
@@ -153,7 +156,7 @@ def segment_order_tour(territory: np.ndarray, start: Cell, *, axis: int = 1, bud
                 pieces.append(list(range(s0 + step, hi + 1, step)))
         else:
             pieces.append(list(range(lo, hi + 1, step)))
-    return grid.cells(piece_tour(padded, pieces, budget=budget))
+    return grid.cells(piece_tour(padded, pieces, budget=budget, turn_weight=turn_weight))
 
 
 def piece_tour(
