@@ -1,9 +1,9 @@
-"""Fine-grid coverage walks of one territory: greedy nearest-uncovered walks.
+"""Fine-grid coverage walks of one territory: greedy nearest-uncovered walks and the tree walk.
 
-These are the candidates of the ``expert`` preset's per-territory *path portfolio* next to the
-STC + UF walk (:mod:`planners.paper.uf_compensation`): every candidate starts at the robot's start,
-moves between 4-neighbours, stays inside the territory and visits every territory cell, so
-the planner may keep whichever is fastest in turn-weighted time.
+Candidates of the ``expert`` preset's path portfolio (:mod:`planners.walks.portfolio`, which
+states the rules every candidate keeps). :func:`frontier_walk` is the skeleton of the greedy
+walks here and of :func:`planners.walks.walk_search.lookahead_walk`: a greedy step by a score,
+else a transit to an uncovered cell.
 
 * :func:`greedy_walk` steps onto an adjacent uncovered cell while there is one, choosing by
   a rule (``"warnsdorff"``: fewest uncovered neighbours first, so dead ends and one-cell
