@@ -10,7 +10,8 @@ DARP Algorithm", on DARP (Kapoutsis et al., J. Intell. Robot. Syst. 86, 2017) an
   cover tours, shortcuts);
 * :mod:`planners.division`: the expert's candidate divisions and their refinement;
 * :mod:`planners.pipeline`: :func:`plan`, the stages that put them together, with its options
-  (:mod:`planners.options`) and its result (:mod:`planners.result`).
+  (:mod:`planners.options`) and its result (:mod:`planners.result`); :func:`replan` plans the
+  rest of a coverage from any state (:mod:`planners.replan`).
 
 ``docs/planner.md`` walks through them.
 
@@ -36,6 +37,7 @@ from planners.paper import (
     territory_walk,
 )
 from planners.pipeline import plan
+from planners.replan import replan
 from planners.result import Plan, RobotPlan
 
 __all__ = [
@@ -53,6 +55,7 @@ __all__ = [
     "euclidean_distance_maps",
     "geodesic_distance_maps",
     "plan",
+    "replan",
     "spanning_tree",
     "territory_walk",
 ]

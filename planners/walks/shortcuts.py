@@ -29,11 +29,19 @@ EPS = 1e-9
 
 
 def shorten_returns(
-    path: list[Cell], territory: np.ndarray, *, turns: bool = False, t_s: float = 1.0, t_t: float = 1.5
+    path: list[Cell],
+    territory: np.ndarray,
+    *,
+    turns: bool = False,
+    t_s: float = 1.0,
+    t_t: float = 1.5,
+    covered: np.ndarray | None = None,
 ) -> list[Cell]:
     """``path`` with every stretch of already-covered cells replaced by a faster leg inside
     ``territory`` (a shorter one, or with ``turns`` one of lower turn-weighted time ``t_s`` /
-    ``t_t``). Searches are bounded by the cost of the stretch they replace."""
+    ``t_t``). Searches are bounded by the cost of the stretch they replace. ``covered`` (a
+    mask like ``territory``) marks cells covered before the walk: they count as covered from
+    its first step (:func:`planners.replan.replan`)."""
     n = len(path)
     if n < 3:
         return path
@@ -45,6 +53,8 @@ def shorten_returns(
     first[PaddedGrid.of(territory).padded.ravel()] = n + 1
     visited, at = np.unique(flat, return_index=True)
     first[visited] = at
+    if covered is not None:
+        first[PaddedGrid.of(np.asarray(territory, dtype=bool) & covered).padded.ravel()] = 0
     news = np.flatnonzero(first[flat] == np.arange(n)).tolist()
     elapsed: list[float] = []
     if turns:
