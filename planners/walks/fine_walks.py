@@ -28,25 +28,20 @@ from planners.padded_grid import PaddedGrid
 GREEDY_RULES = ("warnsdorff", "heading")
 
 
-#: ``score(pos, nb, k, heading, todo)``: the key of stepping from ``pos`` onto the uncovered
-#: neighbour ``nb`` (offset ``k``) when arriving with ``heading``; the lowest key wins.
-StepScore = Callable[[int, int, int, int, list[bool]], tuple[float, ...]]
+#: ``choose(pos, heading, todo)``: the index (into the offsets) of the uncovered neighbour of
+#: ``pos`` to step onto when arriving with ``heading``, or -1 when there is none.
+ChooseStep = Callable[[int, int, list[bool]], int]
 #: ``transit(pos, heading, todo)``: the cells after ``pos`` up to an uncovered cell, and the
 #: heading on arrival there.
 Transit = Callable[[int, int, list[bool]], tuple[list[int], int]]
 
 
 def frontier_walk(
-    grid: PaddedGrid,
-    start: Cell,
-    offsets: tuple[int, int, int, int],
-    score: StepScore,
-    transit: Transit,
+    grid: PaddedGrid, start: Cell, offsets: tuple[int, int, int, int], choose: ChooseStep, transit: Transit
 ) -> list[Cell]:
     """The skeleton of the greedy walks: from ``start``, step onto the adjacent uncovered cell
-    of the lowest ``score`` while there is one, else ``transit`` to an uncovered cell, until
-    every territory cell is covered. Headings index ``offsets``. Ends at the last newly
-    covered cell."""
+    ``choose`` picks while there is one, else ``transit`` to an uncovered cell, until every
+    territory cell is covered. Headings index ``offsets``. Ends at the last newly covered cell."""
     todo = grid.inside
     left = todo.count(True)
     pos = grid.start_index(start)
@@ -55,14 +50,7 @@ def frontier_walk(
     walk = [pos]
     heading = -1
     while left:
-        best = -1
-        best_key: tuple[float, ...] = ()
-        for k, off in enumerate(offsets):
-            nb = pos + off
-            if todo[nb]:
-                key = score(pos, nb, k, heading, todo)
-                if best < 0 or key < best_key:
-                    best, best_key = k, key
+        best = choose(pos, heading, todo)
         if best >= 0:
             pos += offsets[best]
             heading = best
@@ -96,10 +84,20 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
     inside = grid.inside
     warnsdorff = rule == "warnsdorff"
 
-    def score(pos: int, nb: int, k: int, heading: int, todo: list[bool]) -> tuple[float, ...]:
-        degree = todo[nb - width] + todo[nb - 1] + todo[nb + width] + todo[nb + 1]
-        turn = 0 if k == heading or heading < 0 else 1
-        return (degree, turn, k) if warnsdorff else (turn, degree, k)
+    def choose(pos: int, heading: int, todo: list[bool]) -> int:
+        best = -1
+        best_key = (9, 9, 9)
+        for k, off in enumerate(offsets):
+            nb = pos + off
+            if not todo[nb]:
+                continue
+            degree = todo[nb - width] + todo[nb - 1] + todo[nb + width] + todo[nb + 1]
+            turn = 0 if k == heading or heading < 0 else 1
+            key = (degree, turn, k) if warnsdorff else (turn, degree, k)
+            if key < best_key:
+                best_key = key
+                best = k
+        return best
 
     def transit(pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
         # Nearest uncovered cell by breadth-first search through the territory.
@@ -122,7 +120,7 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
         last = leg[-2] if len(leg) > 1 else pos
         return leg, offsets.index(goal - last)
 
-    return frontier_walk(grid, start, offsets, score, transit)
+    return frontier_walk(grid, start, offsets, choose, transit)
 
 
 def search_leg(parent: dict[int, int], pos: int, goal: int) -> list[int]:

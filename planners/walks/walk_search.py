@@ -67,12 +67,22 @@ def lookahead_walk(
     def degree(c: int, todo: list[bool]) -> int:
         return todo[c - width] + todo[c - 1] + todo[c + width] + todo[c + 1]
 
-    def score(pos: int, nb: int, k: int, heading: int, todo: list[bool]) -> tuple[float, ...]:
-        turn = 0 if heading < 0 or k == heading else 1
-        todo[nb] = False
-        orphans = sum(1 for o in offsets if pos + o != nb and todo[pos + o] and degree(pos + o, todo) == 0)
-        todo[nb] = True
-        return (turn_weight * turn + degree_weight * degree(nb, todo) + orphan_weight * orphans, k)
+    def choose(pos: int, heading: int, todo: list[bool]) -> int:
+        best = -1
+        best_key = (0.0, 0)
+        for k, off in enumerate(offsets):
+            nb = pos + off
+            if not todo[nb]:
+                continue
+            turn = 0 if heading < 0 or k == heading else 1
+            todo[nb] = False
+            orphans = sum(1 for o in offsets if pos + o != nb and todo[pos + o] and degree(pos + o, todo) == 0)
+            todo[nb] = True
+            key = (turn_weight * turn + degree_weight * degree(nb, todo) + orphan_weight * orphans, k)
+            if best < 0 or key < best_key:
+                best_key = key
+                best = k
+        return best
 
     def transit(pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
         # Breadth-first search through covered cells, straight on first.
@@ -108,7 +118,7 @@ def lookahead_walk(
         )
         return search_leg(parent, pos, goal), arrive[goal]
 
-    return frontier_walk(grid, start, offsets, score, transit)
+    return frontier_walk(grid, start, offsets, choose, transit)
 
 
 def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) -> list[Cell]:
