@@ -19,7 +19,7 @@ REFERENCE_PLAN = (144_000, 292.0)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
-    from planners.plan import DEFAULT_METHOD, PRESETS
+    from planners import DEFAULT_METHOD, PRESETS
 
     parser = subparsers.add_parser(
         "plan", help="plan multi-robot coverage paths (A*-DARP + UF-STC) and draw them"

@@ -57,7 +57,7 @@ def check_plan(grid: GridMap, starts: list[tuple[int, int]], method: str, **opti
     recomputed = compute_metrics(result.paths, grid, t_s=1.0, t_t=1.5)
     for key, value in recomputed.items():
         assert result.metrics[key] == value, key
-    if PRESETS[method]["compensation"] == "uf":
+    if PRESETS[method].compensation == "uf":
         assert result.metrics["coverage_rate"] == 1.0
         # A full coverage is never faster than any of the lower bounds.
         m = result.metrics
@@ -156,7 +156,7 @@ def test_expert_fast_preset_is_valid_and_complete(case: tuple[GridMap, list[tupl
 
 
 def test_corridor_share_counts_only_long_corridors_on_request() -> None:
-    from planners.corridor_tour import corridor_share
+    from planners.walks.corridor_tour import corridor_share
 
     # A 1-wide ring of 12 cells around a 2x2 block: every cell has two neighbours.
     ring = np.zeros((4, 4), dtype=bool)

@@ -1,9 +1,9 @@
-"""Fine-grid coverage walks of one territory: greedy nearest-uncovered walks.
+"""Fine-grid coverage walks of one territory: greedy nearest-uncovered walks and the tree walk.
 
-These are the candidates of the ``expert`` preset's per-territory *path portfolio* next to the
-STC + UF walk (:mod:`planners.uf_compensation`): every candidate starts at the robot's start,
-moves between 4-neighbours, stays inside the territory and visits every territory cell, so
-the planner may keep whichever is fastest in turn-weighted time.
+Candidates of the ``expert`` preset's path portfolio (:mod:`planners.walks.portfolio`, which
+states the rules every candidate keeps). :func:`frontier_walk` is the skeleton of the greedy
+walks here and of :func:`planners.walks.walk_search.lookahead_walk`: a greedy step by a score,
+else a transit to an uncovered cell.
 
 * :func:`greedy_walk` steps onto an adjacent uncovered cell while there is one, choosing by
   a rule (``"warnsdorff"``: fewest uncovered neighbours first, so dead ends and one-cell
@@ -18,13 +18,50 @@ the planner may keep whichever is fastest in turn-weighted time.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from planners.padded_grid import PaddedGrid
 
 GREEDY_RULES = ("warnsdorff", "heading")
+
+
+#: ``choose(pos, heading, todo)``: the index (into the offsets) of the uncovered neighbour of
+#: ``pos`` to step onto when arriving with ``heading``, or -1 when there is none.
+ChooseStep = Callable[[int, int, list[bool]], int]
+#: ``transit(pos, heading, todo)``: the cells after ``pos`` up to an uncovered cell, and the
+#: heading on arrival there.
+Transit = Callable[[int, int, list[bool]], tuple[list[int], int]]
+
+
+def frontier_walk(
+    grid: PaddedGrid, start: Cell, offsets: tuple[int, int, int, int], choose: ChooseStep, transit: Transit
+) -> list[Cell]:
+    """The skeleton of the greedy walks: from ``start``, step onto the adjacent uncovered cell
+    ``choose`` picks while there is one, else ``transit`` to an uncovered cell, until every
+    territory cell is covered. Headings index ``offsets``. Ends at the last newly covered cell."""
+    todo = grid.inside
+    left = todo.count(True)
+    pos = grid.start_index(start)
+    todo[pos] = False
+    left -= 1
+    walk = [pos]
+    heading = -1
+    while left:
+        best = choose(pos, heading, todo)
+        if best >= 0:
+            pos += offsets[best]
+            heading = best
+            walk.append(pos)
+        else:
+            leg, heading = transit(pos, heading, todo)
+            walk.extend(leg)
+            pos = leg[-1]
+        todo[pos] = False
+        left -= 1
+    return grid.cells(walk)
 
 
 def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", priority: int = 0) -> list[Cell]:
@@ -41,24 +78,13 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
     """
     if rule not in GREEDY_RULES:
         raise ValueError(f"unknown greedy rule {rule!r}; use one of {GREEDY_RULES}")
-    rows, cols = territory.shape
-    width = cols + 2
-    padded = np.zeros((rows + 2, width), dtype=bool)
-    padded[1:-1, 1:-1] = territory
-    inside = padded.ravel().tolist()
-    todo = list(inside)
-    left = int(territory.sum())
-    base = (-width, -1, width, 1)  # up, left, down, right (UF priority)
-    offsets = base[priority % 4 :] + base[: priority % 4]
-    pos = (start[0] + 1) * width + start[1] + 1
-    if not inside[pos]:
-        raise ValueError(f"start {start} is not in the territory")
-    todo[pos] = False
-    left -= 1
-    walk = [pos]
-    heading = -1
+    grid = PaddedGrid.of(territory)
+    width = grid.width
+    offsets = grid.offsets(priority)
+    inside = grid.inside
     warnsdorff = rule == "warnsdorff"
-    while left:
+
+    def choose(pos: int, heading: int, todo: list[bool]) -> int:
         best = -1
         best_key = (9, 9, 9)
         for k, off in enumerate(offsets):
@@ -71,13 +97,9 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
             if key < best_key:
                 best_key = key
                 best = k
-        if best >= 0:
-            pos += offsets[best]
-            heading = best
-            todo[pos] = False
-            left -= 1
-            walk.append(pos)
-            continue
+        return best
+
+    def transit(pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
         # Nearest uncovered cell by breadth-first search through the territory.
         parent = {pos: -1}
         queue = deque([pos])
@@ -94,19 +116,22 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
                     queue.append(nb)
         if goal < 0:
             raise ValueError("the territory is not 4-connected")
-        leg = []
-        node = goal
-        while node != pos:
-            leg.append(node)
-            node = parent[node]
-        leg.reverse()
-        walk.extend(leg)
+        leg = search_leg(parent, pos, goal)
         last = leg[-2] if len(leg) > 1 else pos
-        heading = offsets.index(goal - last)
-        pos = goal
-        todo[pos] = False
-        left -= 1
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+        return leg, offsets.index(goal - last)
+
+    return frontier_walk(grid, start, offsets, choose, transit)
+
+
+def search_leg(parent: dict[int, int], pos: int, goal: int) -> list[int]:
+    """The cells after ``pos`` up to ``goal`` along the search tree ``parent``."""
+    leg = []
+    node = goal
+    while node != pos:
+        leg.append(node)
+        node = parent[node]
+    leg.reverse()
+    return leg
 
 
 def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
@@ -115,18 +140,13 @@ def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
     On a territory that is itself a tree (one-cell corridors) this is the shortest covering
     walk: every edge twice except those on the way to the farthest cell. Children are
     visited in order of subtree height (then in UF priority), and the walk ends at its last
-    newly covered cell (:func:`planners.shortcuts.shorten_returns` then cuts returns
+    newly covered cell (:func:`planners.walks.shortcuts.shorten_returns` then cuts returns
     through covered cells short).
     """
-    rows, cols = territory.shape
-    width = cols + 2
-    padded = np.zeros((rows + 2, width), dtype=bool)
-    padded[1:-1, 1:-1] = territory
-    inside = padded.ravel().tolist()
-    offsets = (-width, -1, width, 1)
-    root = (start[0] + 1) * width + start[1] + 1
-    if not inside[root]:
-        raise ValueError(f"start {start} is not in the territory")
+    grid = PaddedGrid.of(territory)
+    inside = grid.inside
+    offsets = grid.offsets()
+    root = grid.start_index(start)
     parent = {root: -1}
     order = [root]
     k = 0
@@ -162,5 +182,4 @@ def tree_walk(territory: np.ndarray, start: Cell) -> list[Cell]:
         walk.append(child)
         last_new = len(walk) - 1
         stack.append((child, ordered(child)))
-    walk = walk[: last_new + 1]
-    return [(cell // width - 1, cell % width - 1) for cell in walk]
+    return grid.cells(walk[: last_new + 1])

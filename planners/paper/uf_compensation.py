@@ -9,7 +9,7 @@ the tree path. The result is the STC loop with "spikes".
 Generalised here so that the walk covers every cell of any 4-connected territory:
 
 * the territory's *loop units* are the 4-connected groups of mega cells lying wholly inside
-  it; each gets its own spanning tree and STC cycle (:mod:`planners.stc_path`);
+  it; each gets its own spanning tree and STC cycle (:mod:`planners.paper.stc_path`);
 * the robot starts with the unit holding its start (or, from a small-cell start, with the
   UF branching itself); whenever a branch steps into a cell of a unit not yet entered, the
   robot runs that unit's whole cycle (with its own spikes) and comes back to the branch;
@@ -29,10 +29,11 @@ from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
 from coverage_envs.metrics import path_timing
-from planners.distances import NEIGHBOURS, astar
-from planners.mega_grid import full_mega_cells, partial_mega_cells
-from planners.spanning_tree import spanning_tree
-from planners.stc_path import circumnavigation
+from planners.padded_grid import PaddedGrid
+from planners.paper.distances import NEIGHBOURS, astar
+from planners.paper.mega_grid import full_mega_cells, partial_mega_cells
+from planners.paper.spanning_tree import spanning_tree
+from planners.paper.stc_path import circumnavigation
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ def unit_cycle(
     """STC cycle of one unit (mega mask) from fine cell ``entry``; turn-aware tries both axes."""
     if tree == "kruskal":
         return circumnavigation(unit, spanning_tree(unit, rng, mode="kruskal"), entry)
-    from planners.spanning_tree import is_tree_region
+    from planners.paper.spanning_tree import is_tree_region
 
     best: tuple[float, np.ndarray] | None = None
     # A region whose graph is a tree has one spanning tree: one orientation is enough.
@@ -174,11 +175,12 @@ def territory_walk(
         return _plain_stc(territory, start, unit_labels, boxes, fine_units, rng, tree, return_to_start, t_s, t_t)
     # The walk runs on flat indices of the territory padded by one cell (Python lists: no numpy
     # scalar indexing per step). ``open_cells``: territory cells not claimed yet.
-    width = cols + 2
-    open_cells = np.pad(territory, 1).ravel().tolist()
+    grid = PaddedGrid.of(territory)
+    width = grid.width
+    open_cells = grid.inside
     unit_of = np.pad(fine_units, 1, constant_values=-1).ravel().tolist()
-    offsets = [dr * width + dc for dr, dc in NEIGHBOURS]
-    flat_path: list[int] = [(start[0] + 1) * width + start[1] + 1]
+    offsets = list(grid.offsets())
+    flat_path: list[int] = [grid.index(start)]
     entered = 0
     # Frames: [kind, cell-or-cycle, position, return_to]; kind 0 = branch cell, 1 = unit cycle
     # (a list of flat indices).
@@ -225,7 +227,7 @@ def territory_walk(
         stack.pop()
         if frame[3] is not None:
             flat_path.append(frame[3])
-    path: list[Cell] = [(k // width - 1, k % width - 1) for k in flat_path]
+    path: list[Cell] = grid.cells(flat_path)
     if not return_to_start:
         # The returns of spikes and cycles, and the revisits of repaired cycles, come off.
         path = end_at_last_new(path)

@@ -1,0 +1,562 @@
+"""The multi-robot coverage planner as named stages: :func:`plan`.
+
+Huang, Li and Zhao, "A Multi-robot Coverage Path Planning Algorithm Based on Improved DARP
+Algorithm" (Sections 2-3), on top of DARP (Kapoutsis, Chatzichristofis, Kosmatopoulos, J.
+Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The stages, in the
+order :func:`plan` runs them (``docs/planner.md`` walks through them):
+
+1. :func:`reachable_space`: validate the starts; only free cells connected to some start are
+   planned.
+2. :func:`planners.paper.territories.prepare_division` (the paper's steps 1-3): the mega cells
+   DARP divides, its seeds and its cell weights.
+3. :func:`darp_division`: DARP (:func:`planners.paper.darp.darp`), the fine territories
+   (:func:`planners.paper.territories.territories`) and a walk of each
+   (:meth:`WalkContext.walk`: STC cycles plus UF spikes, or with ``portfolio`` the fastest of
+   :mod:`planners.walks`). With ``rebalance`` the fair shares are rescaled by each robot's
+   walk time and DARP runs again (warm-started); the fastest division is kept.
+4. :func:`candidate_divisions`: with ``growth`` (maps with few free mega cells) and
+   ``bisection``, other divisions next to DARP's (:mod:`planners.division`); on large maps the
+   ones that start far slower than the best are dropped.
+5. :func:`refine_divisions`: in each candidate, chunks of the slowest robots' territories move to faster
+   neighbours while that lowers the pair's time (:mod:`planners.division.rebalance`); the
+   candidate with the lowest makespan is kept.
+6. :func:`polish` (with ``portfolio``): turn-aware shortcuts and reversals of every walk
+   (:func:`planners.walks.portfolio.improve_walk`), then the rest of the portfolio for the
+   slowest robot (:meth:`WalkContext.polish_slowest`); the *second round*
+   (:meth:`WalkContext.second_round`) and, with ``cover``, the cover tour.
+7. :func:`score`: paths, metrics, lower bounds and diagnostics of the :class:`~planners.result.Plan`.
+
+Territories stay disjoint, 4-connected and hold their robot's start through every stage, and
+every walk stays inside its territory, so robots never share a cell and run collision-free.
+A robot whose territory is just its start (boxed in by other robots' starts) gets the path
+``[start]`` and time 0.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from coverage_envs.grid_map import Cell, GridMap
+from coverage_envs.lower_bounds import relaxation_lower_bound, turn_lower_bound
+from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_lower_bound, path_timing
+from planners.division.bisection import bisection_division
+from planners.division.growth import growth_division
+from planners.division.rebalance import rebalance_territories
+from planners.options import DEFAULT_METHOD, PRESETS, PlannerOptions, resolve_options
+from planners.paper.darp import DarpOptions, DarpResult, darp
+from planners.paper.mega_grid import to_fine
+from planners.paper.regions import territories_valid
+from planners.paper.territories import DivisionSetup, prepare_division, territories
+from planners.paper.uf_compensation import territory_walk
+from planners.result import Plan, RobotPlan
+from planners.walks.portfolio import EXTRA_WALKS, ScoredWalk, base_kinds, best_walk, improve_walk, polish_kinds
+from planners.walks.shortcuts import shorten_returns
+
+__all__ = ["DEFAULT_METHOD", "PRESETS", "Plan", "RobotPlan", "plan"]
+
+#: Refinement budgets stop growing with the map beyond this many cells (planning-time target).
+REFINE_CELLS_CAP = 12_000
+#: Territories up to this size get the whole portfolio in the final polish.
+POLISH_CELLS = 4_000
+#: DARP's iteration cap when other candidate divisions are tried too (and ``darp_options`` is
+#: not given): when DARP converges at all it does so early; the rest is its fallback.
+CANDIDATE_DARP_ITERATIONS = 100
+#: DARP's iteration cap in the re-runs after a run that did not converge (they only re-balance).
+RERUN_DARP_ITERATIONS = 40
+#: Maps of up to this many reachable cells get the thorough search: every candidate division is
+#: refined, and the second round runs; larger maps stay within the planning-time target.
+THOROUGH_CELLS = 2_500
+#: On larger maps, candidate divisions whose initial makespan exceeds the best one's by this
+#: factor are not refined.
+CANDIDATE_SLACK = 1.15
+#: The fine-grid growth division is tried when DARP divides less than this share of the cells.
+GROWTH_BELOW = 0.5
+#: Times closer than this count as equal (the earlier candidate wins).
+EPS = 1e-9
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The validated input of one plan (stage 1)."""
+
+    grid_map: GridMap
+    cells: list[Cell]
+    reachable: np.ndarray
+    caps: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return len(self.cells)
+
+    @property
+    def thorough(self) -> bool:
+        """Whether the map is small enough for the thorough search (:data:`THOROUGH_CELLS`)."""
+        return int(self.reachable.sum()) <= THOROUGH_CELLS
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One division of the reachable cells with a walk per robot."""
+
+    kind: str
+    labels: np.ndarray
+    walks: list[ScoredWalk]
+
+    @property
+    def makespan(self) -> float:
+        return max(w.time for w in self.walks)
+
+
+@dataclass(frozen=True)
+class DarpStage:
+    """Stage 3's outcome: DARP's best division, its last run and the number of runs."""
+
+    candidate: Candidate
+    result: DarpResult
+    passes: int
+
+
+def plan(
+    grid_map: GridMap,
+    starts: Sequence[Sequence[int]],
+    *,
+    method: str | None = None,
+    division: str | None = None,
+    tree: str | None = None,
+    compensation: str | None = "default",
+    seed: int = 0,
+    return_to_start: bool = False,
+    t_s: float = T_STRAIGHT,
+    t_t: float = T_TURN,
+    capacities: Sequence[float] | None = None,
+    rebalance: int | None = None,
+    portfolio: bool | None = None,
+    refine: int | None = None,
+    growth: bool | None = None,
+    cover: bool | None = None,
+    fast: bool | None = None,
+    bisection: bool | None = None,
+    second_round: bool | str | None = None,
+    darp_options: DarpOptions | None = None,
+    certify: bool = False,
+) -> Plan:
+    """Plan collision-free coverage paths for robots starting at ``starts``.
+
+    Args:
+        grid_map: The map.
+        starts: One ``(row, col)`` start per robot.
+        method: Preset name (:data:`PRESETS`: ``"darp-stc"``, ``"astar-darp-uf-stc"``,
+            ``"expert"``); its values fill the options not given explicitly. Default
+            ``"expert"``.
+        division: ``"geodesic"`` (A*-DARP) or ``"euclidean"`` (DARP) initial evaluation.
+        tree: ``"kruskal"`` or ``"turn-aware"``.
+        compensation: ``"uf"`` (cover every reachable cell) or ``None`` (plain STC); the
+            default takes the preset's value.
+        seed: Seed of the one random generator used.
+        return_to_start: Make every path end back at its start.
+        t_s: Time of a straight move.
+        t_t: Time of a 90-degree turn and move.
+        capacities: Relative share of each robot (defaults to equal).
+        rebalance: Number of time-based rebalancing passes (DARP re-runs; none when the
+            growth division is tried).
+        portfolio: Walk each territory several ways and keep the fastest
+            (:mod:`planners.walks.portfolio`; only with ``compensation="uf"``).
+        refine: Cell-moving rebalancing (:mod:`planners.division.rebalance`) after the passes, with a
+            budget of ``refine`` x reachable cells (at most :data:`REFINE_CELLS_CAP`) walked per division; 0 = off.
+        growth: On maps where DARP divides less than half the cells, also try a division grown
+            straight on the fine grid (load-balanced growth from the starts) and keep whichever
+            division ends with the lower makespan.
+        bisection: Also try a division into near-rectangular territories by recursive
+            bisection (:func:`planners.division.bisection.bisection_division`) and keep whichever
+            division ends with the lowest makespan (on by default in ``expert``; its effect:
+            ``docs/planner.md``).
+        second_round: The second round of :func:`polish` (with ``portfolio``): ``True`` always,
+            ``False`` never; ``"auto"`` (the ``expert`` default) runs it on maps of at most
+            :data:`THOROUGH_CELLS` reachable cells, so that 64 x 64 maps stay within the
+            planning-time target. It lowers makespans on larger maps too, for more planning
+            time (``docs/planner.md``; ``benchmarks/planner_tables.py --only gaps --second-round``).
+        cover: Finally also walk the slowest robot's territory along a minimum-turn path
+            cover (:mod:`planners.walks.cover_tour`), then the new slowest robot's, until the slowest
+            has been tried (territories of up to :data:`POLISH_CELLS` cells; with ``portfolio``).
+            Off in every preset: it lowers makespans a little for much more planning time
+            (``docs/planner.md``; ``benchmarks/planner_tables.py --only gaps --cover``).
+        fast: While divisions are compared and refined, walk with the corridor tour only the
+            territories made largely of corridors at least 3 cells long (aisles), not those of
+            short corridors and corners too (maps of scattered obstacles). Faster there, with
+            longer makespans (preset ``"expert-fast"``).
+        darp_options: DARP loop tuning (default :class:`planners.paper.darp.DarpOptions`, with
+            at most :data:`CANDIDATE_DARP_ITERATIONS` iterations when other candidate divisions
+            are tried too).
+        certify: Also solve the linear relaxation of the coverage problem
+            (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, not counted in
+            ``planning_time``) and report its bound as
+            ``metrics["relaxation_lower_bound"]`` and ``metrics["relaxation_gap"]``: no plan
+            of these robots can have a makespan below it, so the gap is certified.
+
+    Returns:
+        A :class:`Plan`. Its ``diagnostics`` hold ``converged``, ``iterations``, ``fallback``,
+        ``shares`` (territory cells per robot), ``darp_shares`` / ``darp_targets`` (weights),
+        ``max_share_discrepancy``, ``unreachable_cells``, ``seedless_robots``, ``passes``,
+        ``valid_territories``, ``walks`` (the kind of each walk), ``refine_moves`` and
+        ``division_kind`` (``"darp"``, ``"growth"`` or ``"bisection"``: the division kept).
+
+    Raises:
+        ValueError: for bad starts (off the map, on an obstacle, duplicated), a map without
+            free cells, more robots than reachable cells, or unknown option values.
+    """
+    began = time.perf_counter()
+    given = {
+        "division": division,
+        "tree": tree,
+        "rebalance": rebalance,
+        "portfolio": portfolio,
+        "refine": refine,
+        "growth": growth,
+        "cover": cover,
+        "fast": fast,
+        "bisection": bisection,
+        "second_round": second_round,
+    }
+    overrides: dict[str, Any] = {k: v for k, v in given.items() if v is not None}
+    if compensation != "default":
+        overrides["compensation"] = compensation
+    overrides.update(seed=seed, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
+    options = resolve_options(method, overrides)
+    problem = reachable_space(grid_map, starts, capacities)
+    if not isinstance(certify, (bool, np.bool_)):
+        raise ValueError(f"certify must be True or False, got {certify!r}")
+    if darp_options is not None and not isinstance(darp_options, DarpOptions):
+        raise ValueError(f"darp_options must be a planners.DarpOptions (or None), got {type(darp_options).__name__}")
+    context = WalkContext(problem, np.random.default_rng(options.seed), options)
+    setup = prepare_division(problem.reachable, problem.cells)
+    stage = darp_division(context, setup, darp_options)
+    chosen, moves_kept = refine_divisions(context, candidate_divisions(context, setup, stage.candidate))
+    chosen, moves_kept = polish(context, chosen, moves_kept)
+    return score(context, setup, stage, chosen, moves_kept, began=began, certify=bool(certify))
+
+
+def reachable_space(grid_map: GridMap, starts: Sequence[Sequence[int]], capacities: Sequence[float] | None) -> Problem:
+    """Stage 1: validate the map, the starts and the capacities; the cells reachable from the starts."""
+    if not isinstance(grid_map, GridMap):
+        raise TypeError(
+            f"grid_map must be a GridMap (GridMap(obstacles) for an array, coverage_envs.load_map for "
+            f"a name or a path), got {type(grid_map).__name__}"
+        )
+    if grid_map.n_free == 0:
+        raise ValueError("the map has no free cell")
+    cells = grid_map.validate_starts(starts)
+    n = len(cells)
+    reachable = grid_map.reachable_mask(cells)
+    if n > int(reachable.sum()):
+        raise ValueError(f"{n} robots but only {int(reachable.sum())} cells are reachable")
+    try:
+        caps = np.ones(n) if capacities is None else np.asarray(capacities, dtype=float)
+    except (TypeError, ValueError):
+        caps = np.zeros(0)
+    if caps.shape != (n,) or not np.all((caps > 0) & np.isfinite(caps)):
+        raise ValueError(f"capacities must be {n} positive finite numbers, got {capacities!r}")
+    return Problem(grid_map, cells, reachable, caps)
+
+
+def _tries_growth(context: WalkContext, setup: DivisionSetup) -> bool:
+    """Whether the growth division is a candidate: asked for, and DARP divides little of the map."""
+    reachable = context.problem.reachable
+    mega_share = float((to_fine(setup.divided, reachable.shape) & reachable).sum()) / reachable.sum()
+    return bool(context.options.growth) and context.problem.n > 1 and mega_share < GROWTH_BELOW
+
+
+def _tries_bisection(context: WalkContext) -> bool:
+    """Whether the bisection division is a candidate."""
+    return bool(context.options.bisection) and context.problem.n > 1
+
+
+def darp_division(context: WalkContext, setup: DivisionSetup, darp_options: DarpOptions | None) -> DarpStage:
+    """Stage 3: DARP's division and walks, re-run ``rebalance`` times by the walk times; the fastest kept."""
+    problem, options = context.problem, context.options
+    use_growth = _tries_growth(context, setup)
+    if darp_options is None and (use_growth or _tries_bisection(context)):
+        # DARP's division is one candidate of several: a shorter run.
+        darp_options = DarpOptions(max_iter=CANDIDATE_DARP_ITERATIONS)
+    # With the growth division in play, DARP's re-runs are not worth their time.
+    runs = 1 if use_growth else int(options.rebalance) + 1
+    best: tuple[Candidate, DarpResult] | None = None
+    passes = 0
+    targets_scale = problem.caps.copy()
+    correction: np.ndarray | None = None
+    for _ in range(runs):
+        passes += 1
+        result = darp(
+            setup.divided,
+            setup.seeds,
+            weights=setup.weights,
+            capacities=targets_scale,
+            division=options.division,
+            rng=context.rng,
+            options=darp_options,
+            initial_correction=correction,
+        )
+        correction = result.correction
+        if not result.converged:
+            # Later passes only re-balance: a short DARP run, then its connected fallback.
+            base = darp_options or DarpOptions()
+            darp_options = replace(base, max_iter=min(base.max_iter, RERUN_DARP_ITERATIONS))
+        labels = territories(result.assignment, setup, problem.reachable, problem.cells)
+        candidate = Candidate("darp", labels, context.walks(labels))
+        if best is None or candidate.makespan < best[0].makespan - EPS:
+            best = (candidate, result)
+        times = np.array([max(w.time, 1.0) for w in candidate.walks])
+        if times.max() - times.min() <= options.t_t:
+            break
+        # Shrink slow robots' fair shares, grow fast ones' (a damped proportional step).
+        targets_scale = targets_scale * (times.mean() / times) ** 0.7
+    assert best is not None
+    return DarpStage(candidate=best[0], result=best[1], passes=passes)
+
+
+def candidate_divisions(context: WalkContext, setup: DivisionSetup, darp_candidate: Candidate) -> list[Candidate]:
+    """Stage 4: DARP's division, the growth and bisection divisions; those worth refining."""
+    problem = context.problem
+    candidates = [darp_candidate]
+    if _tries_growth(context, setup):
+        grown = growth_division(problem.reachable, problem.cells, setup.cell_cost(problem.reachable.shape))
+        if grown is not None:
+            candidates.append(Candidate("growth", grown, context.walks(grown)))
+    if _tries_bisection(context):
+        cut = bisection_division(problem.reachable, problem.cells, problem.caps)
+        candidates.append(Candidate("bisection", cut, context.walks(cut)))
+    if not problem.thorough:
+        # On large maps a candidate whose walks start far slower than the best one's is not
+        # refined: the refinement rarely closes such a gap (docs/planner.md), so small maps
+        # refine every candidate.
+        fastest = min(c.makespan for c in candidates)
+        candidates = [c for c in candidates if c.makespan <= CANDIDATE_SLACK * fastest]
+    if len(candidates) == 3:
+        # With growth and bisection in play DARP's refined division is rarely the fastest
+        # (docs/planner.md), and refining it costs a third.
+        candidates = candidates[1:]
+    return candidates
+
+
+def refine_divisions(context: WalkContext, candidates: list[Candidate]) -> tuple[Candidate, int]:
+    """Stage 5: every candidate refined (:meth:`WalkContext.refine`); the fastest and its moves."""
+    final: tuple[Candidate, int] | None = None
+    for candidate in candidates:
+        labels, walks, moves = context.refine(candidate.labels, candidate.walks)
+        refined = Candidate(candidate.kind, labels, walks)
+        if final is None or refined.makespan < final[0].makespan - EPS:
+            final = (refined, moves)
+    assert final is not None
+    return final
+
+
+def polish(context: WalkContext, chosen: Candidate, moves_kept: int) -> tuple[Candidate, int]:
+    """Stage 6 (with the portfolio): shortcuts, the slowest robots' polish, the second round, the cover tour."""
+    options = context.options
+    if not options.polishes:
+        return chosen, moves_kept
+    labels = chosen.labels
+    walks = [context.improve(w) for w in chosen.walks]
+    walks = context.polish_slowest(labels, walks, polish_kinds)
+    second = options.second_round
+    if context.problem.thorough if second == "auto" else bool(second):
+        labels, walks, moves_kept = context.second_round(labels, walks, moves_kept)
+    if options.cover:
+        walks = context.polish_slowest(labels, walks, lambda _t, _f: EXTRA_WALKS)
+    return Candidate(chosen.kind, labels, walks), moves_kept
+
+
+def _gap(span: float, bound: float) -> float:
+    """``span / bound``; 1 for an empty plan against a zero bound, else infinite against zero."""
+    return span / bound if bound > 0 else (1.0 if span == 0 else math.inf)
+
+
+def score(
+    context: WalkContext,
+    setup: DivisionSetup,
+    stage: DarpStage,
+    chosen: Candidate,
+    moves_kept: int,
+    *,
+    began: float,
+    certify: bool,
+) -> Plan:
+    """Stage 7: the :class:`Plan`: robot paths, metrics with lower bounds and gaps, diagnostics."""
+    problem, options = context.problem, context.options
+    labels, walks, n, reachable = chosen.labels, chosen.walks, problem.n, problem.reachable
+    robots = [
+        RobotPlan(
+            start=s,
+            path=w.path,
+            time=w.time,
+            moves=w.moves,
+            turns=w.turns,
+            territory_cells=int((labels == i).sum()),
+        )
+        for i, (s, w) in enumerate(zip(problem.cells, walks))
+    ]
+    metrics = compute_metrics([r.path for r in robots], problem.grid_map, t_s=options.t_s, t_t=options.t_t)
+    span = max(r.time for r in robots)
+    lower = makespan_lower_bound(int(reachable.sum()), n, options.t_s)
+    turn_lower = turn_lower_bound(reachable, n, options.t_s, options.t_t)
+    metrics.update(lower_bound=lower, optimality_gap=_gap(span, lower))
+    metrics.update(turn_lower_bound=turn_lower, turn_gap=_gap(span, turn_lower))
+    planning_time = time.perf_counter() - began
+    if certify:
+        relaxed = relaxation_lower_bound(reachable, problem.cells, options.t_s, options.t_t)
+        metrics.update(relaxation_lower_bound=relaxed, relaxation_gap=_gap(span, relaxed))
+    result = stage.result
+    diagnostics = {
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "fallback": result.fallback,
+        "fallback_used": bool(result.fallback),
+        "shares": np.bincount(labels[labels >= 0], minlength=n)[:n].tolist(),
+        "darp_shares": result.shares.tolist(),
+        "darp_targets": result.targets.tolist(),
+        "max_share_discrepancy": result.max_discrepancy,
+        "unreachable_cells": int(problem.grid_map.n_free - int(reachable.sum())),
+        "small_cells": int(setup.small.sum()),
+        "seedless_robots": [i for i, s in enumerate(setup.seeds) if s is None],
+        "passes": stage.passes,
+        "valid_territories": territories_valid(labels, problem.cells),
+        "walks": [w.kind for w in walks],
+        "refine_moves": moves_kept,
+        "division_kind": chosen.kind,
+    }
+    return Plan(
+        robots=robots,
+        assignment=labels,
+        small_cells=setup.small,
+        metrics=metrics,
+        diagnostics=diagnostics,
+        planning_time=planning_time,
+        options=options.as_dict(),
+    )
+
+
+@dataclass
+class WalkContext:
+    """What every walk of one plan depends on (the problem, the one random generator, the
+    options and the cache of deterministic walks), and the stages built from walks."""
+
+    problem: Problem
+    rng: np.random.Generator
+    options: PlannerOptions
+    cache: dict[tuple[object, ...], tuple[list[Cell], float, int, int]] = field(default_factory=dict)
+
+    def walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...] | None = None) -> ScoredWalk:
+        """Robot ``robot``'s walk inside ``territory``: with the portfolio the fastest of ``kinds``
+        (default :func:`planners.walks.portfolio.base_kinds`), else the STC (+ UF) walk."""
+        options, start = self.options, self.problem.cells[robot]
+        if options.polishes:
+            return best_walk(
+                territory,
+                start,
+                self.rng,
+                kinds=base_kinds(territory, options.fast) if kinds is None else kinds,
+                tree=options.tree,
+                return_to_start=options.return_to_start,
+                t_s=options.t_s,
+                t_t=options.t_t,
+                cache=self.cache,
+            )
+        walk = territory_walk(
+            territory,
+            start,
+            self.rng,
+            tree=options.tree,
+            compensation=options.compensation,
+            return_to_start=options.return_to_start,
+            t_s=options.t_s,
+            t_t=options.t_t,
+        )
+        path = shorten_returns(walk.path, territory) if options.compensation else walk.path
+        timing = path_timing(path, options.t_s, options.t_t, robot=robot)
+        kind = "stc-uf" if options.compensation else "stc"
+        return ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
+
+    def walks(self, labels: np.ndarray) -> list[ScoredWalk]:
+        """Every robot's walk of its territory in ``labels``."""
+        return [self.walk(labels == i, i) for i in range(self.problem.n)]
+
+    def improve(self, walk: ScoredWalk) -> ScoredWalk:
+        """:func:`planners.walks.portfolio.improve_walk` with this plan's times."""
+        options = self.options
+        return improve_walk(walk, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t)
+
+    def refine(self, labels: np.ndarray, walks: list[ScoredWalk]) -> tuple[np.ndarray, list[ScoredWalk], int]:
+        """Cell-moving rebalancing, then the full base portfolio for the robots whose territory changed."""
+        problem = self.problem
+        if int(self.options.refine) <= 0 or problem.n < 2:
+            return labels, walks, 0
+        kinds = [w.kind for w in walks]
+        before = labels.copy()
+
+        def quick_walk(territory: np.ndarray, start: Cell, robot: int) -> ScoredWalk:
+            # Candidate moves are judged by the robot's current kind of walk only (cheaper).
+            return self.walk(territory, robot, kinds=(kinds[robot],))
+
+        labels, walks, moves_kept = rebalance_territories(
+            labels,
+            problem.cells,
+            walks,
+            quick_walk,
+            budget=int(self.options.refine) * min(int(problem.reachable.sum()), REFINE_CELLS_CAP),
+            t_t=self.options.t_t,
+            capacities=problem.caps,
+        )
+        for i in range(problem.n):
+            if not np.array_equal(labels == i, before == i):
+                full = self.walk(labels == i, i)
+                if full.time < walks[i].time - EPS:
+                    walks[i] = full
+        return labels, walks, moves_kept
+
+    def polish_slowest(
+        self,
+        labels: np.ndarray,
+        walks: list[ScoredWalk],
+        kinds_for: Callable[[np.ndarray, bool], tuple[str, ...]],
+    ) -> list[ScoredWalk]:
+        """The slowest robot also tries the walks ``kinds_for(territory, fast)``, then the new
+        slowest, until the slowest robot has tried them. Only the makespan counts: it is the
+        same as if every robot had tried them (a robot left alone is no slower than the last
+        one tried), at a fraction of the cost."""
+        walks = list(walks)
+        tried: set[int] = set()
+        while True:
+            slowest = max(range(len(walks)), key=lambda i: (walks[i].time, -i))
+            if slowest in tried:
+                return walks
+            tried.add(slowest)
+            territory = labels == slowest
+            if int(territory.sum()) > POLISH_CELLS:
+                continue
+            walk = self.improve(self.walk(territory, slowest, kinds=kinds_for(territory, self.options.fast)))
+            if walk.time < walks[slowest].time - EPS:
+                walks[slowest] = walk
+
+    def second_round(
+        self, labels: np.ndarray, walks: list[ScoredWalk], moves_kept: int
+    ) -> tuple[np.ndarray, list[ScoredWalk], int]:
+        """Every robot tries the polish walks, the refinement runs again with them (the first
+        judged moves by the cheaper base walks, so robots with slack can now take cells from the
+        slowest), and the slowest robots are polished again; kept only when the makespan drops."""
+        span = max(w.time for w in walks)
+        tried = []
+        for i in range(self.problem.n):
+            territory = labels == i
+            walk = self.improve(self.walk(territory, i, kinds=polish_kinds(territory, self.options.fast)))
+            tried.append(walk if walk.time < walks[i].time - EPS else walks[i])
+        new_labels, new_walks, moved = self.refine(labels, tried)
+        new_walks = [w if w is tried[i] else self.improve(w) for i, w in enumerate(new_walks)]
+        new_walks = self.polish_slowest(new_labels, new_walks, polish_kinds)
+        if max(w.time for w in new_walks) < span - EPS:
+            return new_labels, new_walks, moves_kept + moved
+        return labels, walks, moves_kept
