@@ -154,7 +154,7 @@ _SLACK = 1e-7
 @dataclass(frozen=True)
 class VisitProgram:
     """The variables and rows shared by the visit-kind programs over the cells of a mask (this
-    bound and the minimum-turn cover of :mod:`planners.cover_tour`).
+    bound and the minimum-turn cover of :mod:`planners.walks.cover_tour`).
 
     Each variable is one kind of visit of one cell (the sides, 0 up, 1 left, 2 down, 3 right,
     it uses; a side listed twice is used twice); a variable exists where every side it uses

@@ -169,7 +169,7 @@ def test_plan_out_and_negative_starts(tmp_path: Path, capsys: pytest.CaptureFixt
 def test_plan_says_when_a_map_is_large(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import baselines.plan_cli as plan_cli
+    import coverage_envs.cli.plan as plan_cli
 
     monkeypatch.setattr(plan_cli, "LARGE_MAP_CELLS", 500)
     code, _, err = _run(["plan", "--map", "paper-d", "--robots", "2", "--no-figure", "--out", str(tmp_path)], capsys)

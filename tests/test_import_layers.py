@@ -17,25 +17,12 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("coverage_envs", "planners", "baselines", "train")
 LAYERS = {"coverage_envs": 0, "planners": 1, "baselines": 2, "train": 3, "cli": 4}
 PLANNER_LAYERS = {"padded_grid": 0, "paper": 1, "walks": 2, "division": 3}
-#: Upward imports present on ``main`` outside ``planners`` (issue 12, "Env core": the CLI
-#: modules of ``baselines`` and ``train`` import the argument helpers of ``coverage_envs.cli``
-#: back), each ``(importer, imported)``. Remove an entry when its import goes; the test fails
-#: on any new upward import and on an entry that is gone.
-KNOWN_UPWARD: frozenset[tuple[str, str]] = frozenset(
-    {
-        ("baselines.evaluate_cli", "coverage_envs.cli"),
-        ("baselines.plan_cli", "coverage_envs.cli"),
-        ("train.cli", "coverage_envs.cli"),
-    }
-)
-#: Import cycles present on ``main`` outside ``planners`` (issue 12, "Env core"), each as the
-#: sorted tuple of its modules; same rules as :data:`KNOWN_UPWARD`.
-KNOWN_CYCLES: frozenset[tuple[str, ...]] = frozenset(
-    {
-        ("coverage_envs.coverage_core", "coverage_envs.rendering"),
-        ("coverage_envs.grid_map", "coverage_envs.map_io"),
-    }
-)
+#: Upward imports allowed, each ``(importer, imported)``: none. The test fails on any upward
+#: import and on an entry here that is gone.
+KNOWN_UPWARD: frozenset[tuple[str, str]] = frozenset()
+#: Import cycles allowed, each as the sorted tuple of its modules: none; same rules as
+#: :data:`KNOWN_UPWARD`.
+KNOWN_CYCLES: frozenset[tuple[str, ...]] = frozenset()
 
 
 def _module_name(path: Path) -> str:

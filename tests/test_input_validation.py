@@ -40,7 +40,7 @@ def test_replay_rejects_a_non_positive_fps(fps: str, tmp_path: Path, capsys: pyt
 
 
 def test_run_replay_checks_fps_itself(tmp_path: Path) -> None:
-    from baselines.evaluate_cli import run_replay
+    from coverage_envs.cli.evaluate import run_replay
 
     args = argparse.Namespace(max_frames=300, fps=0.0, map="paper-d", robots=2, seed=0, out=tmp_path / "o.gif")
     with pytest.raises(ValueError, match="--fps must be a positive number, got 0"):

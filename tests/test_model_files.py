@@ -35,7 +35,7 @@ from gymnasium import spaces
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.utils import ConstantSchedule, FloatSchedule, LinearSchedule
 
-from baselines import evaluate_cli
+from coverage_envs.cli import evaluate as evaluate_cli
 from train import model_files
 from train.bc import collect, fit
 from train.model_files import ModelFileError, UnsafeBlob, load_model, pickle_globals, read_archive

@@ -76,7 +76,7 @@ def test_a_suite_gives_the_same_episodes_on_two_runs() -> None:
 
 
 def _train_parser_defaults(command: str) -> argparse.Namespace:
-    from train.cli import register
+    from coverage_envs.cli.train import register
 
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers(dest="command"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from coverage_envs.cli import non_negative_int, output_path
+from coverage_envs.cli.args import non_negative_int, output_path
 
 if TYPE_CHECKING:
     from coverage_envs.grid_map import GridMap
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from coverage_envs.cli import writable_dir
+    from coverage_envs.cli.args import writable_dir
     from coverage_envs.map_io import load_map
     from coverage_envs.starts import resolve_starts
     from planners import plan
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     payload["map"] = {"name": grid.name, "rows": grid.rows, "cols": grid.cols}
     (out / "plan.json").write_text(json.dumps(payload, indent=1))
     if not args.no_figure:
-        from baselines.plan_figure import draw_plan
+        from coverage_envs.cli.plan_figure import draw_plan
 
         draw_plan(grid, result, out / "plan.png")
     m = result.metrics

@@ -1,33 +1,18 @@
-"""The ``coverage-envs`` command line.
+"""Argument types and path checks shared by the ``coverage-envs`` sub-commands.
 
-Each sub-command lives in its own module exposing ``register(subparsers)``, which adds a parser
-whose ``func`` default runs the command; heavy imports happen inside those functions.
+argparse reports a failure of a ``type=`` check as ``argument --flag: must be ...``, naming the
+flag; the path checks run before any long work starts.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
 import os
 import re
-import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
-
-#: Modules that register sub-commands, in help order.
-COMMAND_MODULES = (
-    "coverage_envs.cli_maps",
-    "baselines.plan_cli",
-    "baselines.evaluate_cli",
-    "train.cli",
-)
-
-
-# -- argparse ``type=`` checks, shared by the sub-commands: argparse reports a failure as
-# ``argument --flag: must be ...``, naming the flag.
 
 
 def _parse_int(text: str, what: str) -> int:
@@ -139,41 +124,3 @@ def join_negative_values(argv: Sequence[str]) -> list[str]:
         joined.append(item)
         k += 1
     return joined
-
-
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose usage errors are one line (sub-command parsers inherit it)."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
-        prog="coverage-envs",
-        description="Multi-robot coverage path planning: maps, the expert planner, evaluation, training.",
-    )
-    from coverage_envs import __version__
-
-    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(subparsers)
-    return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(join_negative_values(sys.argv[1:] if argv is None else argv))
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
-    try:
-        return int(args.func(args) or 0)
-    except (ValueError, OSError) as error:  # bad input or an unwritable --out: one line, exit 2
-        print(f"coverage-envs {args.command}: error: {error}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

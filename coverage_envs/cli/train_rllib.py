@@ -6,13 +6,12 @@ import argparse
 import importlib.util
 from typing import Any
 
-from coverage_envs.cli import non_negative_int, positive_int
+from coverage_envs.cli.args import non_negative_int, positive_int
+from coverage_envs.cli.train_options import add_shared_options, env_kwargs, print_scores
 
 
 def add_rllib_parser(commands: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     """Add ``train rllib`` to the ``train`` sub-commands."""
-    from train.cli import add_shared_options
-
     rllib = commands.add_parser(
         "rllib", help="multi-agent PPO on Ray RLlib, local Ray or a cluster (needs the rllib extra: make rllib)"
     )
@@ -43,7 +42,6 @@ def add_rllib_parser(commands: argparse._SubParsersAction) -> None:  # type: ign
 
 def rllib_config(args: argparse.Namespace) -> Any:
     """The :class:`~train.rllib.trainer.RLlibConfig` of parsed ``train rllib`` flags (checked first)."""
-    from train.cli import _env_kwargs
     from train.rllib.cluster import check_address
     from train.rllib.trainer import RLlibConfig
     from train.vec_env import MapSource
@@ -59,7 +57,7 @@ def rllib_config(args: argparse.Namespace) -> Any:
         envs_per_runner=args.envs_per_runner,
         address=args.address,
         seed=args.seed,
-        env_kwargs=_env_kwargs(args),
+        env_kwargs=env_kwargs(args),
         train_batch_size=args.train_batch_size,
         minibatch_size=args.minibatch_size,
         num_epochs=args.n_epochs,
@@ -77,7 +75,6 @@ def rllib_config(args: argparse.Namespace) -> Any:
 
 def run_rllib(args: argparse.Namespace) -> int:
     """``coverage-envs train rllib``."""
-    from train.cli import _print_scores
 
     config = rllib_config(args)
     if args.map:
@@ -89,6 +86,6 @@ def run_rllib(args: argparse.Namespace) -> int:
     from train.rllib.trainer import train_rllib
 
     result = train_rllib(config)
-    _print_scores(result["final"])
+    print_scores(result["final"])
     print(f"checkpoint {result['checkpoint']}; report {result['report']}")
     return 0

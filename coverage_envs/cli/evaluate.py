@@ -11,7 +11,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from coverage_envs.cli import non_negative_int, output_path, positive_float
+from coverage_envs.cli.args import non_negative_int, output_path, positive_float
 
 #: ``--trust-models`` sets this for the loaders (``train.model_files``) and the worker processes.
 TRUST_ENV = "COVERAGE_ENVS_TRUST_MODELS"
@@ -146,7 +146,7 @@ def _prepare_out(args: argparse.Namespace) -> list[dict[str, Any]]:
     """Check ``--out`` (writable; an earlier run's files only with --overwrite / --resume) and
     return the rows an earlier run left in its episodes.csv (with --resume)."""
     from baselines.report import read_episodes_csv
-    from coverage_envs.cli import writable_dir
+    from coverage_envs.cli.args import writable_dir
 
     out = writable_dir(args.out)
     present = [name for name in RESULT_FILES if (out / name).exists() and not _header_only(out / name)]
@@ -176,7 +176,7 @@ def _map_cells(map_spec: str) -> int:
 
 def _warn_large_maps(policies: list[str], maps: Iterable[str]) -> None:
     """Say on stderr, before the episodes, when the planner will take long on a map."""
-    from baselines.plan_cli import LARGE_MAP_CELLS, estimated_plan_seconds
+    from coverage_envs.cli.plan import LARGE_MAP_CELLS, estimated_plan_seconds
     from planners import PRESETS
 
     if not any(policy in PRESETS for policy in policies):
@@ -206,7 +206,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from baselines.registry import is_model_spec
     from baselines.report import EpisodeLog, summary_markdown, write_summary_png
     from baselines.suites import get_suite
-    from coverage_envs.cli import writable_dir
+    from coverage_envs.cli.args import writable_dir
 
     _trust_models(args)
     policies = _split(args.policies)
@@ -326,7 +326,7 @@ def run_replay(args: argparse.Namespace) -> int:
 
     from baselines.evaluation import _map_kwargs
     from baselines.registry import make_policy
-    from coverage_envs.cli import writable_file
+    from coverage_envs.cli.args import writable_file
     from coverage_envs.grid_coverage_v0 import parallel_env
 
     _trust_models(args)
