@@ -44,7 +44,7 @@ class CoreEnvMixin:
                 f"is {expected[0]} x {expected[1]}: a generator must always make maps of one shape"
             )
         self._state_shape = grid_map.shape
-        self.core.reset(grid_map, starts)
+        self.core.reset(grid_map, starts, rng)
 
     def _require_episode(self) -> CoverageCore:
         if not self.core.started:

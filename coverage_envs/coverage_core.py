@@ -30,6 +30,11 @@ Rules (Huang, Li and Zhao, Section 4.1; the same accounting as :mod:`coverage_en
   reported as unreachable and not counted.
 * **Episode end.** ``terminated`` when every reachable cell is covered; otherwise
   ``truncated`` once ``steps == max_cycles``. Stepping a finished episode raises.
+* **Faults** (only with the ``breakdowns`` / ``slip`` keywords, :mod:`coverage_envs.faults`):
+  before the pipeline, a broken robot's action and a slipped move become "stay" (a slip costs
+  ``t_s``, a broken robot's step costs 0); after it, the robots due to break break, and the
+  episode terminates when every *coverable* cell (reachable from a working robot through free
+  cells not held by broken robots) is covered.
 
 Layout: the map is padded by the view radius once per episode (``r`` cells of obstacle
 around it), positions are flat indices into the padded map, so a move is one addition,
@@ -47,6 +52,7 @@ from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.actions import ACTION_DELTAS, turn_quarters
 from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig
+from coverage_envs.faults import FaultState
 from coverage_envs.grid_map import Cell, GridMap
 from coverage_envs.metrics import compute_metrics
 from coverage_envs.observation_features import ExtraChannels, extra_channel_names, window_view
@@ -287,10 +293,15 @@ class CoverageCore:
         self._self_planes = _one_hot_planes(self.window)
         self._scalar = self.n_robots <= SCALAR_MAX_ROBOTS
         self._time_list: list[float] = self._time_table.tolist()
+        self._faults = FaultState(config.breakdowns, config.slip, self.n_robots) if config.faults else None
 
     # -- episode ---------------------------------------------------------------------------
-    def reset(self, grid_map: GridMap, starts: Sequence[Sequence[int]]) -> None:
-        """Start an episode on ``grid_map`` with robots at ``starts`` (validated here)."""
+    def reset(
+        self, grid_map: GridMap, starts: Sequence[Sequence[int]], rng: np.random.Generator | None = None
+    ) -> None:
+        """Start an episode on ``grid_map`` with robots at ``starts`` (validated here); with fault
+        keywords, the faults are drawn from ``rng`` (the env's ``np_random``; a fresh unseeded
+        generator when ``None``)."""
         cells = grid_map.validate_starts(starts)
         if len(cells) != self.n_robots:
             raise ValueError(f"the core has {self.n_robots} robots but {len(cells)} starts were given")
@@ -358,6 +369,10 @@ class CoverageCore:
         self.starts: list[Cell] = cells
         if self._extras is not None:
             self._extras.reset(self)
+        if self._faults is not None:
+            self._faults.reset(rng if rng is not None else np.random.default_rng(), self.n_reachable, self.n_covered)
+            self._broken_cell = np.zeros(layout.wall.size, dtype=bool)  # (Hp * Wp,) cells of broken robots
+            self._break_down()
 
     # -- step pipeline ---------------------------------------------------------------------
     # One pipeline for every core: validate, move, turn, mark, finish. Each stage holds one rule
@@ -376,16 +391,33 @@ class CoverageCore:
             RuntimeError: when the episode has ended (call ``reset``).
         """
         acts = self._validate(actions)
+        faults = self._faults
+        if faults is not None:  # broken robots and slipped moves stay
+            broken = faults.broken.copy()
+            acts = faults.effective_actions(acts)
         if self._scalar:
             actions_list: list[int] = acts.tolist()
             moved_list, new_list = self._move_scalar(actions_list)
             time_list = self._turn_scalar(actions_list, moved_list)
+            if faults is not None and broken.any():  # a broken robot's clock has stopped
+                time_list = [0.0 if b else t for t, b in zip(time_list, broken.tolist())]
             newly_list = self._mark_scalar(new_list)
             return self._finish_scalar(acts, actions_list, moved_list, newly_list, time_list)
         moved, new_pos = self._move(acts)
         step_time = self._turn(acts, moved)
+        if faults is not None and broken.any():
+            step_time[broken] = 0.0
         newly = self._mark(new_pos)
         return self._finish(acts, moved, newly, step_time)
+
+    def _break_down(self) -> None:
+        """Break the robots due to break now; recount the coverable cells if any did."""
+        faults = self._faults
+        assert faults is not None
+        new = faults.break_down(self.steps)
+        if new.any():
+            self._broken_cell[self._pos[new]] = True
+            faults.recount(self.grid_map, self.positions, self.covered, self.n_covered)
 
     def _validate(self, actions: np.ndarray) -> np.ndarray:
         """Check the action array and return it as intp."""
@@ -583,7 +615,11 @@ class CoverageCore:
             self._grow_history()
         self._history[steps] = self._pos
         self._actions[steps - 1] = acts
-        terminated = self.n_covered >= self.n_reachable
+        if self._faults is None:
+            terminated = self.n_covered >= self.n_reachable
+        else:
+            self._break_down()
+            terminated = self._faults.uncovered(self.n_covered) <= 0
         truncated = not terminated and steps >= self.max_cycles
         self._done = terminated or truncated
         return terminated, truncated
@@ -646,8 +682,35 @@ class CoverageCore:
         return (self._actions[steps - 1] != 0) & (self._history[steps] == self._history[steps - 1])
 
     def action_masks(self) -> np.ndarray:
-        """A new ``(n_robots, 5)`` int8 array: 1 for stay and for moves not into an obstacle or wall."""
-        return self._masks_table()[self._pos]
+        """A new ``(n_robots, 5)`` int8 array: 1 for stay and for moves not into an obstacle or wall
+        (with faults, nor into a broken robot's cell; a broken robot may only stay)."""
+        masks = self._masks_table()[self._pos]
+        faults = self._faults
+        if faults is not None and faults.broken.any():
+            into_broken = self._broken_cell[self._pos[:, None] + self._deltas[1:]]
+            masks[:, 1:] &= ~into_broken
+            masks[faults.broken, 1:] = 0
+        return masks
+
+    @property
+    def broken(self) -> np.ndarray:
+        """``(n_robots,)`` bool: the robot has broken down (always False without fault keywords)."""
+        if self._faults is None:
+            return np.zeros(self.n_robots, dtype=bool)
+        return self._faults.broken.copy()
+
+    @property
+    def slipped(self) -> np.ndarray:
+        """``(n_robots,)`` bool: the robot's move in the last step slipped (did not happen)."""
+        if self._faults is None:
+            return np.zeros(self.n_robots, dtype=bool)
+        return self._faults.slipped.copy()
+
+    @property
+    def coverable_cells(self) -> int:
+        """Free cells reachable from a working robot through cells not held by broken robots
+        (the reachable cells without fault keywords)."""
+        return self.n_reachable if self._faults is None else self._faults.n_coverable
 
     def _masks_table(self) -> np.ndarray:
         assert self._layout is not None
@@ -716,7 +779,7 @@ class CoverageCore:
     def metrics(self) -> dict[str, object]:
         """:func:`~coverage_envs.metrics.compute_metrics` of the episode so far."""
         hist = self.history
-        return compute_metrics(
+        metrics = compute_metrics(
             [hist[:, i] for i in range(self.n_robots)],  # (steps + 1, 2) arrays: the trajectories
             self.grid_map,
             t_s=self.config.t_s,
@@ -724,6 +787,12 @@ class CoverageCore:
             steps=self.steps,
             collisions=self.collisions,
         )
+        faults = self._faults
+        if faults is not None:  # only with fault keywords: the published metrics keep their keys
+            coverable = faults.n_coverable
+            metrics["coverable_cells"] = coverable
+            metrics["coverable_rate"] = (coverable - faults.uncovered(self.n_covered)) / coverable if coverable else 1.0
+        return metrics
 
 
 __all__ = [

@@ -16,6 +16,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from coverage_envs.faults import check_breakdowns, check_slip
 from coverage_envs.grid_map import GridMap, as_cell
 from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.metrics import MAX_STEP_TIME, check_number
@@ -162,6 +163,13 @@ class EnvConfig:
         action_mask_in_obs: Give each observation as a Dict
             ``{"observations": ..., "action_mask": (5,) int8}`` (what RLlib's masking
             modules read; the mask also stays in the infos).
+        breakdowns: Robot breakdowns (:mod:`coverage_envs.faults`): ``None`` (none, the
+            default), a list of ``(robot_index, step)`` (the robot breaks once ``step`` steps
+            were taken) or a probability in [0, 1] that each working robot breaks after a step.
+            A broken robot stays for the rest of the episode, its actions are ignored and its
+            cell is an obstacle to the others.
+        slip: Probability in [0, 1] (default 0) that a robot's move does not happen (it stays,
+            the step costs ``t_s``, its heading is unchanged).
 
     Each reward weight is a finite number in ``[-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]`` (1e6).
     """
@@ -188,6 +196,8 @@ class EnvConfig:
     last_blocked: bool = False
     obs_layout: ObsLayout = "channels_first"
     action_mask_in_obs: bool = False
+    breakdowns: Sequence[Sequence[int]] | float | None = None
+    slip: float = 0.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -246,6 +256,8 @@ class EnvConfig:
             set_(self, name, bool(getattr(self, name)))
         for name in REWARD_COMPONENTS:
             set_(self, name, check_number(name, getattr(self, name), -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT))
+        set_(self, "breakdowns", check_breakdowns(self.breakdowns, n_robots))
+        set_(self, "slip", check_slip(self.slip))
 
     # -- derived values --------------------------------------------------------------------
     @property
@@ -253,6 +265,12 @@ class EnvConfig:
         """``n_robots`` as a plain int (always set after validation)."""
         assert self.n_robots is not None
         return self.n_robots
+
+    @property
+    def faults(self) -> bool:
+        """True when a fault keyword is set (``breakdowns`` not ``None`` or ``slip > 0``): the
+        engine then reports ``broken`` / ``slipped`` and the coverable metrics."""
+        return self.breakdowns is not None or self.slip > 0.0
 
     @property
     def window(self) -> int:

@@ -190,6 +190,7 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         masks = self.core.action_masks()
         observations = self._observe(masks)
         infos = {agent: {"action_mask": mask} for agent, mask in zip(self.agents, masks)}
+        self._add_fault_info(infos)
         if self.render_mode == "human":
             self._render_frame()
         return observations, infos
@@ -279,12 +280,22 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
             }
             for agent, mask, cover, spent, bump in zip(agents, masks, covers, spents, bumps)
         }
+        self._add_fault_info(infos)
         if result.terminated or result.truncated:
             self._add_final_info(infos, result.truncated)
             self.agents = []
         if self.render_mode == "human":
             self._render_frame()
         return observations, rewards, terminations, truncations, infos
+
+    def _add_fault_info(self, infos: dict[AgentID, dict[str, Any]]) -> None:
+        """With fault keywords, ``broken`` and ``slipped`` (Python bools) in every agent's info."""
+        if not self.core.config.faults:
+            return
+        broken, slipped = self.core.broken.tolist(), self.core.slipped.tolist()
+        for info, is_broken, has_slipped in zip(infos.values(), broken, slipped):
+            info["broken"] = is_broken
+            info["slipped"] = has_slipped
 
     def _add_final_info(self, infos: dict[AgentID, dict[str, Any]], truncated: bool) -> None:
         """Put a copy of the episode metrics (and the truncation flag) in every agent's info."""

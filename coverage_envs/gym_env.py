@@ -103,6 +103,15 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
             return {OBSERVATIONS_KEY: views, ACTION_MASK_KEY: mask.copy()}
         return views
 
+    def _add_fault_info(self, info: dict[str, Any]) -> None:
+        """With fault keywords, ``broken`` and ``slipped``: ``(n,)`` bool arrays per robot (a bool
+        for one robot), like ``action_mask``."""
+        if not self.core.config.faults:
+            return
+        broken, slipped = self.core.broken, self.core.slipped
+        info["broken"] = bool(broken[0]) if self.n_robots == 1 else broken
+        info["slipped"] = bool(slipped[0]) if self.n_robots == 1 else slipped
+
     def _mask_info(self) -> np.ndarray:
         self._masks = self.core.action_masks()
         return self._masks[0] if self.n_robots == 1 else self._masks
@@ -116,6 +125,7 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
         if self.render_mode == "human":
             self._render_frame()
         info = {"action_mask": self._mask_info()}
+        self._add_fault_info(info)
         return self._observe(), info
 
     def _action_array(self, action: Any) -> np.ndarray:
@@ -140,6 +150,7 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
             "action_mask": self._mask_info(),
             "reward_components": dict(zip(REWARD_COMPONENTS, result.team_components.tolist())),
         }
+        self._add_fault_info(info)
         if result.terminated or result.truncated:
             info["metrics"] = self.core.metrics()
             if result.truncated:

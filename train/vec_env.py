@@ -143,7 +143,7 @@ class CoverageVecEnv(VecEnv):
             rng = self._rngs[k] = np.random.default_rng()
         grid_map, starts = self._episodes.draw(rng)
         core = self.cores[k]
-        core.reset(grid_map, starts)
+        core.reset(grid_map, starts, rng)
         n = self.n_robots
         self._obs[k * n : (k + 1) * n] = core.observations()
         masks = core.action_masks()
