@@ -46,6 +46,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     evaluate.add_argument("--seeds", default=None, help="e.g. 0-9 or 0,3,7 (default: 0-4)")
     evaluate.add_argument("--workers", type=int, default=1, help="processes (default: %(default)s)")
     evaluate.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
+    evaluate.add_argument(
+        "--breakdowns",
+        type=_breakdowns,
+        default=None,
+        help="robot breakdowns: a per-robot-step probability (0.001) or robot@step pairs (0@120,2@300)",
+    )
+    evaluate.add_argument(
+        "--slip", type=_probability, default=0.0, help="probability that a move does not happen (default: 0)"
+    )
     evaluate.add_argument("--out", required=True, type=output_path, help="output directory")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate.add_argument(
@@ -88,6 +97,32 @@ RESULT_FILES = ("episodes.csv", "summary.md", "summary.png", "leaderboard.md", "
 
 class Terminated(Exception):
     """Raised in the main thread by the SIGTERM handler of ``evaluate``."""
+
+
+def _breakdowns(text: str) -> tuple[tuple[int, int], ...] | float:
+    """``--breakdowns``: a probability in [0, 1] or robot@step pairs with steps >= 0."""
+    from coverage_envs.faults import check_breakdowns, parse_breakdowns
+
+    try:
+        value = parse_breakdowns(text)
+        pairs = value if isinstance(value, tuple) else ()
+        if any(robot < 0 for robot, _ in pairs):
+            raise ValueError(f"robot index {min(robot for robot, _ in pairs)} is negative")
+        checked = check_breakdowns(value, 1 + max((robot for robot, _ in pairs), default=0))
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    assert checked is not None
+    return checked
+
+
+def _probability(text: str) -> float:
+    """A number in [0, 1]."""
+    from coverage_envs.faults import check_slip
+
+    try:
+        return check_slip(float(text))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a probability in [0, 1], got {text!r}") from None
 
 
 def _split(text: str) -> list[str]:
@@ -225,7 +260,15 @@ def run_evaluate(args: argparse.Namespace) -> int:
     with_leaderboard = args.suite is not None or args.leaderboard
     reference_added = with_leaderboard and REFERENCE not in policies
     run_policies = [*policies, REFERENCE] if reference_added else policies
-    env_kwargs = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
+    env_kwargs: dict[str, Any] = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
+    if args.breakdowns is not None:
+        too_few = min(n for _, n, _ in episodes)
+        robots = [robot for robot, _ in args.breakdowns] if isinstance(args.breakdowns, tuple) else []
+        if robots and max(robots) >= too_few:
+            raise ValueError(f"--breakdowns: robot index {max(robots)} is out of range for {too_few} robots")
+        env_kwargs["breakdowns"] = args.breakdowns
+    if args.slip:
+        env_kwargs["slip"] = args.slip
     writable_dir(args.out)  # first of all, then the names: before --overwrite removes anything
     check_inputs(run_policies, dict.fromkeys(m for m, _, _ in episodes))
     _warn_large_maps(run_policies, dict.fromkeys(m for m, _, _ in episodes))

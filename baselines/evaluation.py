@@ -46,6 +46,9 @@ ROW_KEYS = (
     "planning_seconds",
     "episode_seconds",
     "unreachable_cells",
+    "coverable_rate",
+    "breakdowns",
+    "slip",
 )
 
 #: At most this many episodes per :func:`evaluate` call (and ``--seeds`` values per run), so a
@@ -108,7 +111,20 @@ def run_episode(policy: Policy, env: Any, seed: int, label: str = "", map_label:
         "planning_seconds": planning_seconds,
         "episode_seconds": episode_seconds,
         "unreachable_cells": int(metrics.get("unreachable_cells", 0)),
+        "coverable_rate": float(metrics.get("coverable_rate", metrics["coverage_rate"])),
+        "breakdowns": fault_label(env.unwrapped.config.breakdowns),
+        "slip": float(env.unwrapped.config.slip),
     }
+
+
+def fault_label(breakdowns: object) -> str:
+    """The ``breakdowns`` column: ``none``, a probability, ``robot@step`` pairs (``0@120,2@300``) or
+    ``never`` (an empty list)."""
+    if breakdowns is None:
+        return "none"
+    if isinstance(breakdowns, float):
+        return repr(breakdowns)
+    return ",".join(f"{robot}@{step}" for robot, step in breakdowns) or "never"  # type: ignore[attr-defined]
 
 
 def row_key(row: dict[str, Any]) -> RowKey:

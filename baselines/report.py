@@ -15,7 +15,7 @@ _INT_KEYS = frozenset(
     ("robots", "seed", "turns", "moves", "collisions", "steps", "covered_cells", "reachable_cells", "unreachable_cells")
 )
 _BOOL_KEYS = frozenset(("terminated", "truncated"))
-_TEXT_KEYS = frozenset(("policy", "map"))
+_TEXT_KEYS = frozenset(("policy", "map", "breakdowns"))
 
 
 def write_episodes_csv(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:

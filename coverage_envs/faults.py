@@ -63,6 +63,26 @@ def check_slip(value: object) -> float:
     return float(value)
 
 
+def parse_breakdowns(text: str) -> tuple[tuple[int, int], ...] | float:
+    """``"0.01"`` (a probability) or ``"0@120,2@300"`` (robot 0 at step 120, robot 2 at step 300)
+    as a ``breakdowns`` value; ``ValueError`` on anything else."""
+    text = text.strip()
+    if "@" not in text:
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"expected a probability or robot@step pairs such as 0@120,2@300, got {text!r}") from None
+        return value
+    pairs = []
+    for item in text.split(","):
+        robot, _, step = item.strip().partition("@")
+        try:
+            pairs.append((int(robot), int(step)))
+        except ValueError:
+            raise ValueError(f"expected robot@step (two integers), got {item.strip()!r}") from None
+    return tuple(pairs)
+
+
 class FaultState:
     """The faults of one episode: who is broken, who slipped this step, the coverable cells."""
 
@@ -129,4 +149,4 @@ class FaultState:
         self._left = int((coverable & ~covered).sum())
 
 
-__all__ = ["FaultState", "check_breakdowns", "check_slip"]
+__all__ = ["FaultState", "check_breakdowns", "check_slip", "parse_breakdowns"]

@@ -3,6 +3,8 @@ random fault schedules, checked against plain references, through the core and b
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -13,7 +15,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import coverage_envs  # noqa: F401  (registers GridCoverage-v0)
+from baselines.report import read_episodes_csv
 from coverage_envs import grid_coverage_v0
+from coverage_envs.cli import main
 from coverage_envs.coverage_core import SCALAR_MAX_ROBOTS, CoverageCore
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.episode_source import EpisodeSource
@@ -229,3 +233,49 @@ def test_gym_env_reports_faults_per_robot() -> None:
 def test_bad_fault_keywords_name_the_keyword(kwargs: dict[str, Any], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         grid_coverage_v0.parallel_env(map=NON_SQUARE, n_robots=3, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("flags", "label", "slip"),
+    [(["--slip", "0.2", "--breakdowns", "0@5,1@12"], "0@5,1@12", 0.2), (["--breakdowns", "0.02"], "0.02", 0.0)],
+)
+def test_evaluate_runs_the_baselines_under_faults(tmp_path: Path, flags: list[str], label: str, slip: float) -> None:
+    policies = "greedy,boustrophedon,random,expert"
+    argv = ["evaluate", "--policies", policies, "--maps", "paper-a", "--robots", "2", "--seeds", "0-1"]
+    assert main([*argv, "--max-cycles", "150", "--quiet", "--out", str(tmp_path), *flags]) == 0
+    rows = read_episodes_csv(tmp_path / "episodes.csv")
+    assert len(rows) == 8 and {row["policy"] for row in rows} == set(policies.split(","))
+    for row in rows:
+        assert 0.0 <= row["coverable_rate"] <= 1.0
+        assert (row["breakdowns"], row["slip"]) == (label, slip)
+        assert row["terminated"] or row["steps"] == 150  # terminated on coverable cells or truncated
+
+
+def test_evaluate_without_faults_has_coverable_rate_equal_to_coverage_rate(tmp_path: Path) -> None:
+    argv = ["evaluate", "--policies", "greedy", "--maps", "paper-a", "--robots", "2", "--seeds", "0"]
+    assert main([*argv, "--quiet", "--out", str(tmp_path)]) == 0
+    (row,) = read_episodes_csv(tmp_path / "episodes.csv")
+    assert row["coverable_rate"] == row["coverage_rate"] and (row["breakdowns"], row["slip"]) == ("none", 0.0)
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--breakdowns", "2@5"], "--breakdowns: robot index 2 is out of range for 2 robots"),
+        (["--breakdowns", "0@x"], "expected robot@step"),
+        (["--breakdowns=-1@4"], "robot index -1 is negative"),
+        (["--breakdowns", "1.5"], r"breakdowns probability must be in \[0, 1\]"),
+        (["--slip", "-0.5"], r"--slip: must be a probability in \[0, 1\]"),
+    ],
+)
+def test_evaluate_rejects_bad_fault_flags(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], message: str
+) -> None:
+    argv = ["evaluate", "--policies", "greedy", "--maps", "paper-a", "--robots", "2", "--seeds", "0"]
+    try:  # argparse exits, a check after parsing returns the code
+        code = main([*argv, "--quiet", "--out", str(tmp_path), *flags])
+    except SystemExit as exited:
+        code = exited.code  # type: ignore[assignment]
+    assert code == 2
+    assert re.search(message, capsys.readouterr().err)
+    assert not (tmp_path / "episodes.csv").exists()
