@@ -15,6 +15,7 @@ or end are ignored. Errors name the file, the line and the column of what is wro
 from __future__ import annotations
 
 import os
+import zipfile
 from importlib import resources
 from pathlib import Path
 
@@ -135,8 +136,11 @@ def _read_file(path: Path, name: str) -> GridMap:
     if suffix == ".npy":
         try:
             array = np.load(path, allow_pickle=False)
-        except ValueError as error:
-            raise MapFormatError(f"{path}: not a plain .npy array ({error})") from None
+        except (ValueError, EOFError, OSError, zipfile.BadZipFile) as error:  # EOFError: an empty file
+            raise MapFormatError(f"{path}: not a plain .npy array ({error or type(error).__name__})") from None
+        if not isinstance(array, np.ndarray):  # a .npz archive renamed .npy
+            array.close()
+            raise MapFormatError(f"{path}: not a plain .npy array (an .npz archive of several arrays)")
         if array.ndim != 2:
             raise MapFormatError(f"{path}: expected a 2-D (rows, cols) array, got shape {array.shape}")
         if array.dtype != np.bool_ and not np.isin(array, (0, 1)).all():
