@@ -315,6 +315,13 @@ def generator_from_spec(spec: str) -> MapGenerator:
     if len(numbers) != expected:
         raise ValueError(f"generator spec {spec!r}: expected {expected} numbers after {kind!r}")
     rows, cols = numbers[0], numbers[1]
+    if rows < 1 or cols < 1:
+        raise ValueError(f"generator spec {spec!r}: the map size must be positive, got {rows} x {cols}")
+    # The parameter is checked here, not first when a map is generated (at an env's reset).
+    if kind in ("random", "blobs") and not 0 <= numbers[2] < 100:
+        raise ValueError(f"generator spec {spec!r}: the obstacle percentage must be in [0, 100), got {numbers[2]}")
+    if kind in ("rooms", "maze") and numbers[2] < 1:
+        raise ValueError(f"generator spec {spec!r}: the {kind} parameter must be at least 1, got {numbers[2]}")
     func = _KINDS[kind]
     if kind == "empty":
         return functools.partial(func, rows=rows, cols=cols)
