@@ -90,10 +90,10 @@ class Terminated(Exception):
     """Raised in the main thread by the SIGTERM handler of ``evaluate``."""
 
 
-def _split(text: str) -> list[str]:
+def _split(text: str, flag: str) -> list[str]:
     items = [item.strip() for item in text.split(",") if item.strip()]
     if not items:
-        raise ValueError(f"empty list {text!r}")
+        raise ValueError(f"{flag} is an empty list ({text!r}); give at least one name")
     return items
 
 
@@ -130,7 +130,7 @@ def _episodes(args: argparse.Namespace, maps: list[str]) -> list[tuple[str, int,
     from baselines.evaluation import MAX_EPISODES, parse_seeds
 
     try:
-        robots = [int(n) for n in _split(args.robots or "4")]
+        robots = [int(n) for n in _split(args.robots or "4", "--robots")]
     except ValueError:
         raise ValueError(f"--robots must be a comma list of integers, got {args.robots!r}") from None
     seeds = parse_seeds(args.seeds or "0-4")
@@ -209,7 +209,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from coverage_envs.cli import writable_dir
 
     _trust_models(args)
-    policies = _split(args.policies)
+    policies = _split(args.policies, "--policies")
     families: dict[str, str] = {}
     if args.suite is not None:
         if args.robots is not None or args.seeds is not None:
@@ -219,7 +219,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         families = suite.families()
         title = f"suite {suite.name} ({suite.description})"
     else:
-        maps = _split(args.maps)
+        maps = _split(args.maps, "--maps")
         episodes = _episodes(args, maps)
         title = f"{', '.join(maps)}; robots {args.robots or '4'}; seeds {args.seeds or '0-4'}"
     with_leaderboard = args.suite is not None or args.leaderboard
