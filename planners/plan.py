@@ -261,7 +261,7 @@ class Plan:
 def resolve_options(method: str | None, overrides: dict[str, Any]) -> dict[str, Any]:
     """Merge a preset with explicitly given options and validate them."""
     name = DEFAULT_METHOD if method is None else method
-    if name not in PRESETS:
+    if not isinstance(name, str) or name not in PRESETS:  # a list would fail as "unhashable type"
         raise ValueError(f"unknown method {name!r}; presets: {', '.join(PRESETS)}")
     options = dict(PRESETS[name])
     options["method"] = name
