@@ -124,6 +124,6 @@ PRESETS["expert-fast"] = replace(PRESETS["expert"], method="expert-fast", fast=T
 def resolve_options(method: str | None, overrides: dict[str, Any]) -> PlannerOptions:
     """The preset ``method`` (default :data:`DEFAULT_METHOD`) with ``overrides`` replaced, validated."""
     name = DEFAULT_METHOD if method is None else method
-    if name not in PRESETS:
+    if not isinstance(name, str) or name not in PRESETS:  # a list would fail as "unhashable type"
         raise ValueError(f"unknown method {name!r}; presets: {', '.join(PRESETS)}")
     return replace(PRESETS[name], **overrides)
