@@ -27,7 +27,6 @@ import io
 import json
 import math
 import zipfile
-from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +37,7 @@ from torch import nn
 
 from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
-from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig
+from coverage_envs.env_config import OBSERVATION_KEYWORDS, EnvConfig
 from train.networks import ARCHITECTURES, SmallCNN
 from train.sb3_policy import SB3Policy
 
@@ -47,43 +46,20 @@ MODEL_FORMAT = "coverage-envs-mappo"
 #: Version of the model file layout.
 MODEL_VERSION = 1
 
-#: EnvConfig fields that do not change what a robot observes (the map source, the team, the
-#: clock, the rewards, rendering). Every other field is an observation setting and is stored
-#: with the model, so observation keywords added later are stored without a change here.
-NON_OBSERVATION_FIELDS = frozenset(
-    {
-        "map",
-        "generator",
-        "n_robots",
-        "starts",
-        "max_cycles",
-        "render_mode",
-        "t_s",
-        "t_t",
-        "team_reward",
-        "render_tile_size",
-        *REWARD_COMPONENTS,
-    }
-)
 
 #: Steps of the policy's mirror core before it would truncate (never, in practice).
 _MIRROR_MAX_CYCLES = 2**31 - 1
 
 
 def observation_settings(config: EnvConfig) -> dict[str, Any]:
-    """The observation keywords of ``config`` (``view_radius``, ``global_context``, ...) as JSON values."""
-    settings = {f.name: getattr(config, f.name) for f in fields(EnvConfig) if f.name not in NON_OBSERVATION_FIELDS}
-    for name, value in settings.items():
-        try:
-            json.dumps(value)
-        except TypeError:
-            raise ValueError(f"observation setting {name}={value!r} cannot be stored in a model file") from None
-    return settings
+    """The observation keywords of ``config`` (``view_radius``, ``global_context``, ...) as JSON
+    values: :meth:`EnvConfig.observation_kwargs`, so faults, rewards and the map stay out."""
+    return config.observation_kwargs()
 
 
 def check_observation_settings(settings: dict[str, Any], source: str) -> dict[str, Any]:
     """``settings`` if every key is an observation keyword of this version's :class:`EnvConfig`."""
-    known = {f.name for f in fields(EnvConfig)} - NON_OBSERVATION_FIELDS
+    known = set(OBSERVATION_KEYWORDS)
     unknown = sorted(set(settings) - known)
     if unknown:
         raise ValueError(
