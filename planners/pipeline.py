@@ -34,6 +34,7 @@ A robot whose territory is just its start (boxed in by other robots' starts) get
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -57,6 +58,9 @@ from planners.paper.uf_compensation import territory_walk
 from planners.result import Plan, RobotPlan
 from planners.walks.portfolio import EXTRA_WALKS, ScoredWalk, base_kinds, best_walk, improve_walk, polish_kinds
 from planners.walks.shortcuts import shorten_returns
+
+#: Stage-by-stage progress (INFO): the ``plan`` CLI shows it on stderr for large maps.
+logger = logging.getLogger("planners")
 
 __all__ = ["DEFAULT_METHOD", "PRESETS", "Plan", "RobotPlan", "plan"]
 
@@ -234,11 +238,22 @@ def plan(
     if darp_options is not None and not isinstance(darp_options, DarpOptions):
         raise ValueError(f"darp_options must be a planners.DarpOptions (or None), got {type(darp_options).__name__}")
     context = WalkContext(problem, np.random.default_rng(options.seed), options)
+    _progress(began, f"{int(problem.reachable.sum()):,} reachable cells, {problem.n} robots, {options.method}")
     setup = prepare_division(problem.reachable, problem.cells)
     stage = darp_division(context, setup, darp_options)
-    chosen, moves_kept = refine_divisions(context, candidate_divisions(context, setup, stage.candidate))
+    _progress(began, "DARP division done")
+    candidates = candidate_divisions(context, setup, stage.candidate)
+    _progress(began, f"{len(candidates)} candidate division(s) walked")
+    chosen, moves_kept = refine_divisions(context, candidates)
+    _progress(began, "refinement done")
     chosen, moves_kept = polish(context, chosen, moves_kept)
+    _progress(began, "polish done; scoring")
     return score(context, setup, stage, chosen, moves_kept, began=began, certify=bool(certify))
+
+
+def _progress(began: float, what: str) -> None:
+    """One INFO line of :data:`logger`: the seconds since :func:`plan` began and the stage reached."""
+    logger.info("plan %.1f s: %s", time.perf_counter() - began, what)
 
 
 def reachable_space(grid_map: GridMap, starts: Sequence[Sequence[int]], capacities: Sequence[float] | None) -> Problem:

@@ -174,6 +174,7 @@ def test_plan_says_when_a_map_is_large(
     monkeypatch.setattr(plan_cli, "LARGE_MAP_CELLS", 500)
     code, _, err = _run(["plan", "--map", "paper-d", "--robots", "2", "--no-figure", "--out", str(tmp_path)], capsys)
     assert code == 0 and "planning a map of 883 cells; expect about" in err
+    assert "DARP division done" in err and "polish done" in err  # the planner's progress, stage by stage
     assert plan_cli.estimated_plan_seconds(4 * 144_000) == pytest.approx(8 * plan_cli.REFERENCE_PLAN[1])
 
 

@@ -211,7 +211,7 @@ def _map_cells(map_spec: str) -> int:
 
 def _warn_large_maps(policies: list[str], maps: Iterable[str]) -> None:
     """Say on stderr, before the episodes, when the planner will take long on a map."""
-    from coverage_envs.cli.plan import LARGE_MAP_CELLS, estimated_plan_seconds
+    from coverage_envs.cli.plan import LARGE_MAP_CELLS, estimated_plan_seconds, show_planner_progress
     from planners import PRESETS
 
     if not any(policy in PRESETS for policy in policies):
@@ -221,10 +221,11 @@ def _warn_large_maps(policies: list[str], maps: Iterable[str]) -> None:
         if cells > LARGE_MAP_CELLS:
             print(
                 f"coverage-envs evaluate: {map_spec} has {cells:,} cells; each planner episode plans for "
-                f"about {estimated_plan_seconds(cells):,.0f} s",
+                f"about {estimated_plan_seconds(cells):,.0f} s; progress follows",
                 file=sys.stderr,
                 flush=True,
             )
+            show_planner_progress()
 
 
 def _header_only(path: Path) -> bool:

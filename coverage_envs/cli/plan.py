@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import logging
+import sys
 from typing import TYPE_CHECKING
 
 from coverage_envs.cli.args import non_negative_int, output_path
@@ -102,10 +104,11 @@ def run(args: argparse.Namespace) -> int:
     if cells > LARGE_MAP_CELLS:
         print(
             f"coverage-envs plan: planning a map of {cells:,} cells; expect about "
-            f"{estimated_plan_seconds(cells):,.0f} s",
+            f"{estimated_plan_seconds(cells):,.0f} s; progress follows",
             file=sys.stderr,
             flush=True,
         )
+        show_planner_progress()
     result = plan(
         grid,
         starts,
@@ -138,3 +141,20 @@ def run(args: argparse.Namespace) -> int:
         f"{certified}), planned in {result.planning_time:.2f} s{unreached} -> {out}"
     )
     return 0
+
+
+class _StderrLines(logging.Handler):
+    """Each record as one line on the ``sys.stderr`` of the moment (which tests may replace)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        print(self.format(record), file=sys.stderr, flush=True)
+
+
+def show_planner_progress() -> None:
+    """Print the planner's stage-by-stage progress (its ``planners`` logger, INFO) on stderr."""
+    logger = logging.getLogger("planners")
+    if not any(isinstance(handler, _StderrLines) for handler in logger.handlers):
+        handler = _StderrLines()
+        handler.setFormatter(logging.Formatter("coverage-envs %(message)s"))
+        logger.addHandler(handler)
+    logger.setLevel(logging.INFO)
