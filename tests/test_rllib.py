@@ -21,6 +21,22 @@ from train.vec_env import MapSource
 GENERATOR = "random-8-8-10"
 
 
+@pytest.fixture(autouse=True)
+def trust_our_checkpoints(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The checkpoints here are the tests' own: RLlib's pickle-based loader may read them."""
+    from train.model_files import TRUST_ENV
+
+    monkeypatch.setenv(TRUST_ENV, "1")
+
+
+def test_an_rllib_checkpoint_loads_only_when_trusted(trained: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> None:
+    from train.model_files import TRUST_ENV
+
+    monkeypatch.delenv(TRUST_ENV)
+    with pytest.raises(ValueError, match=r"pickle files.*--trust-models"):
+        make_policy(f"rllib:{trained['out']}")
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """One tiny local training run (1 iteration of 200 env steps), shared by the tests below."""

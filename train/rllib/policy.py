@@ -89,7 +89,14 @@ def load_module(path: str | Path) -> Any:
     Loaded once per process and checkpoint state (``baselines.evaluate`` builds the policy
     anew for every episode); the module is only read, never trained, so sharing it is safe.
     """
+    from train.model_files import TRUST_HINT, trust_requested
+
     directory = module_dir(path).resolve()
+    if not trust_requested():
+        raise ValueError(
+            f"rllib:{path}: an RLlib checkpoint is a set of pickle files, and loading one runs code "
+            f"from it; load it {TRUST_HINT}"
+        )
     state = directory / "module_state.pkl"
     return _load_module(str(directory), state.stat().st_mtime_ns if state.exists() else 0)
 
