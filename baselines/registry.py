@@ -28,6 +28,9 @@ MODEL_KINDS = {
     "rllib": "train.rllib.policy:load_policy",
 }
 
+#: Model kinds whose PATH is a directory (an RLlib checkpoint), not a file.
+DIRECTORY_KINDS = frozenset({"rllib"})
+
 #: The source checkout: shipped models live under its ``docs/training/``.
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -103,7 +106,10 @@ def model_file(spec: str) -> tuple[str, Path]:
         raise ValueError(f"unknown model kind {kind!r} in {spec!r}; kinds: {', '.join(MODEL_KINDS)}")
     if not path_text:
         raise ValueError(f"policy spec {spec!r} needs a model path after '{kind}:'")
-    if not Path(path_text).is_file():
+    if kind in DIRECTORY_KINDS:
+        if not Path(path_text).is_dir():
+            raise ValueError(f"policy {spec!r}: no checkpoint directory {path_text}")
+    elif not Path(path_text).is_file():
         raise ValueError(f"policy {spec!r}: no model file {path_text}")
     return kind, Path(path_text)
 
