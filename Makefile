@@ -33,7 +33,7 @@ constraints: $(STAMP)
 DEMO_MAPS ?= paper-a,room-32-32-4,warehouse-10-20-10-2-1
 demo: $(STAMP)
 	$(BIN)/coverage-envs evaluate --policies expert,darp-stc,greedy,random --maps $(DEMO_MAPS) \
-		--robots 4 --seeds 0-2 --workers 2 --out $(OUT)
+		--robots 4 --seeds 0-2 --workers 2 --out $(OUT) --overwrite
 	$(BIN)/coverage-envs plan --map paper-a --robots 4 --out $(OUT)/plan
 	@echo "table: $(OUT)/summary.md  episodes: $(OUT)/episodes.csv  pictures: $(OUT)/summary.png $(OUT)/plan/plan.png"
 
