@@ -238,12 +238,13 @@ def plan(
     if darp_options is not None and not isinstance(darp_options, DarpOptions):
         raise ValueError(f"darp_options must be a planners.DarpOptions (or None), got {type(darp_options).__name__}")
     context = WalkContext(problem, np.random.default_rng(options.seed), options)
-    _progress(began, f"{int(problem.reachable.sum()):,} reachable cells, {problem.n} robots, {options.method}")
+    reachable = np.count_nonzero(problem.reachable)
+    _progress(began, "%d reachable cells, %d robots, %s", reachable, problem.n, options.method)
     setup = prepare_division(problem.reachable, problem.cells)
     stage = darp_division(context, setup, darp_options)
     _progress(began, "DARP division done")
     candidates = candidate_divisions(context, setup, stage.candidate)
-    _progress(began, f"{len(candidates)} candidate division(s) walked")
+    _progress(began, "%d candidate division(s) walked", len(candidates))
     chosen, moves_kept = refine_divisions(context, candidates)
     _progress(began, "refinement done")
     chosen, moves_kept = polish(context, chosen, moves_kept)
@@ -251,9 +252,10 @@ def plan(
     return score(context, setup, stage, chosen, moves_kept, began=began, certify=bool(certify))
 
 
-def _progress(began: float, what: str) -> None:
-    """One INFO line of :data:`logger`: the seconds since :func:`plan` began and the stage reached."""
-    logger.info("plan %.1f s: %s", time.perf_counter() - began, what)
+def _progress(began: float, what: str, *args: Any) -> None:
+    """One INFO line of :data:`logger`: the seconds since :func:`plan` began and the stage reached
+    (``what % args``, formatted only when someone listens: not by default)."""
+    logger.info("plan %.1f s: " + what, time.perf_counter() - began, *args)
 
 
 def reachable_space(grid_map: GridMap, starts: Sequence[Sequence[int]], capacities: Sequence[float] | None) -> Problem:
