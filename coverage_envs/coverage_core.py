@@ -262,7 +262,7 @@ class CoverageCore:
 
     def __init__(self, config: EnvConfig) -> None:
         self.config = config
-        self.n_robots = config.num_robots
+        self.n_robots = config.n_robots
         self.radius = config.view_radius
         self.window = config.window
         self.channels = observation_channels(config)

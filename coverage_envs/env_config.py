@@ -176,7 +176,9 @@ class EnvConfig:
 
     map: str | os.PathLike[str] | GridMap | None = None
     generator: MapGenerator | str | None = None
-    n_robots: int | None = None
+    # ``None`` (the default) resolves in ``__post_init__`` to ``len(starts)`` or DEFAULT_N_ROBOTS, so
+    # after construction ``n_robots`` is always an int: one name for the keyword and the value.
+    n_robots: int = None  # type: ignore[assignment]
     starts: str | Sequence[Sequence[int]] = "spread"
     max_cycles: int | None = None
     render_mode: RenderMode | None = None
@@ -261,12 +263,6 @@ class EnvConfig:
 
     # -- derived values --------------------------------------------------------------------
     @property
-    def num_robots(self) -> int:
-        """``n_robots`` as a plain int (always set after validation)."""
-        assert self.n_robots is not None
-        return self.n_robots
-
-    @property
     def faults(self) -> bool:
         """True when a fault keyword is set (``breakdowns`` not ``None`` or ``slip > 0``): the
         engine then reports ``broken`` / ``slipped`` and the coverable metrics."""
@@ -287,9 +283,9 @@ class EnvConfig:
         map of ``shape`` with (at most) ``free_cells`` free cells; cheap, run before any
         per-robot or per-window array is built."""
         rows, cols = shape
-        if self.num_robots > free_cells:
+        if self.n_robots > free_cells:
             raise ValueError(
-                f"n_robots={self.num_robots} but the {rows} x {cols} map has at most {free_cells} free cells "
+                f"n_robots={self.n_robots} but the {rows} x {cols} map has at most {free_cells} free cells "
                 "(one robot per cell)"
             )
         limit = max(rows, cols, VIEW_RADIUS_FLOOR)
@@ -325,7 +321,7 @@ class EnvConfig:
         """``max_cycles``, or its default for an episode with ``reachable_cells``."""
         if self.max_cycles is not None:
             return self.max_cycles
-        balanced = math.ceil(MAX_CYCLES_FACTOR * reachable_cells / self.num_robots)
+        balanced = math.ceil(MAX_CYCLES_FACTOR * reachable_cells / self.n_robots)
         return max(1, balanced, 2 * reachable_cells)
 
     @classmethod

@@ -46,7 +46,7 @@ class EpisodeSource:
             grid_map = self.generator(rng)
             if not isinstance(grid_map, GridMap):
                 raise ValueError(f"the map generator returned {type(grid_map).__name__}, not a GridMap")
-        starts = resolve_starts(grid_map, self.config.starts, self.config.num_robots, rng)
+        starts = resolve_starts(grid_map, self.config.starts, self.config.n_robots, rng)
         return grid_map, starts
 
     def probe_shape(self) -> tuple[int, int]:

@@ -129,7 +129,7 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         elif kwargs:
             config = dataclasses.replace(config, **kwargs)
         self._setup_core(config)
-        n = config.num_robots
+        n = config.n_robots
         self.possible_agents: list[AgentID] = [f"robot_{i}" for i in range(n)]
         self.agents: list[AgentID] = []
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}

@@ -77,7 +77,7 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
             config = dataclasses.replace(config, **kwargs)
         config = dataclasses.replace(config, team_reward=True)
         self._setup_core(config)
-        self.n_robots = config.num_robots
+        self.n_robots = config.n_robots
         self.flatten_obs = bool(flatten_obs)
         view = view_shape(config, self.core.n_channels)
         shape: tuple[int, ...] = view if self.n_robots == 1 else (self.n_robots, *view)

@@ -197,3 +197,14 @@ def test_gym_bad_actions() -> None:
         multi.step(np.array([1, 2]))
     with pytest.raises(ValueError, match="robot_1: action -1"):
         multi.step(np.array([1, -1, 2]))
+
+
+def test_n_robots_is_the_one_name_of_the_robot_count() -> None:
+    """``n_robots`` is the keyword, the resolved config value and the engine's and Gym env's attribute."""
+    from coverage_envs.env_config import DEFAULT_N_ROBOTS, EnvConfig
+
+    assert EnvConfig().n_robots == DEFAULT_N_ROBOTS
+    assert EnvConfig(map=NON_SQUARE, starts=[(0, 0), (1, 0)]).n_robots == 2
+    assert not hasattr(EnvConfig(), "num_robots")
+    assert len(grid_coverage_v0.parallel_env(map=NON_SQUARE, n_robots=2).possible_agents) == 2
+    assert GridCoverageGymEnv(map=NON_SQUARE, n_robots=2).n_robots == 2

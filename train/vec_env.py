@@ -114,7 +114,7 @@ class CoverageVecEnv(VecEnv):
         self.source = source or MapSource("generator", "random-16-16-10")
         self.config = EnvConfig.from_kwargs(**self.source.env_kwargs(), n_robots=n_robots, **env_kwargs)
         self.n_envs = n_envs
-        self.n_robots = self.config.num_robots
+        self.n_robots = self.config.n_robots
         self.cores = [CoverageCore(self.config) for _ in range(n_envs)]
         self._episodes = EpisodeSource(self.config)
         self._rngs: list[np.random.Generator | None] = [None] * n_envs
