@@ -189,9 +189,7 @@ def parse_seeds(text: str) -> list[int]:
             if last < first or first < 0:
                 raise ValueError
         except ValueError:
-            raise ValueError(
-                f"bad seed range {part!r}: use N, A-B (0 <= A <= B) or a comma list"
-            ) from None
+            raise ValueError(f"bad seed range {part!r}: use N, A-B (0 <= A <= B) or a comma list") from None
         ranges.append(range(first, last + 1))
     total = sum(len(r) for r in ranges)
     if not total:
@@ -205,12 +203,13 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def check_inputs(policies: Sequence[str | Policy], maps: Iterable[str | GridMap]) -> None:
-    """Fail fast on unknown policy names, absent model files and unknown maps / generator specs."""
+    """Fail fast, before any episode: unknown policy names, model specs of an unknown kind, absent
+    model files or ones that do not load, unknown maps / generator specs."""
     for spec in policies:
         if not isinstance(spec, str):
             continue
         if is_model_spec(spec):
-            model_file(spec)  # a known kind and an existing file; loading waits for the episodes
+            _policy_for(spec)  # checks the kind and the file, loads it (kept for the episodes)
         else:
             make_policy(spec)
     for map_spec in dict.fromkeys(maps):

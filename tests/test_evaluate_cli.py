@@ -53,6 +53,30 @@ def test_out_under_a_file_fails_before_any_episode(
     assert code == 2 and f"{blocker} is a file, not a directory" in err
 
 
+@pytest.mark.parametrize(
+    ("policy", "message"),
+    [
+        ("ppo:{tmp}/missing.zip", "no model file"),
+        ("sac:{tmp}/junk.zip", "unknown model kind 'sac'"),
+        ("ppo:{tmp}/junk.zip", "not a zip file"),
+    ],
+)
+def test_every_policy_spec_is_checked_and_loaded_before_any_episode(
+    policy: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A model that is absent, of an unknown kind or does not load stops evaluate with one line and
+    exit 2 before the first episode, even one of a good policy listed before it."""
+    (tmp_path / "junk.zip").write_text("not a model")
+    _no_episodes(monkeypatch)
+    spec = policy.format(tmp=tmp_path)
+    code, out, err = _run(
+        [*QUICK[:2], f"greedy,{spec}", *QUICK[3:], "--seeds", "0", "--out", str(tmp_path / "o")], capsys
+    )
+    assert code == 2, (out, err)
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o" / "episodes.csv").exists()
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only directories")
 def test_read_only_out_fails_before_any_episode(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
