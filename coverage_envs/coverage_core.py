@@ -305,16 +305,34 @@ class CoverageCore:
         cells = grid_map.validate_starts(starts)
         if len(cells) != self.n_robots:
             raise ValueError(f"the core has {self.n_robots} robots but {len(cells)} starts were given")
-        r, w = self.radius, self.window
         layout = self._layout
         if layout is None or layout.grid_map is not grid_map:
             self.config.check_fits(grid_map.shape, grid_map.n_free)
-            layout = self._layout = _MapLayout(grid_map, r, w)
+            layout = self._layout = _MapLayout(grid_map, self.radius, self.window)
+        start = np.asarray(cells, dtype=np.intp)
+        self._place_robots(layout, start)
+        self._reset_coverage(layout, grid_map, cells, start)
+        self._reset_history()
+        if self._scalar:
+            self._reset_scalar_mirrors()
+        self._done = False
+        self.started = True
+        self.grid_map = grid_map
+        self.starts: list[Cell] = cells
+        if self._extras is not None:
+            self._extras.reset(self)
+        if self._faults is not None:
+            self._faults.reset(rng if rng is not None else np.random.default_rng(), self.n_reachable, self.n_covered)
+            self._broken_cell = np.zeros(layout.wall.size, dtype=bool)  # (Hp * Wp,) cells of broken robots
+            self._break_down()
+
+    def _place_robots(self, layout: _MapLayout, start: np.ndarray) -> None:
+        """Robots on their ``(n, 2)`` start cells: positions, the local layers and the move scratch."""
+        r, w = self.radius, self.window
         cols = layout.padded_cols
         self._wall = layout.wall
         self._deltas = layout.deltas
-        start = np.asarray(cells, dtype=np.intp)
-        self._pos = (start[:, 0] + r) * layout.padded_cols + start[:, 1] + r  # (n,) padded flat
+        self._pos = (start[:, 0] + r) * cols + start[:, 1] + r  # (n,) padded flat
         # (3, Hp * Wp) float32 local layers: obstacle/outside, covered, robots.
         layers = np.zeros((3, layout.wall.size), dtype=np.float32)
         layers[0] = layout.wall
@@ -334,6 +352,10 @@ class CoverageCore:
         self._claim = np.zeros(layout.wall.size, dtype=np.intp)  # scratch for contested targets
         self._contested = np.zeros(layout.wall.size, dtype=bool)  # scratch, all False between steps
         self._heading5 = np.zeros(self.n_robots, dtype=np.intp)  # 5 * heading (0 none, 1..4)
+
+    def _reset_coverage(self, layout: _MapLayout, grid_map: GridMap, cells: list[Cell], start: np.ndarray) -> None:
+        """The reachable cells (the goal), the starts covered, the pooled global channels."""
+        w = self.window
         reachable = grid_map.reachable_mask(cells)
         self.n_reachable = int(reachable.sum())
         self.n_covered = len(cells)
@@ -346,33 +368,28 @@ class CoverageCore:
         self._global_dirty = True
         self._block_of = layout.block_of
         self._inv_area = 1.0 / layout.block_area
+
+    def _reset_history(self) -> None:
+        """The episode's step budget and the position / action history (grown as needed)."""
         self.max_cycles = self.config.episode_max_cycles(self.n_reachable)
         self.steps = 0
         self._history = np.empty((min(self.max_cycles, 4096) + 1, self.n_robots), dtype=np.intp)
         self._history[0] = self._pos
         self._actions = np.empty((self._history.shape[0], self.n_robots), dtype=np.intp)
-        if self._scalar:
-            # Python mirrors of the state the scalar step reads (the numpy arrays stay current).
-            self._pos_list: list[int] = self._pos.tolist()
-            self._heading_list: list[int] = [0] * self.n_robots
-            self._open_bytes = bytearray(self._open.tobytes())
-            self._covered_bytes = bytearray(self._covered.astype(bool).tobytes())
-            self._delta_list: list[int] = self._deltas.tolist()
-            self._block_list: list[int] = self._block_of.tolist()
-            # global_robots kept up to date as robots change blocks: counts and the plane.
-            own = self._block_of[self._pos]
-            self._robot_counts: list[int] = np.bincount(own, minlength=w * w).tolist()
-            self._robot_plane = (np.bincount(own, minlength=w * w) * self._inv_area).astype(np.float32).reshape(w, w)
-        self._done = False
-        self.started = True
-        self.grid_map = grid_map
-        self.starts: list[Cell] = cells
-        if self._extras is not None:
-            self._extras.reset(self)
-        if self._faults is not None:
-            self._faults.reset(rng if rng is not None else np.random.default_rng(), self.n_reachable, self.n_covered)
-            self._broken_cell = np.zeros(layout.wall.size, dtype=bool)  # (Hp * Wp,) cells of broken robots
-            self._break_down()
+
+    def _reset_scalar_mirrors(self) -> None:
+        """Python mirrors of the state the scalar step reads (the numpy arrays stay current)."""
+        w = self.window
+        self._pos_list: list[int] = self._pos.tolist()
+        self._heading_list: list[int] = [0] * self.n_robots
+        self._open_bytes = bytearray(self._open.tobytes())
+        self._covered_bytes = bytearray(self._covered.astype(bool).tobytes())
+        self._delta_list: list[int] = self._deltas.tolist()
+        self._block_list: list[int] = self._block_of.tolist()
+        # global_robots kept up to date as robots change blocks: counts and the plane.
+        own = self._block_of[self._pos]
+        self._robot_counts: list[int] = np.bincount(own, minlength=w * w).tolist()
+        self._robot_plane = (np.bincount(own, minlength=w * w) * self._inv_area).astype(np.float32).reshape(w, w)
 
     # -- step pipeline ---------------------------------------------------------------------
     # One pipeline for every core: validate, move, turn, mark, finish. Each stage holds one rule

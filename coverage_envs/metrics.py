@@ -158,44 +158,59 @@ def compute_metrics(
         raise ValueError("at least one robot path is needed")
     arrays = [path_array(p, robot) for robot, p in enumerate(paths)]
     timings = [path_timing(a, t_s, t_t, robot) for robot, a in enumerate(arrays)]
-    times = [t.time for t in timings]
-    makespan = max(times)
-    min_time = min(times)
-    result: dict[str, object] = {}
-    if grid_map is not None:
-        rows, cols = grid_map.shape
-        covered = np.zeros(grid_map.shape, dtype=bool)
-        for robot, array in enumerate(arrays):
-            outside = (array[:, 0] < 0) | (array[:, 0] >= rows) | (array[:, 1] < 0) | (array[:, 1] >= cols)
-            if outside.any():
-                i = int(np.flatnonzero(outside)[0])
-                raise ValueError(f"robot {robot}: step {i} leaves the map at {tuple(array[i].tolist())}")
-            hit = grid_map.obstacles[array[:, 0], array[:, 1]]
-            if hit.any():
-                i = int(np.flatnonzero(hit)[0])
-                raise ValueError(f"robot {robot}: step {i} enters the obstacle at {tuple(array[i].tolist())}")
-            covered[array[:, 0], array[:, 1]] = True
-        reachable = grid_map.reachable_mask([tuple(a[0]) for a in arrays])
-        n_reachable = int(reachable.sum())
-        n_covered = int((covered & reachable).sum())
-        result.update(
-            coverage_rate=n_covered / n_reachable if n_reachable else 1.0,
-            covered_cells=n_covered,
-            reachable_cells=n_reachable,
-            unreachable_cells=int(grid_map.n_free - n_reachable),
-        )
+    result = _coverage_metrics(arrays, grid_map) if grid_map is not None else {}
+    result.update(_time_metrics(timings))
     result.update(
-        makespan=makespan,
-        min_time=min_time,
-        mean_time=float(np.mean(times)),
-        time_ratio=makespan / min_time if min_time > 0 else (1.0 if makespan == 0 else math.inf),
-        times=times,
-        moves=[t.moves for t in timings],
-        turns=[t.turns for t in timings],
         steps=int(steps if steps is not None else max(len(a) for a in arrays) - 1),
         collisions=int(collisions),
     )
     return result
+
+
+def _check_on_map(robot: int, array: np.ndarray, grid_map: GridMap) -> None:
+    """``ValueError`` naming the robot and step where a path leaves the map or enters an obstacle."""
+    rows, cols = grid_map.shape
+    outside = (array[:, 0] < 0) | (array[:, 0] >= rows) | (array[:, 1] < 0) | (array[:, 1] >= cols)
+    if outside.any():
+        i = int(np.flatnonzero(outside)[0])
+        raise ValueError(f"robot {robot}: step {i} leaves the map at {tuple(array[i].tolist())}")
+    hit = grid_map.obstacles[array[:, 0], array[:, 1]]
+    if hit.any():
+        i = int(np.flatnonzero(hit)[0])
+        raise ValueError(f"robot {robot}: step {i} enters the obstacle at {tuple(array[i].tolist())}")
+
+
+def _coverage_metrics(arrays: Sequence[np.ndarray], grid_map: GridMap) -> dict[str, object]:
+    """The coverage keys of :func:`compute_metrics`: cells covered of those reachable from the starts."""
+    covered = np.zeros(grid_map.shape, dtype=bool)
+    for robot, array in enumerate(arrays):
+        _check_on_map(robot, array, grid_map)
+        covered[array[:, 0], array[:, 1]] = True
+    reachable = grid_map.reachable_mask([tuple(a[0]) for a in arrays])
+    n_reachable = int(reachable.sum())
+    n_covered = int((covered & reachable).sum())
+    return {
+        "coverage_rate": n_covered / n_reachable if n_reachable else 1.0,
+        "covered_cells": n_covered,
+        "reachable_cells": n_reachable,
+        "unreachable_cells": int(grid_map.n_free - n_reachable),
+    }
+
+
+def _time_metrics(timings: Sequence[PathTiming]) -> dict[str, object]:
+    """The time keys of :func:`compute_metrics`: makespan, min / mean time, their ratio, per robot counts."""
+    times = [t.time for t in timings]
+    makespan = max(times)
+    min_time = min(times)
+    return {
+        "makespan": makespan,
+        "min_time": min_time,
+        "mean_time": float(np.mean(times)),
+        "time_ratio": makespan / min_time if min_time > 0 else (1.0 if makespan == 0 else math.inf),
+        "times": times,
+        "moves": [t.moves for t in timings],
+        "turns": [t.turns for t in timings],
+    }
 
 
 def makespan_lower_bound(reachable_cells: int, n_robots: int, t_s: float = T_STRAIGHT) -> float:

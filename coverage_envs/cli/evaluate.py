@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -236,15 +237,51 @@ def _header_only(path: Path) -> bool:
         return sum(1 for _ in zip(range(2), handle)) <= 1
 
 
+@dataclass(frozen=True)
+class _Run:
+    """What one ``evaluate`` run plays: the policies (with the reference when added), the
+    episodes, the env keywords and how the results are titled."""
+
+    policies: list[str]
+    episodes: list[tuple[str, int, int]]
+    env_kwargs: dict[str, Any]
+    title: str
+    families: dict[str, str]
+    with_leaderboard: bool
+    reference_added: bool
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
-    from baselines.evaluation import check_inputs, evaluate_episodes, one_torch_thread, row_key, summarize
-    from baselines.leaderboard import REFERENCE, leaderboard, leaderboard_markdown, write_leaderboard_png
-    from baselines.registry import is_model_spec
-    from baselines.report import EpisodeLog, summary_markdown, write_summary_png
-    from baselines.suites import get_suite
-    from coverage_envs.cli.args import writable_dir
+    """``coverage-envs evaluate``: check every input, play the episodes, write the results."""
+    from baselines.evaluation import row_key
 
     _trust_models(args)
+    run = _resolve_run(args)
+    kept = _check_before_episodes(args, run)
+    wanted = {
+        (policy, label, n, seed)
+        for policy in run.policies
+        for label, n, seed in ((_map_label(m), n, seed) for m, n, seed in run.episodes)
+    }
+    others = sum(row_key(row) not in wanted for row in kept)
+    kept = [row for row in kept if row_key(row) in wanted]
+    new_rows = _play(args, run, kept)
+    if isinstance(new_rows, int):  # interrupted: the exit code
+        return new_rows
+    written = _write_results(args, run, _in_job_order([*kept, *new_rows], run.policies, run.episodes))
+    if kept:
+        print(f"resumed: {len(kept)} episodes from the earlier run, {len(new_rows)} played now")
+    if others:
+        print(f"resumed: {others} rows of {written[0]} are not episodes of this run (kept in the file, left out here)")
+    print(f"wrote {', '.join(str(path) for path in written)}")
+    return 0
+
+
+def _resolve_run(args: argparse.Namespace) -> _Run:
+    """The policies, episodes (from --suite or --maps / --robots / --seeds) and env keywords."""
+    from baselines.leaderboard import REFERENCE
+    from baselines.suites import get_suite
+
     policies = _split(args.policies, "--policies")
     families: dict[str, str] = {}
     if args.suite is not None:
@@ -261,6 +298,11 @@ def run_evaluate(args: argparse.Namespace) -> int:
     with_leaderboard = args.suite is not None or args.leaderboard
     reference_added = with_leaderboard and REFERENCE not in policies
     run_policies = [*policies, REFERENCE] if reference_added else policies
+    return _Run(run_policies, episodes, _env_kwargs(args, episodes), title, families, with_leaderboard, reference_added)
+
+
+def _env_kwargs(args: argparse.Namespace, episodes: list[tuple[str, int, int]]) -> dict[str, Any]:
+    """The env keywords of --max-cycles, --breakdowns (robot indices checked) and --slip."""
     env_kwargs: dict[str, Any] = {} if args.max_cycles is None else {"max_cycles": args.max_cycles}
     if args.breakdowns is not None:
         too_few = min(n for _, n, _ in episodes)
@@ -270,24 +312,36 @@ def run_evaluate(args: argparse.Namespace) -> int:
         env_kwargs["breakdowns"] = args.breakdowns
     if args.slip:
         env_kwargs["slip"] = args.slip
+    return env_kwargs
+
+
+def _check_before_episodes(args: argparse.Namespace, run: _Run) -> list[dict[str, Any]]:
+    """Every check before the first episode (--out, policies, maps); the rows kept by --resume."""
+    from baselines.evaluation import check_inputs, one_torch_thread
+    from baselines.registry import is_model_spec
+    from coverage_envs.cli.args import writable_dir
+
+    maps = dict.fromkeys(m for m, _, _ in run.episodes)
     writable_dir(args.out)  # first of all, then the names: before --overwrite removes anything
-    check_inputs(run_policies, dict.fromkeys(m for m, _, _ in episodes))
-    _warn_large_maps(run_policies, dict.fromkeys(m for m, _, _ in episodes))
+    check_inputs(run.policies, maps)
+    _warn_large_maps(run.policies, maps)
     kept = _prepare_out(args)
-    wanted = {
-        (policy, label, n, seed)
-        for policy in run_policies
-        for label, n, seed in ((_map_label(m), n, seed) for m, n, seed in episodes)
-    }
-    others = sum(row_key(row) not in wanted for row in kept)
-    kept = [row for row in kept if row_key(row) in wanted]
-    if any(is_model_spec(p) for p in run_policies):
+    if any(is_model_spec(p) for p in run.policies):
         import importlib.util
 
         if importlib.util.find_spec("torch") is not None:
             import torch  # noqa: F401  (one thread per episode process is the fastest here)
 
             one_torch_thread()
+    return kept
+
+
+def _play(args: argparse.Namespace, run: _Run, kept: list[dict[str, Any]]) -> list[dict[str, Any]] | int:
+    """Play the episodes not in ``kept``, appending each row to episodes.csv as it finishes; the
+    new rows, or the exit code after Ctrl-C (130) or SIGTERM (143)."""
+    from baselines.evaluation import evaluate_episodes, row_key
+    from baselines.report import EpisodeLog
+
     csv_path = args.out / "episodes.csv"
     progress, bar = _progress_bar(args.quiet)
     previous = signal.getsignal(signal.SIGTERM)
@@ -298,10 +352,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_sigterm)
     log = EpisodeLog(csv_path, append=args.resume)
     try:
-        new_rows = evaluate_episodes(
-            run_policies,
-            episodes,
-            env_kwargs,
+        return evaluate_episodes(
+            run.policies,
+            run.episodes,
+            run.env_kwargs,
             workers=args.workers,
             progress=progress,
             on_row=log.append,
@@ -324,26 +378,28 @@ def run_evaluate(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
         log.close()
-    rows = _in_job_order([*kept, *new_rows], run_policies, episodes)
+
+
+def _write_results(args: argparse.Namespace, run: _Run, rows: list[dict[str, Any]]) -> list[Path]:
+    """Print and write summary.md / .png (and leaderboard.md / .png) of ``rows``; the files of the run."""
+    from baselines.evaluation import summarize
+    from baselines.leaderboard import leaderboard, leaderboard_markdown, write_leaderboard_png
+    from baselines.report import summary_markdown, write_summary_png
+
     summary = summarize(rows)
     md_path = args.out / "summary.md"
-    md_path.write_text(f"# Evaluation: {', '.join(run_policies)} on {title}\n\n" + summary_markdown(summary))
+    md_path.write_text(f"# Evaluation: {', '.join(run.policies)} on {run.title}\n\n" + summary_markdown(summary))
     png_path = write_summary_png(summary, args.out / "summary.png")
     print(summary_markdown(summary))
-    written = [csv_path, md_path, png_path]
-    if with_leaderboard:
+    written = [args.out / "episodes.csv", md_path, png_path]
+    if run.with_leaderboard:
         entries = leaderboard(rows)
-        text = leaderboard_markdown(entries, title, reference_added=reference_added, families=families)
+        text = leaderboard_markdown(entries, run.title, reference_added=run.reference_added, families=run.families)
         board_path = args.out / "leaderboard.md"
         board_path.write_text(text)
         written += [board_path, write_leaderboard_png(entries, args.out / "leaderboard.png", args.suite or "maps")]
         print(text)
-    if kept:
-        print(f"resumed: {len(kept)} episodes from the earlier run, {len(new_rows)} played now")
-    if others:
-        print(f"resumed: {others} rows of {csv_path} are not episodes of this run (kept in the file, left out here)")
-    print(f"wrote {', '.join(str(path) for path in written)}")
-    return 0
+    return written
 
 
 def _map_label(map_spec: str) -> str:
