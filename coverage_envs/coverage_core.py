@@ -40,7 +40,8 @@ Layout: the map is padded by the view radius once per episode (``r`` cells of ob
 around it), positions are flat indices into the padded map, so a move is one addition,
 obstacle and wall checks are one gather and the observation windows of all robots are one
 gather from a strided view of the padded layers. Cores with at most ``SCALAR_MAX_ROBOTS``
-robots step with Python scalars instead of numpy calls (identical results, fewer microseconds).
+robots step with Python scalars instead of numpy calls (identical results, fewer microseconds);
+both forms of the step call the rules written once in :mod:`coverage_envs.step_rules`.
 """
 
 from __future__ import annotations
@@ -50,12 +51,13 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
-from coverage_envs.actions import ACTION_DELTAS, turn_quarters
+from coverage_envs.actions import ACTION_DELTAS
 from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig
 from coverage_envs.faults import FaultState
 from coverage_envs.grid_map import Cell, GridMap
 from coverage_envs.metrics import compute_metrics
 from coverage_envs.observation_features import ExtraChannels, extra_channel_names, window_view
+from coverage_envs.step_rules import blocked_moves, robot_rewards, sole_claimants, step_tables, team_reward
 
 #: Channels of an observation window, in order (see :meth:`CoverageCore.observations`).
 LOCAL_CHANNELS: tuple[str, ...] = ("obstacle", "covered", "other_robots")
@@ -284,15 +286,14 @@ class CoverageCore:
             self._heading_planes[5 * h, h - 1] = 1.0
         self._weight_list = [float(w) for w in config.reward_weights]
         self._team = config.team_reward
-        # 5 * heading (0 none, 1..4) + effective action (0 stay or blocked) -> time of the step.
-        heading, action = np.meshgrid(np.arange(5), np.arange(5), indexing="ij")
-        quarters = np.where((heading == 0) | (action == 0), 0, turn_quarters(heading, action))
-        self._time_table = (config.t_s + quarters * (config.t_t - config.t_s)).ravel()
+        # 5 * heading (0 none, 1..4) + effective action (0 stay or blocked) -> time of the step
+        # and 5 * heading after it (the time and heading rules, step_rules.step_tables).
+        self._time_table, self._heading_table = step_tables(config.t_s, config.t_t)
         self._deltas = np.zeros(5, dtype=np.intp)  # action -> flat move offset (set by reset)
-        self._five = np.arange(0, 25, 5, dtype=np.intp)  # action -> 5 * heading after a move
         self._self_planes = _one_hot_planes(self.window)
         self._scalar = self.n_robots <= SCALAR_MAX_ROBOTS
         self._time_list: list[float] = self._time_table.tolist()
+        self._heading_table_list: list[int] = self._heading_table.tolist()
         self._faults = FaultState(config.breakdowns, config.slip, self.n_robots) if config.faults else None
 
     # -- episode ---------------------------------------------------------------------------
@@ -392,11 +393,12 @@ class CoverageCore:
         self._robot_plane = (np.bincount(own, minlength=w * w) * self._inv_area).astype(np.float32).reshape(w, w)
 
     # -- step pipeline ---------------------------------------------------------------------
-    # One pipeline for every core: validate, move, turn, mark, finish. Each stage holds one rule
-    # of the module docstring, written twice side by side: with Python scalars for cores of at
-    # most SCALAR_MAX_ROBOTS robots (fewer numpy calls, each a microsecond on tiny arrays) and
-    # vectorised for larger ones. Both give identical results (tests/test_env_fast_paths.py);
-    # a rule changes in one stage, in both forms.
+    # One pipeline for every core: validate, move, turn, mark, finish. Each stage has two forms
+    # side by side: with Python scalars for cores of at most SCALAR_MAX_ROBOTS robots (fewer numpy
+    # calls, each a microsecond on tiny arrays) and vectorised for larger ones. The rules are not
+    # written in the stages but once, in coverage_envs.step_rules, which both forms call; the
+    # stages keep only the state up to date. Both forms give identical results
+    # (tests/test_env_fast_paths.py).
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every robot by one action.
 
@@ -466,20 +468,7 @@ class CoverageCore:
         pos = self._pos
         target = pos + self._deltas[acts]
         free = self._open[target]
-        # Contested targets: every robot writes its index on the cell it wants (a free target,
-        # else its own cell, which nobody else can want); where a write was overwritten, the cell
-        # is contested and all its claimants are blocked.
-        claim = self._claim
-        wanted = np.where(free, target, pos)
-        claim[wanted] = self._ids
-        won = claim[wanted] == self._ids
-        moved = free & won
-        if np.count_nonzero(won) != self.n_robots:
-            contested = self._contested
-            lost = wanted[~won]  # the cells whose claims were overwritten
-            contested[lost] = True
-            moved &= ~contested[wanted]
-            contested[lost] = False
+        moved = free & sole_claimants(np.where(free, target, pos), self._ids, self._claim, self._contested)
         if not np.count_nonzero(moved):
             return moved, pos
         new_pos = np.where(moved, target, pos)
@@ -497,10 +486,11 @@ class CoverageCore:
         target = [p + d for p, d in zip(pos, map(self._delta_list.__getitem__, actions))]
         free = [opened[t] == 1 for t in target]
         wanted = [t if f else p for t, f, p in zip(target, free, pos)]
-        if len(set(wanted)) == len(wanted):
+        if len(set(wanted)) == len(wanted):  # no cell claimed twice: every free target is the robot's
             moved = free
-        else:  # contested cells block all their claimants
-            moved = [f and wanted.count(c) == 1 for f, c in zip(free, wanted)]
+        else:
+            sole = sole_claimants(np.array(wanted, dtype=np.intp), self._ids, self._claim, self._contested)
+            moved = [f and s for f, s in zip(free, sole.tolist())]
         if not any(moved):
             return moved, pos
         new = [t if m else p for t, m, p in zip(target, moved, pos)]
@@ -525,24 +515,23 @@ class CoverageCore:
         self._pos = np.array(new, dtype=np.intp)
         return moved, new
 
-    # Rule "time": the step's time is the table entry of (heading, effective action), a blocked
-    # move counting as a wait; a robot that moved takes the move's heading.
+    # Rules "time" and "heading": the step_tables entries of (heading, effective action), a
+    # blocked move counting as a wait.
     def _turn(self, acts: np.ndarray, moved: np.ndarray) -> np.ndarray:
         """Time of the step per robot; moved robots take the move's heading (vectorised)."""
-        effective = acts * moved
-        step_time = self._time_table[self._heading5 + effective]
-        self._heading5 = np.where(moved, self._five[acts], self._heading5)
-        return step_time
+        index = self._heading5 + acts * moved
+        self._heading5 = self._heading_table[index]
+        return self._time_table[index]
 
     def _turn_scalar(self, actions: list[int], moved: list[bool]) -> list[float]:
         """:meth:`_turn` with Python scalars."""
-        times = self._time_list
-        heading = self._heading_list
-        step_time = [times[h + a] if m else times[h] for h, a, m in zip(heading, actions, moved)]
+        index = [h + a * m for h, a, m in zip(self._heading_list, actions, moved)]
         if any(moved):
-            self._heading_list = heading = [5 * a if m else h for h, a, m in zip(heading, actions, moved)]
-            self._heading5 = np.array(heading, dtype=np.intp)
-        return step_time
+            heading = self._heading_table_list
+            self._heading_list = [heading[i] for i in index]
+            self._heading5 = np.array(self._heading_list, dtype=np.intp)
+        times = self._time_list
+        return [times[i] for i in index]
 
     # Rule "coverage": a robot covers the cell it stands on after the move.
     def _mark(self, pos: np.ndarray) -> np.ndarray:
@@ -583,25 +572,14 @@ class CoverageCore:
     def _finish(self, acts: np.ndarray, moved: np.ndarray, newly: np.ndarray, step_time: np.ndarray) -> StepResult:
         """Record the step, compute the rewards and the episode flags (vectorised)."""
         terminated, truncated = self._record(acts)
-        blocked = acts.astype(bool)
-        blocked ^= moved
-        w_cover, w_time, w_block, w_done = self._weight_list
+        blocked = blocked_moves(acts, moved)
+        weights = self._weight_list
         if self._team:
-            team = (
-                w_cover * np.count_nonzero(newly)
-                + w_time * float(step_time.sum())
-                + w_block * np.count_nonzero(blocked)
-                + w_done * terminated
-            )
+            n_newly, n_blocked = int(np.count_nonzero(newly)), int(np.count_nonzero(blocked))
+            team = team_reward(weights, n_newly, float(step_time.sum()), n_blocked, terminated)
             rewards = np.full(self.n_robots, team)
         else:
-            rewards = step_time * w_time
-            if w_cover:
-                rewards += newly * w_cover
-            if w_block:
-                rewards += blocked * w_block
-            if terminated:
-                rewards += w_done
+            rewards = robot_rewards(weights, step_time, newly, blocked, terminated)
         return StepResult(rewards, newly, step_time, blocked, terminated, truncated)
 
     def _finish_scalar(
@@ -609,19 +587,12 @@ class CoverageCore:
     ) -> StepResult:
         """:meth:`_finish` with Python scalars: the same float operations, in the same order."""
         terminated, truncated = self._record(acts)
-        blocked = [a != 0 and not m for a, m in zip(actions, moved)]
-        w_cover, w_time, w_block, w_done = self._weight_list
+        blocked: list[bool] = [blocked_moves(a, m) for a, m in zip(actions, moved)]
+        weights = self._weight_list
         if self._team:
-            team = w_cover * sum(newly) + w_time * sum(step_time) + w_block * sum(blocked) + w_done * terminated
-            rewards = [team] * len(actions)
+            rewards = [team_reward(weights, sum(newly), sum(step_time), sum(blocked), terminated)] * len(actions)
         else:
-            rewards = [t * w_time for t in step_time]
-            if w_cover:
-                rewards = [r + float(f) * w_cover for r, f in zip(rewards, newly)]
-            if w_block:
-                rewards = [r + float(b) * w_block for r, b in zip(rewards, blocked)]
-            if terminated:
-                rewards = [r + w_done for r in rewards]
+            rewards = [robot_rewards(weights, t, f, b, terminated) for t, f, b in zip(step_time, newly, blocked)]
         return StepResult(rewards, newly, step_time, blocked, terminated, truncated)
 
     def _record(self, acts: np.ndarray) -> tuple[bool, bool]:
