@@ -1,0 +1,55 @@
+"""``benchmarks/compare_revisions.py`` runs: a ``--quick`` comparison of HEAD with itself (about
+8 s) measures both trees in their own worktrees, plans the same paths and leaves no worktree."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "compare_revisions.py"
+
+
+def _worktrees() -> str:
+    return subprocess.run(["git", "-C", str(ROOT), "worktree", "list"], capture_output=True, text=True).stdout
+
+
+@pytest.mark.skipif(not (ROOT / ".git").exists(), reason="needs a git checkout")
+def test_quick_comparison_of_head_with_itself(tmp_path: Path) -> None:
+    before = _worktrees()
+    out = tmp_path / "compare.json"
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT), "HEAD", "HEAD", "--quick", "--repeats", "1", "--json", str(out)],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "| head / base |" in result.stdout and "load average" in result.stdout
+    data = json.loads(out.read_text())
+    assert data["revisions"]["base"] == data["revisions"]["head"]
+    figures = {row["figure"]: row for row in data["rows"]}
+    assert figures["plan expert, paper-a x 2 robots"]["same_plan"] is True
+    assert all(row["base"] > 0 and row["head"] > 0 for row in data["rows"])
+    imported = {run["imported_from"] for side in ("base", "head") for run in data["runs"][side]}
+    assert len(imported) == 2 and str(ROOT) not in imported  # each side imports its own worktree
+    assert _worktrees() == before
+
+
+def test_an_unknown_revision_is_one_usage_error() -> None:
+    result = subprocess.run(
+        [sys.executable, str(SCRIPT), "no-such-revision-x", "--quick"],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2 and "unknown revision" in result.stderr
