@@ -30,24 +30,44 @@ class PlannerOptions:
     """Everything that decides a plan besides the map and the starts (checked on construction).
 
     Attributes:
-        division: DARP's distances, ``"geodesic"`` (A*-DARP) or ``"euclidean"`` (DARP).
+        division: DARP's initial evaluation, ``"geodesic"`` (A*-DARP) or ``"euclidean"`` (DARP).
         tree: Spanning tree of the mega cells, ``"kruskal"`` or ``"turn-aware"``.
-        compensation: ``"uf"`` (UF spikes into the small cells) or ``None`` (plain STC).
-        rebalance: DARP re-runs with shares rescaled by the measured walk times.
-        portfolio: Try the walk portfolio (:mod:`planners.walks`) and keep the fastest walk.
-        refine: Cell-moving refinement budget (:mod:`planners.division.rebalance`), per cell.
-        growth: Also try the growth division on maps with few free mega cells.
-        cover: Also try the cover tour on the slowest robots (slow: an integer program).
-        fast: Walk with the corridor tour only territories of long corridors while dividing.
-        bisection: Also try the recursive-bisection division.
-        second_round: Run the polish and refinement a second time: ``True``, ``False`` or
-            ``"auto"`` (on maps of at most :data:`planners.pipeline.THOROUGH_CELLS` cells).
+        compensation: ``"uf"`` (UF spikes into the small cells: cover every reachable cell) or
+            ``None`` (plain STC).
+        rebalance: Number of time-based rebalancing passes: DARP re-runs with the fair shares
+            rescaled by the measured walk times (none when the growth division is tried).
+        portfolio: Walk each territory several ways and keep the fastest
+            (:mod:`planners.walks.portfolio`; only with ``compensation="uf"``).
+        refine: Cell-moving rebalancing (:mod:`planners.division.rebalance`) after the passes,
+            with a budget of ``refine`` x reachable cells (at most
+            :data:`planners.pipeline.REFINE_CELLS_CAP`) walked per division; 0 = off.
+        growth: On maps where DARP divides less than half the cells, also try a division grown
+            straight on the fine grid (load-balanced growth from the starts) and keep whichever
+            division ends with the lower makespan.
+        cover: Finally also walk the slowest robot's territory along a minimum-turn path
+            cover (:mod:`planners.walks.cover_tour`), then the new slowest robot's, until the
+            slowest has been tried (territories of up to :data:`planners.pipeline.POLISH_CELLS`
+            cells; with ``portfolio``). Off in every preset: it lowers makespans a little for
+            much more planning time (``docs/planner.md``;
+            ``benchmarks/planner_tables.py --only gaps --cover``).
+        fast: While divisions are compared and refined, walk with the corridor tour only the
+            territories made largely of corridors at least 3 cells long (aisles), not those of
+            short corridors and corners too (maps of scattered obstacles). Faster there, with
+            longer makespans (preset ``"expert-fast"``).
+        bisection: Also try a division into near-rectangular territories by recursive
+            bisection (:func:`planners.division.bisection.bisection_division`) and keep
+            whichever division ends with the lowest makespan (on by default in ``expert``; its
+            effect: ``docs/planner.md``).
+        second_round: The second round of :func:`planners.pipeline.polish` (with
+            ``portfolio``): ``True`` always, ``False`` never; ``"auto"`` (the ``expert``
+            default) runs it on maps of at most :data:`planners.pipeline.THOROUGH_CELLS`
+            reachable cells, so that 64 x 64 maps stay within the planning-time target. It
+            lowers makespans on larger maps too, for more planning time (``docs/planner.md``;
+            ``benchmarks/planner_tables.py --only gaps --second-round``).
         method: The name of the preset these options came from.
         seed: Seed of the one random generator of the plan (spanning-tree tie-breaks, DARP).
-        return_to_start: Every walk ends back at its start.
+        return_to_start: Make every walk end back at its start.
         t_s, t_t: Time of a straight move and of a 90-degree turn plus a move.
-
-    :func:`planners.plan` documents the effect of each option in full.
     """
 
     division: str = "geodesic"
@@ -119,6 +139,25 @@ PRESETS["expert"] = replace(
     second_round="auto",
 )
 PRESETS["expert-fast"] = replace(PRESETS["expert"], method="expert-fast", fast=True)
+
+
+def options_from_keywords(
+    method: str | None,
+    *,
+    compensation: str | None,
+    seed: int,
+    return_to_start: bool,
+    t_s: float,
+    t_t: float,
+    given: dict[str, Any],
+) -> PlannerOptions:
+    """The options :func:`planners.plan`'s keywords ask for: ``given`` holds the keywords whose
+    ``None`` means "the preset's value", ``compensation="default"`` takes the preset's too."""
+    overrides: dict[str, Any] = {k: v for k, v in given.items() if v is not None}
+    if compensation != "default":
+        overrides["compensation"] = compensation
+    overrides.update(seed=seed, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
+    return resolve_options(method, overrides)
 
 
 def resolve_options(method: str | None, overrides: dict[str, Any]) -> PlannerOptions:

@@ -3,7 +3,7 @@
 Huang, Li and Zhao, "A Multi-robot Coverage Path Planning Algorithm Based on Improved DARP
 Algorithm" (Sections 2-3), on top of DARP (Kapoutsis, Chatzichristofis, Kosmatopoulos, J.
 Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The stages, in the
-order :func:`plan` runs them (``docs/planner.md`` walks through them):
+order :func:`plan` (and :func:`run_stages`, on a validated problem) runs them (``docs/planner.md`` walks through them):
 
 1. :func:`reachable_space`: validate the starts; only free cells connected to some start are
    planned.
@@ -49,7 +49,7 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.division.bisection import bisection_division
 from planners.division.growth import growth_division
 from planners.division.rebalance import rebalance_territories
-from planners.options import DEFAULT_METHOD, PRESETS, PlannerOptions, resolve_options
+from planners.options import DEFAULT_METHOD, PRESETS, PlannerOptions, options_from_keywords
 from planners.paper.darp import DarpOptions, DarpResult, darp
 from planners.paper.mega_grid import to_fine
 from planners.paper.regions import territories_valid
@@ -156,83 +156,50 @@ def plan(
         grid_map: The map.
         starts: One ``(row, col)`` start per robot.
         method: Preset name (:data:`PRESETS`: ``"darp-stc"``, ``"astar-darp-uf-stc"``,
-            ``"expert"``); its values fill the options not given explicitly. Default
-            ``"expert"``.
-        division: ``"geodesic"`` (A*-DARP) or ``"euclidean"`` (DARP) initial evaluation.
-        tree: ``"kruskal"`` or ``"turn-aware"``.
-        compensation: ``"uf"`` (cover every reachable cell) or ``None`` (plain STC); the
-            default takes the preset's value.
-        seed: Seed of the one random generator used.
-        return_to_start: Make every path end back at its start.
-        t_s: Time of a straight move.
-        t_t: Time of a 90-degree turn and move.
+            ``"expert"``, ``"expert-fast"``); its values fill the options not given explicitly.
+            Default ``"expert"``.
+        division, tree, compensation, seed, return_to_start, t_s, t_t, rebalance, portfolio,
+            refine, growth, cover, fast, bisection, second_round: One field each of
+            :class:`planners.options.PlannerOptions`, which documents its effect;
+            ``None`` (``"default"`` for ``compensation``) takes the preset's value.
         capacities: Relative share of each robot (defaults to equal).
-        rebalance: Number of time-based rebalancing passes (DARP re-runs; none when the
-            growth division is tried).
-        portfolio: Walk each territory several ways and keep the fastest
-            (:mod:`planners.walks.portfolio`; only with ``compensation="uf"``).
-        refine: Cell-moving rebalancing (:mod:`planners.division.rebalance`) after the passes, with a
-            budget of ``refine`` x reachable cells (at most :data:`REFINE_CELLS_CAP`) walked per division; 0 = off.
-        growth: On maps where DARP divides less than half the cells, also try a division grown
-            straight on the fine grid (load-balanced growth from the starts) and keep whichever
-            division ends with the lower makespan.
-        bisection: Also try a division into near-rectangular territories by recursive
-            bisection (:func:`planners.division.bisection.bisection_division`) and keep whichever
-            division ends with the lowest makespan (on by default in ``expert``; its effect:
-            ``docs/planner.md``).
-        second_round: The second round of :func:`polish` (with ``portfolio``): ``True`` always,
-            ``False`` never; ``"auto"`` (the ``expert`` default) runs it on maps of at most
-            :data:`THOROUGH_CELLS` reachable cells, so that 64 x 64 maps stay within the
-            planning-time target. It lowers makespans on larger maps too, for more planning
-            time (``docs/planner.md``; ``benchmarks/planner_tables.py --only gaps --second-round``).
-        cover: Finally also walk the slowest robot's territory along a minimum-turn path
-            cover (:mod:`planners.walks.cover_tour`), then the new slowest robot's, until the slowest
-            has been tried (territories of up to :data:`POLISH_CELLS` cells; with ``portfolio``).
-            Off in every preset: it lowers makespans a little for much more planning time
-            (``docs/planner.md``; ``benchmarks/planner_tables.py --only gaps --cover``).
-        fast: While divisions are compared and refined, walk with the corridor tour only the
-            territories made largely of corridors at least 3 cells long (aisles), not those of
-            short corridors and corners too (maps of scattered obstacles). Faster there, with
-            longer makespans (preset ``"expert-fast"``).
         darp_options: DARP loop tuning (default :class:`planners.paper.darp.DarpOptions`, with
             at most :data:`CANDIDATE_DARP_ITERATIONS` iterations when other candidate divisions
             are tried too).
         certify: Also solve the linear relaxation of the coverage problem
             (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, not counted in
-            ``planning_time``) and report its bound as
-            ``metrics["relaxation_lower_bound"]`` and ``metrics["relaxation_gap"]``: no plan
-            of these robots can have a makespan below it, so the gap is certified.
+            ``planning_time``) and report its bound as ``metrics["relaxation_lower_bound"]``
+            and ``metrics["relaxation_gap"]``: no plan of these robots can have a makespan
+            below it, so the gap is certified.
 
     Returns:
-        A :class:`Plan`. Its ``diagnostics`` hold ``converged``, ``iterations``, ``fallback``,
-        ``shares`` (territory cells per robot), ``darp_shares`` / ``darp_targets`` (weights),
-        ``max_share_discrepancy``, ``unreachable_cells``, ``seedless_robots``, ``passes``,
-        ``valid_territories``, ``walks`` (the kind of each walk), ``refine_moves`` and
-        ``division_kind`` (``"darp"``, ``"growth"`` or ``"bisection"``: the division kept).
+        A :class:`Plan` (:attr:`Plan.diagnostics` lists the division's details).
 
     Raises:
         ValueError: for bad starts (off the map, on an obstacle, duplicated), a map without
             free cells, more robots than reachable cells, or unknown option values.
     """
     began = time.perf_counter()
-    given = {
-        "division": division,
-        "tree": tree,
-        "rebalance": rebalance,
-        "portfolio": portfolio,
-        "refine": refine,
-        "growth": growth,
-        "cover": cover,
-        "fast": fast,
-        "bisection": bisection,
-        "second_round": second_round,
-    }
-    overrides: dict[str, Any] = {k: v for k, v in given.items() if v is not None}
-    if compensation != "default":
-        overrides["compensation"] = compensation
-    overrides.update(seed=seed, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
-    options = resolve_options(method, overrides)
+    given = {"division": division, "tree": tree, "rebalance": rebalance, "portfolio": portfolio, "refine": refine}
+    given.update(growth=growth, cover=cover, fast=fast, bisection=bisection, second_round=second_round)
+    options = options_from_keywords(
+        method, compensation=compensation, seed=seed, return_to_start=return_to_start, t_s=t_s, t_t=t_t, given=given
+    )
     problem = reachable_space(grid_map, starts, capacities)
+    return run_stages(problem, options, darp_options=darp_options, certify=certify, began=began)
+
+
+def run_stages(
+    problem: Problem,
+    options: PlannerOptions,
+    *,
+    darp_options: DarpOptions | None = None,
+    certify: bool = False,
+    began: float | None = None,
+) -> Plan:
+    """Stages 2-7 on a validated :class:`Problem` (stage 1's outcome) with resolved ``options``
+    (:func:`plan` documents ``darp_options`` and ``certify``; ``began``: when planning began)."""
+    began = time.perf_counter() if began is None else began
     if not isinstance(certify, (bool, np.bool_)):
         raise ValueError(f"certify must be True or False, got {certify!r}")
     if darp_options is not None and not isinstance(darp_options, DarpOptions):
@@ -427,25 +394,7 @@ def score(
     if certify:
         relaxed = relaxation_lower_bound(reachable, problem.cells, options.t_s, options.t_t)
         metrics.update(relaxation_lower_bound=relaxed, relaxation_gap=_gap(span, relaxed))
-    result = stage.result
-    diagnostics = {
-        "converged": result.converged,
-        "iterations": result.iterations,
-        "fallback": result.fallback,
-        "fallback_used": bool(result.fallback),
-        "shares": np.bincount(labels[labels >= 0], minlength=n)[:n].tolist(),
-        "darp_shares": result.shares.tolist(),
-        "darp_targets": result.targets.tolist(),
-        "max_share_discrepancy": result.max_discrepancy,
-        "unreachable_cells": int(problem.grid_map.n_free - int(reachable.sum())),
-        "small_cells": int(setup.small.sum()),
-        "seedless_robots": [i for i, s in enumerate(setup.seeds) if s is None],
-        "passes": stage.passes,
-        "valid_territories": territories_valid(labels, problem.cells),
-        "walks": [w.kind for w in walks],
-        "refine_moves": moves_kept,
-        "division_kind": chosen.kind,
-    }
+    diagnostics = _diagnostics(problem, setup, stage, chosen, moves_kept)
     return Plan(
         robots=robots,
         assignment=labels,
@@ -455,6 +404,31 @@ def score(
         planning_time=planning_time,
         options=options.as_dict(),
     )
+
+
+def _diagnostics(
+    problem: Problem, setup: DivisionSetup, stage: DarpStage, chosen: Candidate, moves_kept: int
+) -> dict[str, Any]:
+    """:attr:`Plan.diagnostics` of the division ``chosen``."""
+    result, labels, n = stage.result, chosen.labels, problem.n
+    return {
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "fallback": result.fallback,
+        "fallback_used": bool(result.fallback),
+        "shares": np.bincount(labels[labels >= 0], minlength=n)[:n].tolist(),
+        "darp_shares": result.shares.tolist(),
+        "darp_targets": result.targets.tolist(),
+        "max_share_discrepancy": result.max_discrepancy,
+        "unreachable_cells": int(problem.grid_map.n_free - int(problem.reachable.sum())),
+        "small_cells": int(setup.small.sum()),
+        "seedless_robots": [i for i, s in enumerate(setup.seeds) if s is None],
+        "passes": stage.passes,
+        "valid_territories": territories_valid(labels, problem.cells),
+        "walks": [w.kind for w in chosen.walks],
+        "refine_moves": moves_kept,
+        "division_kind": chosen.kind,
+    }
 
 
 @dataclass

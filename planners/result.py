@@ -71,7 +71,12 @@ class Plan:
             ``lower_bound`` and ``optimality_gap`` (makespan / lower bound), and the tighter
             ``turn_lower_bound`` (:func:`coverage_envs.lower_bounds.turn_lower_bound`, which also
             counts the turns no coverage avoids) with ``turn_gap``.
-        diagnostics: Division and planning details (see :func:`plan`).
+        diagnostics: Division and planning details: ``converged``, ``iterations``, ``fallback``,
+            ``shares`` (territory cells per robot), ``darp_shares`` / ``darp_targets``
+            (weights), ``max_share_discrepancy``, ``unreachable_cells``, ``seedless_robots``,
+            ``passes``, ``valid_territories``, ``walks`` (the kind of each walk),
+            ``refine_moves`` and ``division_kind`` (``"darp"``, ``"growth"`` or
+            ``"bisection"``: the division kept).
         planning_time: Wall-clock seconds spent in :func:`plan`.
         options: The resolved options (:meth:`planners.options.PlannerOptions.as_dict`).
     """
