@@ -9,10 +9,11 @@ from hypothesis import strategies as st
 from test_planner_refine import SETTINGS, check_walk, territories
 
 from coverage_envs.metrics import path_timing
+from planners.walks import walk_search
 from planners.walks.fine_walks import greedy_walk
 from planners.walks.portfolio import ScoredWalk, candidate_walk, improve_walk
 from planners.walks.segment_tour import segment_order_tour
-from planners.walks.walk_search import lookahead_walk, two_opt
+from planners.walks.walk_search import _WalkIndex, lookahead_walk, two_opt
 
 
 @SETTINGS
@@ -235,3 +236,51 @@ def test_the_plan_turn_weight_reaches_the_walks(
     budget = SEGMENT_WORK_PER_CELL * int(territory.sum())
     tour = segment_order_tour(territory, start, axis=axis, budget=budget, turn_weight=weight)
     assert WALK_KINDS["segment"].walk(request) == tour
+
+
+@SETTINGS
+@given(territories(), st.data())
+def test_two_opt_index_kept_up_to_date_equals_a_rebuilt_one(
+    case: tuple[np.ndarray, tuple[int, int]], data: st.DataObject
+) -> None:
+    territory, start = case
+    path = greedy_walk(territory, start)
+    if len(path) < 4:
+        return
+    index = _WalkIndex(list(path))
+
+    def touch(a: tuple[int, int], b: tuple[int, int]) -> bool:
+        return abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1
+
+    for _ in range(5):
+        walk, n = index.path, len(path)
+        # Reversals that keep a walk of 4-neighbour steps.
+        pairs = [
+            (i, j)
+            for i in range(1, n - 1)
+            for j in range(i + 1, n)
+            if touch(walk[i - 1], walk[j]) and (j == n - 1 or touch(walk[i], walk[j + 1]))
+        ]
+        if not pairs:
+            break
+        index.reverse(*data.draw(st.sampled_from(pairs)))
+        fresh = _WalkIndex(list(index.path))
+        assert (index.flat, index.moves, index.where) == (fresh.flat, fresh.moves, fresh.where)
+
+
+@SETTINGS
+@given(territories(), st.booleans())
+def test_two_opt_charging_reversals_by_length_keeps_cells_and_moves(
+    case: tuple[np.ndarray, tuple[int, int]], keep_end: bool
+) -> None:
+    territory, start = case
+    path = greedy_walk(territory, start, "heading")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(walk_search, "TWO_OPT_SEGMENT_CHARGE_CELLS", 0)
+        better = two_opt(path, keep_end=keep_end, budget=40 * len(path))
+    check_walk(better, territory, start)
+    if keep_end:
+        assert better[-1] == path[-1]
+    before, after = path_timing(path), path_timing(better)
+    assert after.moves == before.moves and after.turns <= before.turns
+    assert after.turns <= path_timing(two_opt(path, keep_end=keep_end, budget=40 * len(path))).turns

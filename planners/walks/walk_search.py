@@ -28,7 +28,6 @@ from coverage_envs.grid_map import Cell
 from planners.padded_grid import PaddedGrid
 from planners.walks.fine_walks import frontier_walk, search_leg
 
-_DIRS = {(-1, 0): 0, (0, -1): 1, (1, 0): 2, (0, 1): 3}
 _QUARTERS = (0, 1, 2, 1)
 
 
@@ -121,6 +120,13 @@ def lookahead_walk(
     return frontier_walk(grid, start, offsets, choose, transit)
 
 
+#: Walks longer than this many cells pay for each reversal by its length in :func:`two_opt`'s
+#: budget instead of by the walk's length (what rebuilding the index cost before it was kept up
+#: to date): far more reversals fit in the same budget. Far above the bundled maps' walks, whose
+#: plans stay as they were.
+TWO_OPT_SEGMENT_CHARGE_CELLS = 20_000
+
+
 def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) -> list[Cell]:
     """``path`` with sub-walks reversed wherever that saves turns (same cells, same moves).
 
@@ -128,7 +134,9 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
         path: A walk of 4-neighbour steps (no waits).
         keep_end: Never reverse a tail, so the walk keeps its last cell (a walk that returns to
             its start).
-        budget: Candidate reversals examined at most (work units).
+        budget: Candidate reversals examined at most (work units); a reversal made costs the
+            walk's length (the reversed length on walks over
+            :data:`TWO_OPT_SEGMENT_CHARGE_CELLS` cells).
 
     Returns:
         A new list; its turn count is at most that of ``path``.
@@ -137,53 +145,80 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
     n = len(path)
     if n < 4:
         return path
+    index = _WalkIndex(path)
+    flat, m, where, offsets = index.flat, index.moves, index.where, index.offsets
+    long_walk = n > TWO_OPT_SEGMENT_CHARGE_CELLS
     work = 0
-
-    def quarters(a: int, b: int) -> int:
-        return 0 if a < 0 or b < 0 else _QUARTERS[(b - a) % 4]
-
-    def index() -> tuple[dict[Cell, list[int]], list[int]]:
-        where: dict[Cell, list[int]] = {}
-        for k, c in enumerate(path):
-            where.setdefault(c, []).append(k)
-        moves = [-1] + [_DIRS[(b[0] - a[0], b[1] - a[1])] for a, b in itertools.pairwise(path)]
-        return where, moves
-
-    where, m = index()
     i = 1
     while i < n - 1 and work < budget:
-        p = path[i - 1]
+        p = flat[i - 1]
         before = m[i - 1] if i >= 2 else -1
-        changed = False
-        for (dr, dc), a in _DIRS.items():
-            for j in where.get((p[0] + dr, p[1] + dc), ()):
+        found = -1
+        for a in range(4):
+            for j in where.get(p + offsets[a], ()):
                 work += 1
                 if j <= i:
                     continue
-                back = (m[j] + 2) % 4  # the move path[j] -> path[j-1] that follows ``a``
                 if j + 1 < n:
-                    r, s = path[i], path[j + 1]
-                    if abs(r[0] - s[0]) + abs(r[1] - s[1]) != 1:
+                    b = index.step.get(flat[j + 1] - flat[i], -1)
+                    if b < 0:
                         continue
-                    b = _DIRS[(s[0] - r[0], s[1] - r[1])]
                     after = m[j + 2] if j + 2 < n else -1
+                    back = (m[j] + 2) % 4  # the move path[j] -> path[j-1] that follows ``a``
                     last = (m[i + 1] + 2) % 4  # the move path[i+1] -> path[i] that precedes ``b``
-                    old = quarters(before, m[i]) + quarters(m[i], m[i + 1]) + quarters(m[j], m[j + 1])
-                    old += quarters(m[j + 1], after)
-                    new = quarters(before, a) + quarters(a, back) + quarters(last, b) + quarters(b, after)
+                    old = _quarters(before, m[i]) + _quarters(m[i], m[i + 1]) + _quarters(m[j], m[j + 1])
+                    old += _quarters(m[j + 1], after)
+                    new = _quarters(before, a) + _quarters(a, back) + _quarters(last, b) + _quarters(b, after)
                 elif keep_end:
                     continue
                 else:
-                    old = quarters(before, m[i]) + quarters(m[i], m[i + 1])
-                    new = quarters(before, a) + quarters(a, back)
+                    old = _quarters(before, m[i]) + _quarters(m[i], m[i + 1])
+                    new = _quarters(before, a) + _quarters(a, (m[j] + 2) % 4)
                 if new < old:
-                    path[i : j + 1] = path[i : j + 1][::-1]
-                    where, m = index()
-                    work += n
-                    changed = True
+                    found = j
                     break
-            if changed:
+            if found >= 0:
                 break
-        if not changed:
+        if found < 0:
             i += 1
-    return path
+            continue
+        index.reverse(i, found)
+        work += found - i + 1 if long_walk else n
+    return index.path
+
+
+def _quarters(a: int, b: int) -> int:
+    return 0 if a < 0 or b < 0 else _QUARTERS[(b - a) % 4]
+
+
+class _WalkIndex:
+    """A walk on padded flat indices with the move into each position (``moves[0] = -1``;
+    headings up, left, down, right = 0-3) and the positions of each cell in increasing order,
+    kept up to date under sub-walk reversals at a cost of the reversed length."""
+
+    def __init__(self, path: list[Cell]) -> None:
+        width = max(c for _, c in path) + 3
+        self.path = path
+        self.offsets = (-width, -1, width, 1)
+        self.step = {off: k for k, off in enumerate(self.offsets)}
+        self.flat = [(r + 1) * width + c + 1 for r, c in path]
+        self.where: dict[int, list[int]] = {}
+        for k, c in enumerate(self.flat):
+            self.where.setdefault(c, []).append(k)
+        step = self.step
+        self.moves = [-1] + [step[b - a] for a, b in itertools.pairwise(self.flat)]
+
+    def reverse(self, i: int, j: int) -> None:
+        """Reverse positions ``i..j`` (``1 <= i < j``)."""
+        flat, path, step = self.flat, self.path, self.step
+        flat[i : j + 1] = flat[j : i - 1 : -1]
+        path[i : j + 1] = path[j : i - 1 : -1]
+        hi = min(j + 2, len(flat))
+        self.moves[i:hi] = [step[b - a] for a, b in zip(flat[i - 1 : hi - 1], flat[i:hi], strict=True)]
+        mirror = i + j
+        for cell in set(flat[i : j + 1]):
+            spots = self.where[cell]
+            if len(spots) == 1:
+                spots[0] = mirror - spots[0]
+            else:
+                spots[:] = sorted(mirror - k if i <= k <= j else k for k in spots)
