@@ -6,8 +6,9 @@ channels after the core's own ones, in this order:
 
 * ``work_distance`` (``work_distance=True``): BFS distance from each window cell to the nearest
   reachable uncovered cell over the whole map, ``min(d, rows + cols) / (rows + cols)``; 1 on
-  obstacles, outside the map and where no uncovered cell is reachable. A frontier BFS over the
-  padded flat grid, rerun only when the coverage changed since the last observation.
+  obstacles, outside the map and where no uncovered cell is reachable. One multi-source BFS for
+  all robots of the core over the padded flat grid, on bitsets (:func:`bit_distances`), rerun only
+  when the coverage changed since the last observation.
 * per scale ``s`` of ``pooled_scales``: ``pooled{s}_obstacle``, ``pooled{s}_uncovered``,
   ``pooled{s}_robots``: pixel ``(i, j)`` is the ``s x s`` block centred on
   ``(row + s (i - r), col + s (j - r))``, holding its share of obstacle/outside cells, of
@@ -23,6 +24,7 @@ channels after the core's own ones, in this order:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -95,28 +97,51 @@ def window_view(layers: np.ndarray, padded_cols: int, window: int, stride: int =
     )
 
 
+def as_bits(mask: np.ndarray) -> int:
+    """A flat bool array as a Python int: bit ``i`` is ``mask[i]``."""
+    return int.from_bytes(np.packbits(mask, bitorder="little").tobytes(), "little")
+
+
+def bit_distances(open_bits: int, source_bits: int, size: int, deltas: Sequence[int]) -> np.ndarray:
+    """``(size,)`` int32 BFS steps from each cell of a padded flat grid of ``size`` cells to the
+    nearest source (-1 where none is reachable or the cell is closed), on bitsets (Python ints,
+    bit ``i`` cell ``i``): each BFS level is a few shifts and masks of the whole grid at once.
+    ``open_bits`` must be 0 on the border so that ``cell + delta`` stays inside; ``deltas`` are the
+    four flat neighbour offsets. The level of a cell is kept as bit planes (plane ``j`` holds the
+    cells whose level has bit ``j``), so only ``1 + log2(levels)`` bitsets are unpacked."""
+    reached = front = source_bits & open_bits
+    planes: list[int] = []
+    level = 0
+    while front:
+        grown = 0
+        for delta in deltas:
+            grown |= front << delta if delta > 0 else front >> -delta
+        front = grown & open_bits & ~reached
+        reached |= front
+        level += 1
+        if level.bit_length() > len(planes):
+            planes.append(0)
+        for j in range(level.bit_length()):
+            if level >> j & 1:
+                planes[j] |= front
+    n_bytes = (size + 7) // 8
+    words = [reached, *planes]
+    packed = np.frombuffer(b"".join(word.to_bytes(n_bytes, "little") for word in words), dtype=np.uint8)
+    bits = np.unpackbits(packed.reshape(len(words), n_bytes), axis=1, count=size, bitorder="little")
+    weights = (1 << np.arange(len(planes), dtype=np.int32))[:, None]
+    dist = (bits[1:].astype(np.int32) * weights).sum(axis=0, dtype=np.int32)
+    dist[bits[0] == 0] = -1
+    return dist
+
+
 def distance_to_sources(open_cells: np.ndarray, sources: np.ndarray, deltas: np.ndarray) -> np.ndarray:
     """``(size,)`` int32 BFS steps from each cell of a padded flat grid to the nearest source
-    (-1 where none is reachable or the cell is closed). ``open_cells`` must be False on the
-    border so that ``cell + delta`` stays inside; ``deltas`` are the four flat neighbour offsets."""
-    dist = np.where(open_cells, -1, -2).astype(np.int32)
-    claim = np.zeros(open_cells.size, dtype=np.intp)
-    dist[sources] = 0
-    front = sources
-    level = 0
-    while front.size:
-        level += 1
-        near = (front[:, None] + deltas).ravel()
-        near = near[dist[near] == -1]
-        if not near.size:
-            break
-        order = np.arange(near.size)
-        claim[near] = order  # keep one copy of each cell: the last write wins
-        near = near[claim[near] == order]
-        dist[near] = level
-        front = near
-    dist[dist == -2] = -1
-    return dist
+    (-1 where none is reachable or the cell is closed; a closed source counts as none).
+    ``open_cells`` must be False on the border so that ``cell + delta`` stays inside; ``deltas`` are
+    the four flat neighbour offsets. (:func:`bit_distances` on these arrays.)"""
+    source_mask = np.zeros(open_cells.size, dtype=bool)
+    source_mask[sources] = True
+    return bit_distances(as_bits(open_cells), as_bits(source_mask), open_cells.size, [int(d) for d in deltas])
 
 
 def box_counts(mask: np.ndarray, half: int) -> np.ndarray:
@@ -185,13 +210,15 @@ class ExtraChannels:
         self._norm = float(rows + cols)
         self._work = np.ones((1, self._reachable.size), dtype=np.float32)
         self._work_windows = window_view(self._work, self._padded_cols, core.window)
-        self._deltas = np.array([-self._padded_cols, -1, self._padded_cols, 1], dtype=np.intp)
+        self._deltas = (-self._padded_cols, -1, self._padded_cols, 1)
+        self._open_bits = as_bits(~core._wall)
         self._me, self._other = np.nonzero(~np.eye(core.n_robots, dtype=bool))  # ordered pairs of robots
         self._update_work(core)
 
     def _update_work(self, core: CoreState) -> None:
         if self.config.work_distance:
-            dist = distance_to_sources(~core._wall, np.flatnonzero(self._reachable & ~self._covered), self._deltas)
+            sources = as_bits(self._reachable & ~self._covered)
+            dist = bit_distances(self._open_bits, sources, self._reachable.size, self._deltas)
             work = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
             work[dist < 0] = 1.0
             self._work[0] = work
@@ -211,18 +238,26 @@ class ExtraChannels:
         """Write the channels into ``out``, ``(n_robots, len(names), w, w)`` float32."""
         if core.n_covered != self._covered_at:
             self._update_coverage(core)
-        r = core.radius
         pos = core._pos
-        rows, cols = divmod(pos, self._padded_cols)
+        k = 0
+        if self.config.work_distance:
+            out[:, 0] = self._work_windows[pos - core._corner, 0]
+            k = 1
+        if self._scales or self.config.teammates:
+            self._fill_robots(core, out[:, k:])
+        if self.config.last_blocked:
+            out[:, -1] = core.last_blocked()[:, None, None]
+
+    def _fill_robots(self, core: CoreState, out: np.ndarray) -> None:
+        """The pooled and the teammate channels (the ones that depend on where the robots are)."""
+        r = core.radius
+        rows, cols = divmod(core._pos, self._padded_cols)
         rows -= r
         cols -= r
         n, w = core.n_robots, core.window
         me, other = self._me, self._other
         d_row, d_col = rows[other] - rows[me], cols[other] - cols[me]  # offsets of every ordered pair
         k = 0
-        if self.config.work_distance:
-            out[:, :1] = self._work_windows[pos - core._corner]
-            k = 1
         for scale in self._scales:
             block = out[:, k : k + 3]
             block[:, :2] = scale.windows[scale.flat(rows, cols) - scale.corner]
@@ -234,9 +269,6 @@ class ExtraChannels:
             k += 3
         if self.config.teammates:
             self._teammates(core, d_row, d_col, out[:, k : k + 5])
-            k += 5
-        if self.config.last_blocked:
-            out[:, k] = core.last_blocked()[:, None, None]
 
     def _teammates(self, core: CoreState, d_row: np.ndarray, d_col: np.ndarray, out: np.ndarray) -> None:
         n, r, w = core.n_robots, core.radius, core.window
@@ -244,7 +276,8 @@ class ExtraChannels:
             out[:] = 0.0
             return
         me, other = self._me, self._other
-        cell = (np.clip(d_row, -r, r) + r) * w + np.clip(d_col, -r, r) + r
+        # np.minimum / np.maximum: np.clip costs more than the rest on these few pairs.
+        cell = (np.maximum(np.minimum(d_row, r), -r) + r) * w + np.maximum(np.minimum(d_col, r), -r) + r
         out[:, 0] = _counts(me * (w * w) + cell, n, w)
         heading = core._heading5[other] // 5  # 0 none, 1..4 the channel after ``teammates``
         moved = heading > 0
