@@ -55,6 +55,7 @@ from planners.paper.mega_grid import to_fine
 from planners.paper.regions import territories_valid
 from planners.paper.territories import DivisionSetup, prepare_division, territories
 from planners.paper.uf_compensation import territory_walk
+from planners.remaining import LEFT_KINDS, Remaining, timed_walk, until_last_must
 from planners.result import Plan, RobotPlan
 from planners.walks.portfolio import EXTRA_WALKS, ScoredWalk, base_kinds, best_walk, improve_walk, polish_kinds
 from planners.walks.shortcuts import shorten_returns
@@ -87,12 +88,15 @@ EPS = 1e-9
 
 @dataclass(frozen=True)
 class Problem:
-    """The validated input of one plan (stage 1)."""
+    """The validated input of one plan (stage 1); with ``remaining`` (a coverage in progress,
+    :func:`planners.replan`) the division balances the must-cover cells and every walk covers
+    only them (:meth:`planners.remaining.Remaining.finish`)."""
 
     grid_map: GridMap
     cells: list[Cell]
     reachable: np.ndarray
     caps: np.ndarray
+    remaining: Remaining | None = None
 
     @property
     def n(self) -> int:
@@ -207,7 +211,8 @@ def run_stages(
     context = WalkContext(problem, np.random.default_rng(options.seed), options)
     reachable = np.count_nonzero(problem.reachable)
     _progress(began, "%d reachable cells, %d robots, %s", reachable, problem.n, options.method)
-    setup = prepare_division(problem.reachable, problem.cells)
+    weight = None if problem.remaining is None else problem.remaining.cell_weight(problem.reachable)
+    setup = prepare_division(problem.reachable, problem.cells, weight)
     stage = darp_division(context, setup, darp_options)
     _progress(began, "DARP division done")
     candidates = candidate_divisions(context, setup, stage.candidate)
@@ -312,7 +317,8 @@ def candidate_divisions(context: WalkContext, setup: DivisionSetup, darp_candida
         if grown is not None:
             candidates.append(Candidate("growth", grown, context.walks(grown)))
     if _tries_bisection(context):
-        cut = bisection_division(problem.reachable, problem.cells, problem.caps)
+        cost = None if problem.remaining is None else setup.cell_cost(problem.reachable.shape)
+        cut = bisection_division(problem.reachable, problem.cells, problem.caps, cost)
         candidates.append(Candidate("bisection", cut, context.walks(cut)))
     if not problem.thorough:
         # On large maps a candidate whose walks start far slower than the best one's is not
@@ -345,7 +351,7 @@ def polish(context: WalkContext, chosen: Candidate, moves_kept: int) -> tuple[Ca
     if not options.polishes:
         return chosen, moves_kept
     labels = chosen.labels
-    walks = [context.improve(w) for w in chosen.walks]
+    walks = [context.improve(w, i) for i, w in enumerate(chosen.walks)]
     walks = context.polish_slowest(labels, walks, polish_kinds)
     second = options.second_round
     if context.problem.thorough if second == "auto" else bool(second):
@@ -386,8 +392,11 @@ def score(
     ]
     metrics = compute_metrics([r.path for r in robots], problem.grid_map, t_s=options.t_s, t_t=options.t_t)
     span = max(r.time for r in robots)
-    lower = makespan_lower_bound(int(reachable.sum()), n, options.t_s)
-    turn_lower = turn_lower_bound(reachable, n, options.t_s, options.t_t)
+    if problem.remaining is None:
+        lower = makespan_lower_bound(int(reachable.sum()), n, options.t_s)
+        turn_lower = turn_lower_bound(reachable, n, options.t_s, options.t_t)
+    else:  # one move per must-cover cell
+        lower = turn_lower = makespan_lower_bound(int(problem.remaining.must.sum()) + n, n, options.t_s)
     metrics.update(lower_bound=lower, optimality_gap=_gap(span, lower))
     metrics.update(turn_lower_bound=turn_lower, turn_gap=_gap(span, turn_lower))
     planning_time = time.perf_counter() - began
@@ -444,6 +453,34 @@ class WalkContext:
     def walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...] | None = None) -> ScoredWalk:
         """Robot ``robot``'s walk inside ``territory``: with the portfolio the fastest of ``kinds``
         (default :func:`planners.walks.portfolio.base_kinds`), else the STC (+ UF) walk."""
+        if self.problem.remaining is None:
+            return self._raw_walk(territory, robot, kinds)
+        # A coverage in progress: each kind of walk finished, the fastest kept.
+        if not self.options.polishes:
+            return self._finish(self._raw_walk(territory, robot, None), robot, territory)
+        tried = kinds or base_kinds(territory, self.options.fast)
+        finished = [
+            self._finish(self._raw_walk(territory, robot, (k,)), robot, territory) for k in tried if k not in LEFT_KINDS
+        ]
+        if kinds is None or set(tried) & LEFT_KINDS:  # the greedy walks of what is left too
+            finished.append(self.greedy_left(territory, robot))
+        return min(finished, key=lambda w: w.time)
+
+    def greedy_left(self, territory: np.ndarray, robot: int) -> ScoredWalk:
+        """:meth:`planners.remaining.Remaining.greedy` of robot ``robot`` (a coverage in progress)."""
+        assert self.problem.remaining is not None
+        start, options = self.problem.cells[robot], self.options
+        return self.problem.remaining.greedy(territory, robot, start, t_s=options.t_s, t_t=options.t_t)
+
+    def _finish(self, walk: ScoredWalk, robot: int, territory: np.ndarray) -> ScoredWalk:
+        assert self.problem.remaining is not None
+        options = self.options
+        return self.problem.remaining.finish(
+            walk, robot, territory, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t
+        )
+
+    def _raw_walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...] | None) -> ScoredWalk:
+        """The walk of the whole ``territory`` (:meth:`walk` without a coverage in progress)."""
         options, start = self.options, self.problem.cells[robot]
         if options.polishes:
             return best_walk(
@@ -476,10 +513,19 @@ class WalkContext:
         """Every robot's walk of its territory in ``labels``."""
         return [self.walk(labels == i, i) for i in range(self.problem.n)]
 
-    def improve(self, walk: ScoredWalk) -> ScoredWalk:
-        """:func:`planners.walks.portfolio.improve_walk` with this plan's times."""
-        options = self.options
-        return improve_walk(walk, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t)
+    def improve(self, walk: ScoredWalk, robot: int) -> ScoredWalk:
+        """:func:`planners.walks.portfolio.improve_walk` with this plan's times (robot ``robot``'s walk)."""
+        options, remaining = self.options, self.problem.remaining
+        if remaining is None:
+            return improve_walk(walk, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t)
+        timing = path_timing(walk.path, options.t_s, options.t_t)
+        raw = ScoredWalk(walk.path, timing.time, timing.moves, timing.turns, walk.kind)
+        better = improve_walk(raw, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t)
+        if better is raw:
+            return walk
+        path = better.path if options.return_to_start else until_last_must(better.path, remaining.must)
+        again = timed_walk(path, remaining.headings[robot], walk.kind, t_s=options.t_s, t_t=options.t_t)
+        return again if again.time < walk.time - EPS else walk
 
     def refine(self, labels: np.ndarray, walks: list[ScoredWalk]) -> tuple[np.ndarray, list[ScoredWalk], int]:
         """Cell-moving rebalancing, then the full base portfolio for the robots whose territory changed."""
@@ -529,7 +575,7 @@ class WalkContext:
             territory = labels == slowest
             if int(territory.sum()) > POLISH_CELLS:
                 continue
-            walk = self.improve(self.walk(territory, slowest, kinds=kinds_for(territory, self.options.fast)))
+            walk = self.improve(self.walk(territory, slowest, kinds=kinds_for(territory, self.options.fast)), slowest)
             if walk.time < walks[slowest].time - EPS:
                 walks[slowest] = walk
 
@@ -543,10 +589,10 @@ class WalkContext:
         tried = []
         for i in range(self.problem.n):
             territory = labels == i
-            walk = self.improve(self.walk(territory, i, kinds=polish_kinds(territory, self.options.fast)))
+            walk = self.improve(self.walk(territory, i, kinds=polish_kinds(territory, self.options.fast)), i)
             tried.append(walk if walk.time < walks[i].time - EPS else walks[i])
         new_labels, new_walks, moved = self.refine(labels, tried)
-        new_walks = [w if w is tried[i] else self.improve(w) for i, w in enumerate(new_walks)]
+        new_walks = [w if w is tried[i] else self.improve(w, i) for i, w in enumerate(new_walks)]
         new_walks = self.polish_slowest(new_labels, new_walks, polish_kinds)
         if max(w.time for w in new_walks) < span - EPS:
             return new_labels, new_walks, moves_kept + moved

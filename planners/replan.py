@@ -2,34 +2,50 @@
 
 :func:`replan` separates the cells that *must* be covered (free, reachable by a working robot,
 not covered yet) from the cells that *may* be crossed (every free cell; covered cells need no
-visit). It runs the pipeline of :func:`planners.plan` on the map with the broken robots' cells
-blocked and the working robots' cells as starts (territories stay disjoint, so the replanned
-paths never collide), then drops from each walk what only revisits covered cells: stretches
-through covered cells get faster legs (:func:`planners.walks.shortcuts.shorten_returns` with
-``covered``, by turn-weighted time) and the walk ends at its last newly covered must-cover
-cell. With only the start
-cells covered, :func:`replan` returns the paths of :func:`planners.plan`.
+visit). The broken robots' cells are obstacles and the working robots' cells the starts. Two
+ways:
 
-The division still balances all reachable cells, covered or not (a first version: dividing by
-the must-cover cells only is the next step).
+* **Full re-division** (default): the stages of :func:`planners.plan` on that problem
+  (:func:`planners.pipeline.run_stages` with a :class:`planners.remaining.Remaining`): the
+  divisions balance the must-cover cells (a covered cell weighs
+  :data:`planners.remaining.COVERED_CELL_WEIGHT`), every walk covers only what is left of its
+  territory and its time counts the turn from the robot's heading onto its first move
+  (:meth:`planners.remaining.Remaining.finish`), and divisions are compared and refined by
+  those times. With nothing covered but the start cells (and no heading) this *is*
+  :func:`planners.plan`: the same paths.
+* **Incremental** (``territories``, the current division): the working robots keep their
+  territories; the cells no working robot holds (a broken robot's) go to the neighbouring
+  territories, the least-loaded first (by must-cover weight); the refinement moves chunks from
+  the slowest robots to faster neighbours within a small budget; only robots whose territory
+  changed are walked again (the others keep ``paths``, their remaining paths, when given).
+
+Territories stay disjoint and 4-connected, so the replanned paths never collide.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from coverage_envs.actions import turn_quarters
 from coverage_envs.grid_map import Cell, GridMap
-from coverage_envs.metrics import compute_metrics, path_timing
-from planners.pipeline import plan
+from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics
+from planners.division.rebalance import rebalance_territories
+from planners.options import PlannerOptions, options_from_keywords
+from planners.paper.regions import grow, grow_balanced, seed_component, territories_valid
+from planners.pipeline import Problem, WalkContext, reachable_space, run_stages
+from planners.remaining import Remaining, timed_walk, until_last_must
 from planners.result import Plan, RobotPlan
-from planners.walks.shortcuts import shorten_returns
+from planners.walks.portfolio import ScoredWalk
 
-#: Headings as the env counts them: 0 none, 1 up, 2 left, 3 down, 4 right.
-HEADING_OF_STEP = {(-1, 0): 1, (0, -1): 2, (1, 0): 3, (0, 1): 4}
+#: Refinement budget of an incremental replan, in reachable cells walked per reachable cell.
+INCREMENTAL_REFINE = 3
+#: :func:`planners.plan`'s defaults of the options it always passes on.
+_FIXED_DEFAULTS: dict[str, Any] = {"compensation": "default", "return_to_start": False}
+_FIXED_DEFAULTS.update(t_s=T_STRAIGHT, t_t=T_TURN)
 
 
 def replan(
@@ -41,6 +57,8 @@ def replan(
     broken: Sequence[int] = (),
     method: str = "expert",
     seed: int | None = None,
+    territories: np.ndarray | None = None,
+    paths: Sequence[Sequence[Sequence[int]]] | None = None,
     **options: Any,
 ) -> Plan:
     """Plan the rest of a coverage from the robots' current cells.
@@ -53,14 +71,20 @@ def replan(
             first move's turn cost follows it. Default: none.
         broken: Indices of broken robots: they stay where they are (path ``[position]``) and
             their cells are obstacles to the others.
-        method, seed, options: As for :func:`planners.plan`.
+        method, seed, options: As for :func:`planners.plan` (``seed=None`` is seed 0).
+        territories: The current division (a previous :attr:`Plan.assignment`, robot index per
+            cell): replan incrementally (see the module docstring) instead of dividing anew.
+        paths: With ``territories``: each robot's remaining path from its position; a robot
+            whose territory does not change keeps it (trimmed to what is left to cover).
 
     Returns:
         A :class:`~planners.result.Plan` with one robot per position: its metrics are those of
-        the paths (``makespan`` with the turns onto
-        the first moves), plus ``must_cover_cells`` (cells that needed a visit) and
-        ``must_cover_rate`` (the share of them the paths visit: 1.0). ``seed=None`` is seed 0.
+        the paths (``makespan`` with the turns onto the first moves), plus ``must_cover_cells``
+        (cells that needed a visit) and ``must_cover_rate`` (the share of them the paths
+        visit: 1.0); ``diagnostics["working_robots"]`` and ``diagnostics["replan"]``
+        (``"plan"``, ``"full"`` or ``"incremental"``).
     """
+    began = time.perf_counter()
     if not isinstance(grid_map, GridMap):
         raise TypeError(f"grid_map must be a GridMap, got {type(grid_map).__name__}")
     cells = grid_map.validate_starts(positions)
@@ -71,14 +95,50 @@ def replan(
     working = [i for i in range(n) if i not in down]
     if not working:
         raise ValueError("every robot is broken: nobody can cover anything")
+    resolved, run = _resolve(method, 0 if seed is None else seed, options)
     blocked = grid_map.obstacles.copy()
     for i in down:
         blocked[cells[i]] = True
-    reduced = GridMap(blocked)
     starts = [cells[i] for i in working]
-    base = plan(reduced, starts, method=method, seed=0 if seed is None else seed, **options)
-    must = reduced.reachable_mask(starts) & ~covered
-    return _remaining_plan(base, grid_map, cells, working, covered, must, turn_from)
+    problem = reachable_space(GridMap(blocked), starts, run.pop("capacities"))
+    remaining = _remaining(problem, covered, tuple(turn_from[i] for i in working))
+    if territories is not None:
+        remaining = remaining or Remaining(covered, problem.reachable & ~covered, tuple(turn_from[i] for i in working))
+        kept: list[list[Cell] | None] = [None] * len(working) if paths is None else _check_paths(paths, cells, working)
+        previous = _check_territories(grid_map, territories, n)
+        base = _incremental(replace(problem, remaining=remaining), resolved, previous, working, kept)
+        kind = "incremental"
+    else:
+        base = run_stages(replace(problem, remaining=remaining), resolved, **run)
+        kind = "plan" if remaining is None else "full"
+    must = problem.reachable & ~covered
+    whole = _plan_of_every_robot(base, grid_map, cells, working, must, kind)
+    return replace(whole, planning_time=time.perf_counter() - began)
+
+
+def _resolve(method: str, seed: int, options: dict[str, Any]) -> tuple[PlannerOptions, dict[str, Any]]:
+    """The planner options of ``options`` (as :func:`planners.plan` resolves them) and the
+    keywords of :func:`planners.pipeline.run_stages` (plus ``capacities``)."""
+    extra = dict(options)
+    run = {"capacities": extra.pop("capacities", None)}
+    run.update(darp_options=extra.pop("darp_options", None), certify=extra.pop("certify", False))
+    fixed = {key: extra.pop(key, default) for key, default in _FIXED_DEFAULTS.items()}
+    fields = set(PlannerOptions.__dataclass_fields__) - {"method", "seed", *_FIXED_DEFAULTS}
+    unknown = sorted(set(extra) - fields)
+    if unknown:
+        raise TypeError(f"replan() got unexpected keyword argument(s) {', '.join(unknown)}")
+    return options_from_keywords(method, seed=seed, given=extra, **fixed), run
+
+
+def _remaining(problem: Problem, covered: np.ndarray, headings: tuple[int, ...]) -> Remaining | None:
+    """The coverage in progress, or ``None`` when nothing but the start cells is covered and no
+    robot has a heading (the problem :func:`planners.plan` solves)."""
+    done = covered & problem.reachable
+    for cell in problem.cells:
+        done[cell] = False
+    if not done.any() and not any(headings):
+        return None
+    return Remaining(covered=covered, must=problem.reachable & ~covered, headings=headings)
 
 
 def _check_covered(grid_map: GridMap, covered: np.ndarray) -> np.ndarray:
@@ -108,45 +168,109 @@ def _check_headings(headings: Sequence[int] | None, n: int) -> list[int]:
     return [int(h) for h in out]
 
 
-def _remaining_plan(
-    base: Plan,
-    grid_map: GridMap,
-    cells: list[Cell],
+def _check_territories(grid_map: GridMap, territories: np.ndarray, n: int) -> np.ndarray:
+    array = np.asarray(territories)
+    if array.shape != grid_map.shape or not np.issubdtype(array.dtype, np.integer):
+        raise ValueError(f"territories must be a {grid_map.shape} int array (a Plan.assignment), got {array.dtype}")
+    if array.size and (array.min() < -1 or array.max() >= n):
+        raise ValueError(f"territories must hold robot indices 0..{n - 1} or -1")
+    return array.astype(np.int64)
+
+
+def _check_paths(
+    paths: Sequence[Sequence[Sequence[int]]], cells: list[Cell], working: list[int]
+) -> list[list[Cell] | None]:
+    if len(paths) != len(cells):
+        raise ValueError(f"paths must hold one path per robot ({len(cells)}), got {len(paths)}")
+    kept: list[list[Cell] | None] = []
+    for i in working:
+        path = [(int(r), int(c)) for r, c in paths[i]]
+        steps = np.abs(np.diff(np.asarray(path, dtype=np.int64).reshape(-1, 2), axis=0)).sum(axis=1)
+        if not path or path[0] != cells[i] or not (steps == 1).all():
+            raise ValueError(f"paths[{i}] must start at robot {i}'s position {cells[i]} and move to 4-neighbours")
+        kept.append(path)
+    return kept
+
+
+def _incremental(
+    problem: Problem,
+    options: PlannerOptions,
+    previous: np.ndarray,
     working: list[int],
-    covered: np.ndarray,
-    must: np.ndarray,
-    turn_from: list[int],
+    kept: list[list[Cell] | None],
 ) -> Plan:
-    """``base`` (planned for the working robots) with revisits of covered cells dropped, as a
-    plan of every robot."""
+    """The working robots keep their territories; the rest goes to neighbours, then a short
+    refinement; robots whose territory is unchanged keep their ``kept`` path."""
+    reachable, starts = problem.reachable, problem.cells
+    context = WalkContext(problem, np.random.default_rng(options.seed), options)
+    assert problem.remaining is not None
+    weight = problem.remaining.cell_weight(reachable)
+    labels = np.full(reachable.shape, -1, dtype=np.int64)
+    for k, (i, start) in enumerate(zip(working, starts)):
+        own = (previous == i) & reachable
+        own[start] = True
+        labels[seed_component(own, start) & (labels < 0)] = k
+    kept_labels = labels.copy()
+    labels = grow(grow_balanced(labels, reachable, weight), reachable)
+    if not territories_valid(labels, starts):
+        return run_stages(problem, options)
+    labels[~reachable] = -1
+    walks = [_kept_or_walked(context, labels, kept_labels, kept, k) for k in range(problem.n)]
+    before = labels.copy()
+    if problem.n > 1:
+        labels, walks, _moves = rebalance_territories(
+            labels,
+            starts,
+            walks,
+            lambda territory, _start, robot: context.greedy_left(territory, robot),
+            budget=INCREMENTAL_REFINE * int(reachable.sum()),
+            t_t=options.t_t,
+            capacities=problem.caps,
+        )
+    if problem.thorough:  # small maps: the robots whose territory changed try every walk too
+        for k in range(problem.n):
+            if not np.array_equal(labels == k, kept_labels == k) or not np.array_equal(labels == k, before == k):
+                walk = context.walk(labels == k, k)
+                walks[k] = walk if walk.time < walks[k].time else walks[k]
+    return _as_plan(problem, options, labels, walks)
+
+
+def _kept_or_walked(
+    context: WalkContext, labels: np.ndarray, kept_labels: np.ndarray, kept: list[list[Cell] | None], k: int
+) -> ScoredWalk:
+    """Robot ``k``'s kept path when its territory is unchanged and a path was given, else a new walk."""
+    territory = labels == k
+    path = kept[k]
+    problem, options = context.problem, context.options
+    assert problem.remaining is not None
+    if path is not None and np.array_equal(territory, kept_labels == k):
+        if not options.return_to_start:
+            path = until_last_must(path, problem.remaining.must)
+        return timed_walk(path, problem.remaining.headings[k], "kept", t_s=options.t_s, t_t=options.t_t)
+    return context.greedy_left(territory, k)
+
+
+def _as_plan(problem: Problem, options: PlannerOptions, labels: np.ndarray, walks: list[ScoredWalk]) -> Plan:
+    robots = [
+        RobotPlan(start, w.path, w.time, w.moves, w.turns, int((labels == k).sum()))
+        for k, (start, w) in enumerate(zip(problem.cells, walks))
+    ]
+    metrics = compute_metrics([w.path for w in walks], problem.grid_map, t_s=options.t_s, t_t=options.t_t)
+    diagnostics = {"walks": [w.kind for w in walks], "division_kind": "incremental"}
+    small = np.zeros(labels.shape, dtype=bool)
+    return Plan(robots, labels, small, metrics, diagnostics, planning_time=0.0, options=options.as_dict())
+
+
+def _plan_of_every_robot(
+    base: Plan, grid_map: GridMap, cells: list[Cell], working: list[int], must: np.ndarray, kind: str
+) -> Plan:
+    """``base`` (planned for the working robots) as a plan of every robot (broken ones stay)."""
     t_s, t_t = float(base.options["t_s"]), float(base.options["t_t"])
-    keep_end = bool(base.options["return_to_start"])
     assignment = np.full(base.assignment.shape, -1, dtype=np.int64)
     robots = [RobotPlan(start=c, path=[c], time=0.0, moves=0, turns=0, territory_cells=0) for c in cells]
     for k, i in enumerate(working):
-        territory = base.assignment == k
-        assignment[territory] = i
-        path = base.robots[k].path
-        done = territory & covered
-        done[cells[i]] = False
-        if done.any():
-            # Stretches through covered cells get faster legs (by turn-weighted time).
-            path = shorten_returns(path, territory, turns=True, t_s=t_s, t_t=t_t, covered=covered)
-        if not keep_end:
-            path = _until_last_must(path, must)
-        timing = path_timing(path, t_s, t_t)
-        extra = 0
-        if turn_from[i] and len(path) > 1:
-            step = (path[1][0] - path[0][0], path[1][1] - path[0][1])
-            extra = int(turn_quarters(np.asarray(turn_from[i]), np.asarray(HEADING_OF_STEP[step])))
-        robots[i] = RobotPlan(
-            start=cells[i],
-            path=path,
-            time=timing.time + extra * (t_t - t_s),
-            moves=timing.moves,
-            turns=timing.turns + extra,
-            territory_cells=int(territory.sum()),
-        )
+        assignment[base.assignment == k] = i
+        robots[i] = replace(base.robots[k], start=cells[i])
     visited = np.zeros(must.shape, dtype=bool)
     for robot in robots:
         rows, cols = np.asarray(robot.path).reshape(-1, 2).T
@@ -161,19 +285,7 @@ def _remaining_plan(
         assignment=assignment,
         small_cells=base.small_cells,
         metrics=metrics,
-        diagnostics={**base.diagnostics, "working_robots": working},
+        diagnostics={**base.diagnostics, "working_robots": working, "replan": kind},
         planning_time=base.planning_time,
         options=base.options,
     )
-
-
-def _until_last_must(path: list[Cell], must: np.ndarray) -> list[Cell]:
-    """``path`` up to its last first visit of a must-cover cell (``[path[0]]`` if none)."""
-    seen: set[Cell] = set()
-    last = 0
-    for k, cell in enumerate(path):
-        if cell not in seen:
-            seen.add(cell)
-            if must[cell]:
-                last = k
-    return path[: last + 1]

@@ -47,6 +47,8 @@ class DivisionSetup:
         chains: Per robot the small cells reserved for its way to its seed (may be empty).
         weights: Mega-cell weights (4 per divided mega cell plus the cost of attached cells).
         small: Fine mask of the reachable cells in no free mega cell.
+        cell_weight: Fine per-cell factor of every cost and weight (``None``: 1 everywhere),
+            e.g. less for covered cells when replanning (:mod:`planners.remaining`).
     """
 
     divided: np.ndarray
@@ -54,15 +56,18 @@ class DivisionSetup:
     chains: list[list[Cell]]
     weights: np.ndarray
     small: np.ndarray
+    cell_weight: np.ndarray | None = None
 
     def cell_cost(self, shape: tuple[int, int]) -> np.ndarray:
         """Fine-grid walk cost per cell: :data:`LOOP_CELL_COST` in divided mega cells, else
-        :data:`SMALL_CELL_COST`."""
-        return np.where(to_fine(self.divided, shape), LOOP_CELL_COST, SMALL_CELL_COST)
+        :data:`SMALL_CELL_COST` (times ``cell_weight`` when given)."""
+        cost = np.where(to_fine(self.divided, shape), LOOP_CELL_COST, SMALL_CELL_COST)
+        return cost if self.cell_weight is None else cost * self.cell_weight
 
 
-def prepare_division(reachable: np.ndarray, starts: list[Cell]) -> DivisionSetup:
-    """Steps 1-3: mega cells to divide, DARP seeds, reserved chains, cell weights."""
+def prepare_division(reachable: np.ndarray, starts: list[Cell], cell_weight: np.ndarray | None = None) -> DivisionSetup:
+    """Steps 1-3: mega cells to divide, DARP seeds, reserved chains, cell weights (``cell_weight``:
+    a fine per-cell factor of them, default 1)."""
     mega = MegaGrid.from_free(reachable)
     usable = mega.mega_free.copy()
     counts = np.zeros(mega.shape, dtype=np.int64)
@@ -79,16 +84,24 @@ def prepare_division(reachable: np.ndarray, starts: list[Cell]) -> DivisionSetup
     labels, _count = ndimage.label(usable, structure=FOUR_CONNECTED)
     seeded_ids = sorted({int(labels[s]) for s in seeds if s is not None})
     divided = np.isin(labels, seeded_ids) & usable if seeded_ids else np.zeros_like(usable)
-    weights = np.where(divided, 4.0, 0.0)
+    if cell_weight is None:
+        weights = np.where(divided, 4.0, 0.0)
+    else:  # each divided mega cell weighs the sum of its four fine cells' weights
+        fine = np.zeros((2 * mega.shape[0], 2 * mega.shape[1]))
+        fine[: reachable.shape[0], : reachable.shape[1]] = cell_weight
+        summed = fine.reshape(mega.shape[0], 2, mega.shape[1], 2).sum(axis=(1, 3))
+        weights = np.where(divided, LOOP_CELL_COST * summed, 0.0)
     fine_divided = to_fine(divided, reachable.shape) & reachable
     rest = reachable & ~fine_divided
     if rest.any() and fine_divided.any():
         _, source = distance_to_set(reachable, fine_divided)
         attached = rest & (source >= 0)
         cost = np.where(fine_usable, LOOP_CELL_COST, SMALL_CELL_COST)[attached]
+        if cell_weight is not None:
+            cost = cost * np.asarray(cell_weight, dtype=float)[attached]
         src_r, src_c = np.divmod(source[attached], reachable.shape[1])
         np.add.at(weights, (src_r // 2, src_c // 2), cost)
-    return DivisionSetup(divided=divided, seeds=seeds, chains=chains, weights=weights, small=mega.small_cells)
+    return DivisionSetup(divided, seeds, chains, weights, mega.small_cells, cell_weight)
 
 
 def _reserve_chains(

@@ -37,16 +37,22 @@ Transit = Callable[[int, int, list[bool]], tuple[list[int], int]]
 
 
 def frontier_walk(
-    grid: PaddedGrid, start: Cell, offsets: tuple[int, int, int, int], choose: ChooseStep, transit: Transit
+    grid: PaddedGrid,
+    start: Cell,
+    offsets: tuple[int, int, int, int],
+    choose: ChooseStep,
+    transit: Transit,
+    todo: list[bool] | None = None,
 ) -> list[Cell]:
     """The skeleton of the greedy walks: from ``start``, step onto the adjacent uncovered cell
     ``choose`` picks while there is one, else ``transit`` to an uncovered cell, until every
-    territory cell is covered. Headings index ``offsets``. Ends at the last newly covered cell."""
-    todo = grid.inside
+    territory cell is covered. Headings index ``offsets``. Ends at the last newly covered cell.
+    ``todo`` (default every territory cell, as ``grid.inside``): the cells still to cover."""
+    todo = grid.inside if todo is None else todo
     left = todo.count(True)
     pos = grid.start_index(start)
+    left -= todo[pos]  # the start may be covered already
     todo[pos] = False
-    left -= 1
     walk = [pos]
     heading = -1
     while left:
@@ -64,7 +70,9 @@ def frontier_walk(
     return grid.cells(walk)
 
 
-def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", priority: int = 0) -> list[Cell]:
+def greedy_walk(
+    territory: np.ndarray, start: Cell, rule: str = "warnsdorff", priority: int = 0, covered: np.ndarray | None = None
+) -> list[Cell]:
     """A walk from ``start`` through every cell of the 4-connected ``territory`` (bool mask).
 
     Args:
@@ -72,6 +80,8 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
         start: First cell of the walk.
         rule: ``"warnsdorff"`` or ``"heading"`` (see the module docstring).
         priority: Rotate the tie-break order up, left, down, right by this many places (0-3).
+        covered: ``(rows, cols)`` bool: cells covered before the walk (crossed, never sought;
+            :func:`planners.replan`); default none.
 
     Returns:
         The cells of the walk; it ends at the last newly covered cell.
@@ -120,7 +130,8 @@ def greedy_walk(territory: np.ndarray, start: Cell, rule: str = "warnsdorff", pr
         last = leg[-2] if len(leg) > 1 else pos
         return leg, offsets.index(goal - last)
 
-    return frontier_walk(grid, start, offsets, choose, transit)
+    todo = None if covered is None else PaddedGrid.of(np.asarray(territory, dtype=bool) & ~covered).inside
+    return frontier_walk(grid, start, offsets, choose, transit, todo)
 
 
 def search_leg(parent: dict[int, int], pos: int, goal: int) -> list[int]:
