@@ -1,0 +1,221 @@
+"""Planning time, peak memory and makespan gap of the expert planner against map size.
+
+``python benchmarks/planner_scale.py [--sizes 256,512,1024,2048] [--robots 16] [--many-robots 128]
+[--method expert] [--timeout 900] [--profile DIR]``: for each size ``S`` a map of ``S x S`` cells with
+10 % single-cell random obstacles (:func:`coverage_envs.map_generators.random_obstacles`, seed
+``--seed``) and ``--robots`` spread starts, plus one ``256 x 256`` run with ``--many-robots``
+robots (0: none). Each run is a fresh subprocess (its peak resident memory, ``ru_maxrss``, is
+the run's own), stopped after ``--timeout`` seconds. Every plan is checked: paths start at their
+robot's start, move between 4-neighbours, never enter an obstacle, and together cover every
+reachable cell. Prints a markdown table (progress on stderr):
+
+* ``plan s``: seconds of :func:`planners.plan` (its own ``planning_time``: lower bounds included);
+* ``division s``: of those, the seconds in the division (:data:`DIVISION_FUNCTIONS` and the
+  refinement's own work, without the walks it evaluates);
+* ``peak MB``: the run's peak resident memory;
+* ``gap``: makespan / :func:`coverage_envs.lower_bounds.turn_lower_bound`; ``cells gap``:
+  makespan / the cell-count bound (``metrics["optimality_gap"]``);
+* ``s / cell vs 256``: planning seconds per reachable cell, relative to the ``256`` row of the
+  same robot count (1.0 = linear in the cells);
+* ``division kept``: the kind of division the plan kept (``darp``, ``growth``, ``bisection``).
+
+With ``--profile DIR`` each run also writes a cProfile dump ``DIR/plan-S-R.prof``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+OBSTACLE_RATIO = 0.10
+
+
+def _positive_ints(flag: str, text: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise SystemExit(f"{flag} must be a comma list of positive integers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise SystemExit(f"{flag} must be a comma list of positive integers, got {text!r}")
+    return values
+
+
+def check_plan(free: np.ndarray, reachable: np.ndarray, starts: list[tuple[int, int]], paths: list[list]) -> None:
+    """Raise ``AssertionError`` unless every path starts at its start, steps between free
+    4-neighbours, and the paths together cover every reachable cell."""
+    covered = np.zeros_like(reachable)
+    for robot, (start, path) in enumerate(zip(starts, paths)):
+        cells = np.asarray(path, dtype=np.int64).reshape(-1, 2)
+        begins = cells.shape[0] >= 1 and tuple(cells[0]) == tuple(start)
+        assert begins, f"robot {robot}: the path does not begin at its start"
+        steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
+        assert np.all(steps == 1), f"robot {robot}: a step that is not between 4-neighbours"
+        assert free[cells[:, 0], cells[:, 1]].all(), f"robot {robot}: the path enters an obstacle"
+        covered[cells[:, 0], cells[:, 1]] = True
+    missed = int(np.count_nonzero(reachable & ~covered))
+    assert missed == 0, f"{missed} reachable cells are not covered"
+
+
+#: The division's functions as :mod:`planners.pipeline` calls them (their time, minus the walks
+#: the refinement asks for, is the ``division s`` column).
+DIVISION_FUNCTIONS = ("prepare_division", "darp", "territories", "growth_division", "bisection_division")
+
+
+def time_the_division(clock: dict[str, float]) -> None:
+    """Wrap the division's functions in :mod:`planners.pipeline` so ``clock["division"]``
+    collects their seconds (the refinement's without the walks it evaluates)."""
+    import functools
+
+    from planners import pipeline
+
+    def timed(function: Any, walks_inside: bool = False) -> Any:
+        @functools.wraps(function)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            began, walked = time.perf_counter(), clock["walks"]
+            if walks_inside:
+                args = (*args[:3], timed_walk(args[3]), *args[4:])
+            try:
+                return function(*args, **kwargs)
+            finally:
+                clock["division"] += time.perf_counter() - began - (clock["walks"] - walked)
+
+        return wrapper
+
+    def timed_walk(walk: Any) -> Any:
+        def wrapper(*args: Any) -> Any:
+            began = time.perf_counter()
+            try:
+                return walk(*args)
+            finally:
+                clock["walks"] += time.perf_counter() - began
+
+        return wrapper
+
+    for name in DIVISION_FUNCTIONS:
+        setattr(pipeline, name, timed(getattr(pipeline, name)))
+    pipeline.rebalance_territories = timed(pipeline.rebalance_territories, walks_inside=True)
+
+
+def run_one(size: int, robots: int, seed: int, method: str, profile: str | None) -> dict[str, Any]:
+    """One plan in this process: its figures as a dict (printed as JSON by ``--child``)."""
+    import logging
+
+    from coverage_envs.map_generators import random_obstacles
+    from coverage_envs.starts import spread_starts
+    from planners import plan
+
+    logging.basicConfig(stream=sys.stderr, level=logging.WARNING, format="  [%(name)s] %(message)s")
+    logging.getLogger("planners").setLevel(logging.INFO)
+    began = time.perf_counter()
+    grid_map = random_obstacles(np.random.default_rng(seed), size, size, OBSTACLE_RATIO)
+    starts = spread_starts(grid_map, robots, np.random.default_rng(seed))
+    print(f"  map and starts: {time.perf_counter() - began:.1f} s", file=sys.stderr, flush=True)
+    clock = {"division": 0.0, "walks": 0.0}
+    time_the_division(clock)
+    if profile:
+        import cProfile
+
+        profiler = cProfile.Profile()
+        result = profiler.runcall(plan, grid_map, starts, method=method)
+        Path(profile).mkdir(parents=True, exist_ok=True)
+        profiler.dump_stats(str(Path(profile) / f"plan-{size}-{robots}.prof"))
+    else:
+        result = plan(grid_map, starts, method=method)
+    free = np.asarray(grid_map.free)
+    reachable = grid_map.reachable_mask(starts)
+    check_plan(free, reachable, starts, [r.path for r in result.robots])
+    makespan = max(r.time for r in result.robots)
+    return {
+        "size": size,
+        "robots": robots,
+        "cells": int(np.count_nonzero(reachable)),
+        "seconds": float(result.planning_time),
+        "division_seconds": clock["division"],
+        "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "makespan": float(makespan),
+        "gap": float(result.metrics["turn_gap"]),
+        "cells_gap": float(result.metrics["optimality_gap"]),
+        "division": result.diagnostics["division_kind"],
+    }
+
+
+def run_in_subprocess(size: int, robots: int, args: argparse.Namespace) -> dict[str, Any] | None:
+    command = [sys.executable, __file__, "--child", f"{size},{robots}", "--seed", str(args.seed)]
+    command += ["--method", args.method]
+    if args.profile:
+        command += ["--profile", args.profile]
+    print(f"planner_scale: {size} x {size}, {robots} robots ...", file=sys.stderr, flush=True)
+    began = time.perf_counter()
+    try:
+        done = subprocess.run(command, stdout=subprocess.PIPE, text=True, timeout=args.timeout, check=False)
+    except subprocess.TimeoutExpired:
+        print(f"planner_scale: {size} x {size} stopped after {args.timeout:.0f} s", file=sys.stderr, flush=True)
+        return None
+    if done.returncode != 0:
+        raise SystemExit(f"planner_scale: the run {size} x {size}, {robots} robots failed (exit {done.returncode})")
+    figures: dict[str, Any] = json.loads(done.stdout.strip().splitlines()[-1])
+    print(f"planner_scale: done in {time.perf_counter() - began:.1f} s wall", file=sys.stderr, flush=True)
+    return figures
+
+
+def table(runs: list[tuple[int, int, dict[str, Any] | None]], timeout: float) -> str:
+    lines = [
+        "| size | robots | reachable cells | plan s | division s | peak MB | makespan | gap | cells gap "
+        "| s / cell vs 256 | division kept |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    reference = {r: f for s, r, f in runs if s == 256 and f is not None}
+    for size, robots, f in runs:
+        if f is None:
+            lines.append(f"| {size} x {size} | {robots} | - | > {timeout:.0f} (stopped) | - | - | - | - | - | - | - |")
+            continue
+        ref = reference.get(robots)
+        relative = f"{(f['seconds'] / f['cells']) / (ref['seconds'] / ref['cells']):.2f}" if ref else "-"
+        lines.append(
+            f"| {size} x {size} | {robots} | {f['cells']} | {f['seconds']:.1f} | {f['division_seconds']:.1f} | "
+            f"{f['peak_mb']:.0f} | {f['makespan']:.0f} | {f['gap']:.3f} | {f['cells_gap']:.3f} | {relative} | "
+            f"{f['division']} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", default="256,512,1024,2048", help="comma list of map sizes (default: %(default)s)")
+    parser.add_argument("--robots", default="16", help="comma list of robot counts per size (default: %(default)s)")
+    parser.add_argument("--many-robots", type=int, default=128, help="robots of the extra 256 x 256 run (0: none)")
+    parser.add_argument("--method", default="expert", help="planner preset (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the maps and the starts (default: %(default)s)")
+    parser.add_argument("--timeout", type=float, default=900.0, help="seconds before a run is stopped")
+    parser.add_argument("--profile", metavar="DIR", help="write a cProfile dump of each run into DIR")
+    parser.add_argument("--child", metavar="SIZE,ROBOTS", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        size, robots = _positive_ints("--child", args.child)
+        print(json.dumps(run_one(size, robots, args.seed, args.method, args.profile)), flush=True)
+        return
+    from planners.options import PRESETS
+
+    if args.method not in PRESETS:
+        raise SystemExit(f"--method must be one of {sorted(PRESETS)}, got {args.method!r}")
+    if args.many_robots < 0 or args.timeout <= 0:
+        raise SystemExit("--many-robots must be >= 0 and --timeout positive")
+    sizes = _positive_ints("--sizes", args.sizes)
+    robot_counts = _positive_ints("--robots", args.robots)
+    jobs = [(s, r) for s in sizes for r in robot_counts]
+    if args.many_robots:
+        jobs.append((256, args.many_robots))
+    runs = [(s, r, run_in_subprocess(s, r, args)) for s, r in jobs]
+    print(table(runs, args.timeout))
+
+
+if __name__ == "__main__":
+    main()
