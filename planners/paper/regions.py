@@ -11,6 +11,9 @@ robot's region to be connected and to contain its start).
 
 from __future__ import annotations
 
+import heapq
+from array import array
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -55,10 +58,14 @@ def grow(labels: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     return labels
 
 
-def repair(labels: np.ndarray, allowed: np.ndarray, seeds: Sequence[Cell | None]) -> np.ndarray:
+def repair(
+    labels: np.ndarray, allowed: np.ndarray, seeds: Sequence[Cell | None], cost: np.ndarray | None = None
+) -> np.ndarray:
     """Keep each robot's component containing its seed, drop its other parts, regrow.
 
-    Robots whose seed is ``None`` keep nothing (their cells are regrown to the others).
+    Robots whose seed is ``None`` keep nothing (their cells are regrown to the others). The
+    dropped cells go to the geodesically nearest territory, or given ``cost`` (per cell) first
+    to the least-loaded adjacent one (:func:`grow_balanced`), which keeps the shares level.
     """
     labels = np.array(labels, dtype=np.int64, copy=True)
     kept = np.full(labels.shape, -1, dtype=np.int64)
@@ -67,6 +74,8 @@ def repair(labels: np.ndarray, allowed: np.ndarray, seeds: Sequence[Cell | None]
             continue
         labels[seed] = robot
         kept[seed_component(labels == robot, seed)] = robot
+    if cost is not None:
+        kept = grow_balanced(kept, np.asarray(allowed, dtype=bool), cost)
     return grow(kept, allowed)
 
 
@@ -84,39 +93,65 @@ def grow_balanced(labels: np.ndarray, allowed: np.ndarray, cost: np.ndarray) -> 
     load takes the oldest unassigned cell on its frontier (breadth-first within a territory),
     so territories stay 4-connected while their estimated walk times stay level. Cells no
     territory can reach stay ``-1``.
-    """
-    import heapq
-    from collections import deque
 
+    The loop runs on flat :mod:`array` buffers (no numpy scalar per cell), so its cost per
+    cell is a few heap and deque operations.
+    """
     labels = np.array(labels, dtype=np.int64, copy=True)
     allowed = np.asarray(allowed, dtype=bool)
     rows, cols = labels.shape
     n = int(labels.max()) + 1 if (labels >= 0).any() else 0
     loads = np.bincount(labels[labels >= 0], weights=cost[labels >= 0], minlength=n)
-    open_cells = allowed & (labels < 0)
-    frontiers: list[deque[tuple[int, int]]] = [deque() for _ in range(n)]
-    # Seed each frontier with the unassigned neighbours of the territory, in row-major order.
-    for dr, dc in ((-1, 0), (0, -1), (1, 0), (0, 1)):
-        shifted = np.full_like(labels, -1)
-        src = labels[max(0, dr) : rows + min(0, dr), max(0, dc) : cols + min(0, dc)]
-        shifted[max(0, -dr) : rows + min(0, -dr), max(0, -dc) : cols + min(0, -dc)] = src
-        for r, c in np.argwhere(open_cells & (shifted >= 0)):
-            frontiers[int(shifted[r, c])].append((int(r), int(c)))
+    frontiers = _initial_frontiers(labels, allowed & (labels < 0), n)
+    flat = array("q", labels.ravel().tobytes())
+    passable = allowed.ravel().tobytes()
+    costs = array("d", np.asarray(cost, dtype=float).ravel().tobytes())
+    last_row = (rows - 1) * cols
     heap = [(float(loads[i]), i) for i in range(n) if frontiers[i]]
     heapq.heapify(heap)
     while heap:
         load, robot = heapq.heappop(heap)
         frontier = frontiers[robot]
-        while frontier and labels[frontier[0]] >= 0:
-            frontier.popleft()
-        if not frontier:
-            continue
-        cell = frontier.popleft()
-        labels[cell] = robot
-        load += float(cost[cell])
-        r, c = cell
-        for nb in ((r - 1, c), (r, c - 1), (r + 1, c), (r, c + 1)):
-            if 0 <= nb[0] < rows and 0 <= nb[1] < cols and allowed[nb] and labels[nb] < 0:
-                frontier.append(nb)
-        heapq.heappush(heap, (load, robot))
-    return labels
+        append, popleft = frontier.append, frontier.popleft
+        # The robot keeps taking cells while it stays the least loaded (what popping it again
+        # from the heap would give), so the heap is touched once per run of cells.
+        while True:
+            while frontier and flat[frontier[0]] >= 0:
+                popleft()
+            if not frontier:
+                break
+            k = popleft()
+            flat[k] = robot
+            load += costs[k]
+            c = k % cols
+            # Up, left, down, right (the order of NEIGHBOURS).
+            if k >= cols and passable[k - cols] and flat[k - cols] < 0:
+                append(k - cols)
+            if c > 0 and passable[k - 1] and flat[k - 1] < 0:
+                append(k - 1)
+            if k < last_row and passable[k + cols] and flat[k + cols] < 0:
+                append(k + cols)
+            if c < cols - 1 and passable[k + 1] and flat[k + 1] < 0:
+                append(k + 1)
+            if heap and (load, robot) > heap[0]:
+                heapq.heappush(heap, (load, robot))
+                break
+    return np.frombuffer(flat, dtype=np.int64).reshape(rows, cols).copy()
+
+
+def _initial_frontiers(labels: np.ndarray, open_cells: np.ndarray, n: int) -> list[deque[int]]:
+    """Per territory, the flat indices of the ``open_cells`` next to it: for each direction (up,
+    left, down, right) in turn, the cells whose neighbour that way is in it, in row-major order."""
+    rows, cols = labels.shape
+    frontiers: list[deque[int]] = [deque() for _ in range(n)]
+    for dr, dc in ((-1, 0), (0, -1), (1, 0), (0, 1)):
+        shifted = np.full_like(labels, -1)
+        src = labels[max(0, dr) : rows + min(0, dr), max(0, dc) : cols + min(0, dc)]
+        shifted[max(0, -dr) : rows + min(0, -dr), max(0, -dc) : cols + min(0, -dc)] = src
+        cells = np.flatnonzero(open_cells & (shifted >= 0))
+        owners = shifted.ravel()[cells]
+        order = np.argsort(owners, kind="stable")
+        bounds = np.searchsorted(owners[order], np.arange(n + 1))
+        for robot in range(n):
+            frontiers[robot].extend(cells[order[bounds[robot] : bounds[robot + 1]]].tolist())
+    return frontiers
