@@ -25,15 +25,18 @@ connected assignment seen, else the geodesic Voronoi split repaired for connecti
 
 from __future__ import annotations
 
+import math
 import reprlib
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from scipy.sparse import csr_matrix
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell, as_cell
 from planners.paper.distances import cell_graph, distance_to_set, euclidean_distance_maps, geodesic_distance_maps
+from planners.paper.mega_grid import block_sums, from_blocks
 from planners.paper.regions import repair
 
 DIVISIONS = ("geodesic", "euclidean")
@@ -54,6 +57,10 @@ class DarpOptions:
             (never below the largest single cell weight).
         relax_every: Iterations between threshold relaxations.
         relax_factor: Factor applied to the threshold at each relaxation.
+        coarse_above: In a component of more than this many cells DARP divides blocks of cells ("mega
+            cells of mega cells", :func:`planners.paper.mega_grid.block_sums`) and the division
+            is repaired on the cells (:func:`planners.paper.regions.repair`).
+        coarse_cells: About how many blocks the coarse division has.
     """
 
     max_iter: int = 300
@@ -63,6 +70,8 @@ class DarpOptions:
     tolerance: float = 0.005
     relax_every: int = 25
     relax_factor: float = 1.25
+    coarse_above: int = 25_000
+    coarse_cells: int = 6_000
 
     def __post_init__(self) -> None:
         if self.max_iter < 1:
@@ -71,6 +80,8 @@ class DarpOptions:
             raise ValueError("step must be positive; connectivity, perturbation, tolerance non-negative")
         if self.relax_every < 1 or self.relax_factor < 1.0:
             raise ValueError("relax_every must be >= 1 and relax_factor >= 1")
+        if self.coarse_above < 1 or self.coarse_cells < 1:
+            raise ValueError("coarse_above and coarse_cells must be positive")
 
 
 @dataclass(frozen=True)
@@ -138,6 +149,37 @@ def _check_seeds(free: np.ndarray, seeds: Sequence[Cell | None]) -> None:
         seen[cell] = robot
 
 
+def _checked_inputs(
+    free: np.ndarray,
+    seeds: Sequence[Cell | None],
+    weights: np.ndarray | None,
+    capacities: Sequence[float] | np.ndarray | None,
+    division: str,
+    initial_correction: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(free, weights, capacities, correction)`` as float arrays, checked (``ValueError`` naming
+    the argument otherwise)."""
+    if division not in DIVISIONS:
+        raise ValueError(f"unknown division {division!r}; use one of {DIVISIONS}")
+    free = np.asarray(free, dtype=bool)
+    if free.ndim != 2:
+        raise ValueError(f"free must be a 2-D (rows, cols) mask, got shape {free.shape}")
+    _check_seeds(free, seeds)
+    n = len(seeds)
+    weights = np.ones(free.shape) if weights is None else _float_array("weights", weights)
+    if weights.shape != free.shape:
+        raise ValueError(f"weights must have the shape of free {free.shape}, got {weights.shape}")
+    if not np.all(np.isfinite(weights) & (weights >= 0)):
+        raise ValueError("weights must be finite and non-negative")
+    caps = np.ones(n) if capacities is None else _float_array("capacities", capacities)
+    if caps.shape != (n,) or not np.all(np.isfinite(caps) & (caps > 0)):
+        raise ValueError(f"capacities must be {n} positive finite numbers, got {capacities!r}")
+    correction = np.ones(n) if initial_correction is None else _float_array("initial_correction", initial_correction)
+    if correction.shape != (n,) or not np.all(np.isfinite(correction) & (correction > 0)):
+        raise ValueError(f"initial_correction must be {n} positive finite numbers, got {initial_correction!r}")
+    return free, weights, caps, correction
+
+
 def darp(
     free: np.ndarray,
     seeds: Sequence[Cell | None],
@@ -170,67 +212,131 @@ def darp(
             not in ``free`` or shared; ``weights`` not of ``free``'s shape or negative / not
             finite; capacities or ``initial_correction`` not ``len(seeds)`` positive finite numbers.
     """
-    if division not in DIVISIONS:
-        raise ValueError(f"unknown division {division!r}; use one of {DIVISIONS}")
     options = options or DarpOptions()
-    free = np.asarray(free, dtype=bool)
-    if free.ndim != 2:
-        raise ValueError(f"free must be a 2-D (rows, cols) mask, got shape {free.shape}")
-    _check_seeds(free, seeds)
-    n = len(seeds)
-    weights = np.ones(free.shape) if weights is None else _float_array("weights", weights)
-    if weights.shape != free.shape:
-        raise ValueError(f"weights must have the shape of free {free.shape}, got {weights.shape}")
-    if not np.all(np.isfinite(weights) & (weights >= 0)):
-        raise ValueError("weights must be finite and non-negative")
-    caps = np.ones(n) if capacities is None else _float_array("capacities", capacities)
-    if caps.shape != (n,) or not np.all(np.isfinite(caps) & (caps > 0)):
-        raise ValueError(f"capacities must be {n} positive finite numbers, got {capacities!r}")
-    correction = np.ones(n) if initial_correction is None else _float_array("initial_correction", initial_correction)
-    if correction.shape != (n,) or not np.all(np.isfinite(correction) & (correction > 0)):
-        raise ValueError(f"initial_correction must be {n} positive finite numbers, got {initial_correction!r}")
-    assignment = np.full(free.shape, -1, dtype=np.int64)
-    targets = np.zeros(n)
+    free, weights, caps, correction = _checked_inputs(free, seeds, weights, capacities, division, initial_correction)
+    assignment, targets, converged, iterations, fallback = _divide_components(
+        free, seeds, weights, caps, correction, division, rng, options
+    )
+    return DarpResult(
+        assignment=assignment,
+        converged=converged,
+        iterations=iterations,
+        shares=_shares(assignment, weights, len(seeds)),
+        targets=targets,
+        fallback=fallback,
+        correction=correction,
+    )
+
+
+def _shares(assignment: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
+    """Weight assigned to each of ``n`` robots."""
+    shares = np.bincount(assignment[assignment >= 0], weights=weights[assignment >= 0], minlength=n)
+    return shares[:n]
+
+
+@dataclass(frozen=True)
+class _Run:
+    """How one :func:`darp` call divides: the initial evaluation, the random generator, the tuning."""
+
+    division: str
+    rng: np.random.Generator
+    options: DarpOptions
+
+
+def _block_factor(seeds: Sequence[Cell], count: int, options: DarpOptions) -> int:
+    """Side of the blocks DARP divides a component of ``count`` cells in: 1 (the cells
+    themselves) up to ``options.coarse_above`` cells, else about ``sqrt(count / coarse_cells)``,
+    smaller while two seeds share a block."""
+    if count <= options.coarse_above:
+        return 1
+    factor = max(2, math.ceil(math.sqrt(count / options.coarse_cells)))
+    while factor > 1 and len({(r // factor, c // factor) for r, c in seeds}) < len(seeds):
+        factor -= 1
+    return factor
+
+
+def _divide_blocks(
+    comp: np.ndarray, seeds: list[Cell], weights: np.ndarray, targets: np.ndarray, correction: np.ndarray, run: _Run
+) -> tuple[np.ndarray, bool, int, str, np.ndarray]:
+    """:func:`_divide_component`, on blocks of the component's cells when it is large.
+
+    The blocks' division is then repaired on the cells: each robot keeps the part of its
+    blocks' cells connected to its seed, the cut-off parts go to the least-loaded adjacent
+    territory (:func:`planners.paper.regions.repair` with the cell weights). A seed in a pocket
+    of the cells that its blocks hide can leave its robot short, so the repaired division
+    competes with the balanced geodesic Voronoi split on the cells (the loop's fallback,
+    :func:`_fallback_division`, from distance maps computed once); the better balanced is kept.
+    """
+    factor = _block_factor(seeds, int(np.count_nonzero(comp)), run.options)
+    if factor == 1:
+        return _divide_component(comp, seeds, weights, targets, correction, run)
+    blocks, block_weights = block_sums(comp, weights, factor)
+    block_seeds = [(r // factor, c // factor) for r, c in seeds]
+    coarse, ok, its, how, m = _divide_component(blocks, block_seeds, block_weights, targets, correction, run)
+    local = np.where(comp, from_blocks(coarse, factor, comp.shape), -1)
+    for robot, seed in enumerate(seeds):
+        local[seed] = robot
+    problem = _component_problem(comp, seeds, weights, run.division)
+    box = problem.window
+    repaired = repair(local[box], problem.box, problem.seeds, cost=weights[box])
+    repaired[~problem.box] = -1
+    shares = np.bincount(repaired.ravel()[problem.inside], weights=problem.w, minlength=len(seeds))
+    discrepancy = float(np.max(np.abs(shares - targets)))
+    chosen, fallback = _fallback_division(problem, targets, run.options, (discrepancy, repaired))
+    kept_blocks = fallback == "best-connected"
+    return problem.placed(chosen), ok and kept_blocks, its, (how if kept_blocks else fallback), m
+
+
+def _seeded_components(free: np.ndarray, seeds: Sequence[Cell | None]) -> Iterator[tuple[np.ndarray, list[int]]]:
+    """Each component of ``free`` holding some seed, with its robots (in index order)."""
     labels, count = _component_labels(free)
+    for comp_id in range(1, count + 1):
+        robots = [i for i, s in enumerate(seeds) if s is not None and labels[s] == comp_id]
+        if robots:
+            yield labels == comp_id, robots
+
+
+def _component_targets(
+    free: np.ndarray, seeds: Sequence[Cell | None], weights: np.ndarray, caps: np.ndarray
+) -> np.ndarray:
+    """Fair share of each robot: its component's weight in proportion to the capacities there."""
+    targets = np.zeros(len(seeds))
+    for comp, robots in _seeded_components(free, seeds):
+        targets[robots] = float(weights[comp].sum()) * caps[robots] / caps[robots].sum()
+    return targets
+
+
+def _divide_components(
+    free: np.ndarray,
+    seeds: Sequence[Cell | None],
+    weights: np.ndarray,
+    caps: np.ndarray,
+    correction: np.ndarray,
+    division: str,
+    rng: np.random.Generator,
+    options: DarpOptions,
+) -> tuple[np.ndarray, np.ndarray, bool, int, list[str]]:
+    """Each component of ``free`` divided among the robots seeded in it (``correction`` updated
+    in place): ``(assignment, targets, converged, iterations, fallback kinds)``."""
+    run = _Run(division, rng, options)
+    assignment = np.full(free.shape, -1, dtype=np.int64)
+    targets = _component_targets(free, seeds, weights, caps)
     converged = True
     iterations = 0
     fallback: list[str] = []
-    for comp_id in range(1, count + 1):
-        robots = [i for i, s in enumerate(seeds) if s is not None and labels[s] == comp_id]
-        if not robots:
-            continue
-        comp = labels == comp_id
-        total = float(weights[comp].sum())
-        targets[robots] = total * caps[robots] / caps[robots].sum()
+    for comp, robots in _seeded_components(free, seeds):
         if len(robots) == 1:
             assignment[comp] = robots[0]
             continue
-        local, ok, its, how, m = _divide_component(
-            comp,
-            [seeds[i] for i in robots],  # type: ignore[misc]
-            weights,
-            targets[robots],
-            division,
-            rng,
-            options,
-            correction[robots],
-        )
+        local_seeds: list[Cell] = [seeds[i] for i in robots]  # type: ignore[misc]
+        local, ok, its, how, m = _divide_blocks(comp, local_seeds, weights, targets[robots], correction[robots], run)
         correction[robots] = m
         assignment[comp] = np.asarray(robots)[local[comp]]
         converged &= ok
         iterations += its
         if how:
             fallback.append(how)
-    shares = np.bincount(assignment[assignment >= 0], weights=weights[assignment >= 0], minlength=n)
-    return DarpResult(
-        assignment=assignment,
-        converged=bool(converged),
-        iterations=iterations,
-        shares=shares[:n],
-        targets=targets,
-        fallback=fallback,
-        correction=correction,
-    )
+    return assignment, targets, bool(converged), iterations, fallback
 
 
 def _normalise(raw: np.ndarray, width: float) -> np.ndarray:
@@ -240,17 +346,49 @@ def _normalise(raw: np.ndarray, width: float) -> np.ndarray:
     return 1.0 - width + 2.0 * width * (raw - lo) / (hi - lo)
 
 
-def _divide_component(
-    comp: np.ndarray,
-    seeds: list[Cell],
-    weights: np.ndarray,
-    targets: np.ndarray,
-    division: str,
-    rng: np.random.Generator,
-    options: DarpOptions,
-    correction: np.ndarray,
-) -> tuple[np.ndarray, bool, int, str, np.ndarray]:
-    """DARP on one connected component; returns local labels (0..n-1 on ``comp``)."""
+@dataclass(frozen=True)
+class _Component:
+    """One connected component cut to its bounding box, with what every DARP iteration reads.
+
+    Attributes:
+        shape: Shape of the whole mask the component lies in.
+        offset: ``(row, col)`` of the box's corner in that mask.
+        box: The component's cells inside its bounding box.
+        seeds: The robots' seeds in box coordinates.
+        inside: Flat (box) indices of the component's cells.
+        graph: :func:`~planners.paper.distances.cell_graph` of ``box``.
+        dist: ``(n, inside.size)`` distances of each cell to each seed, scaled by ``unit``.
+        unit: Length of one grid step in the units of ``dist``.
+        w: Weight of each cell of ``inside``.
+        seed_flat: Position of each seed in ``inside``.
+    """
+
+    shape: tuple[int, int]
+    offset: tuple[int, int]
+    box: np.ndarray
+    seeds: list[Cell]
+    inside: np.ndarray
+    graph: csr_matrix
+    dist: np.ndarray
+    unit: float
+    w: np.ndarray
+    seed_flat: np.ndarray
+
+    @property
+    def window(self) -> tuple[slice, slice]:
+        """Where the box lies in the whole mask."""
+        (r0, c0), (rows, cols) = self.offset, self.box.shape
+        return slice(r0, r0 + rows), slice(c0, c0 + cols)
+
+    def placed(self, local: np.ndarray) -> np.ndarray:
+        """A box-shaped label array put into a ``-1`` array of the whole mask's shape."""
+        out = np.full(self.shape, -1, dtype=np.int64)
+        out[self.window] = local
+        return out
+
+
+def _component_problem(comp: np.ndarray, seeds: list[Cell], weights: np.ndarray, division: str) -> _Component:
+    """The component ``comp`` cut to its box, with its seed distances (eqs. 5 / 16) and weights."""
     rows_idx, cols_idx = np.nonzero(comp)
     r0, r1, c0, c1 = rows_idx.min(), rows_idx.max() + 1, cols_idx.min(), cols_idx.max() + 1
     box = comp[r0:r1, c0:c1]
@@ -266,68 +404,113 @@ def _divide_component(
     else:
         dist = euclidean_distance_maps(box.shape, local_seeds).reshape(n, -1)[:, inside]
     unit = 1.0 / max(float(dist.max()), 1.0)
-    dist = dist * unit
-    w = weights[r0:r1, c0:c1].ravel()[inside]
     seed_flat = np.array([np.flatnonzero(inside == s[0] * box.shape[1] + s[1])[0] for s in local_seeds])
+    return _Component(
+        shape=(int(comp.shape[0]), int(comp.shape[1])),
+        offset=(int(r0), int(c0)),
+        box=box,
+        seeds=local_seeds,
+        inside=inside,
+        graph=graph,
+        dist=dist * unit,
+        unit=unit,
+        w=weights[r0:r1, c0:c1].ravel()[inside],
+        seed_flat=seed_flat,
+    )
+
+
+def _update_connectivity(problem: _Component, grid2: np.ndarray, conn: np.ndarray, width: float) -> bool:
+    """Eq. 11 in place: ``conn[i]`` for every robot's region in ``grid2``; True when all are connected."""
+    all_connected = True
+    for i, seed in enumerate(problem.seeds):
+        region = grid2 == i
+        lab, k = ndimage.label(region, structure=FOUR_CONNECTED)
+        if k <= 1:
+            conn[i] = 1.0
+            continue
+        all_connected = False
+        own = lab == lab[seed]
+        d_own, _ = distance_to_set(problem.box, own, problem.graph)
+        d_other, _ = distance_to_set(problem.box, region & ~own, problem.graph)
+        raw = d_own.ravel()[problem.inside] - d_other.ravel()[problem.inside]
+        conn[i] = _normalise(raw, width)
+    return all_connected
+
+
+def _darp_loop(
+    problem: _Component,
+    targets: np.ndarray,
+    rng: np.random.Generator,
+    options: DarpOptions,
+    correction: np.ndarray,
+) -> tuple[np.ndarray | None, int, tuple[float, np.ndarray] | None, np.ndarray]:
+    """The DARP iterations (eqs. 2-12): ``(converged box labels or None, iterations, best
+    connected (discrepancy, labels) seen, final m)``."""
+    n, inside, w = len(problem.seeds), problem.inside, problem.w
     m = np.array(correction, dtype=float)
     conn = np.ones((n, inside.size))
     tolerance = max(float(w.max()), options.tolerance * float(targets.min()))
-    grid = np.full(box.size, -1, dtype=np.int64)
+    grid = np.full(problem.box.size, -1, dtype=np.int64)
     best: tuple[float, np.ndarray] | None = None
-    assign = np.zeros(inside.size, dtype=np.int64)
     for it in range(1, options.max_iter + 1):
         if it > 1 and (it - 1) % options.relax_every == 0:
             tolerance *= options.relax_factor
-        evaluation = dist * m[:, None] * conn
+        evaluation = problem.dist * m[:, None] * conn
         if options.perturbation > 0:
             evaluation = evaluation * (1.0 + options.perturbation * rng.random(evaluation.shape))
         assign = np.argmin(evaluation, axis=0)
-        assign[seed_flat] = np.arange(n)
+        assign[problem.seed_flat] = np.arange(n)
         shares = np.bincount(assign, weights=w, minlength=n)
         grid[inside] = assign
-        grid2 = grid.reshape(box.shape)
-        all_connected = True
-        for i in range(n):
-            region = grid2 == i
-            lab, k = ndimage.label(region, structure=FOUR_CONNECTED)
-            if k <= 1:
-                conn[i] = 1.0
-                continue
-            all_connected = False
-            own = lab == lab[local_seeds[i]]
-            d_own, _ = distance_to_set(box, own, graph)
-            d_other, _ = distance_to_set(box, region & ~own, graph)
-            raw = d_own.ravel()[inside] - d_other.ravel()[inside]
-            conn[i] = _normalise(raw, options.connectivity)
+        grid2 = grid.reshape(problem.box.shape)
+        all_connected = _update_connectivity(problem, grid2, conn, options.connectivity)
         discrepancy = float(np.max(np.abs(shares - targets)))
         if all_connected:
             if discrepancy <= tolerance:
-                out = np.full(comp.shape, -1, dtype=np.int64)
-                out[r0:r1, c0:c1] = grid2
-                return out, True, it, "", m
+                return grid2, it, best, m
             if best is None or discrepancy < best[0]:
                 best = (discrepancy, grid2.copy())
         log_m = np.log(m) + np.clip(options.step * (shares - targets) / np.maximum(targets, 1e-9), -0.5, 0.5)
         m = np.exp(np.clip(log_m - log_m.mean(), -7.0, 7.0))
-    out = np.full(comp.shape, -1, dtype=np.int64)
-    # Fallback: additively weighted geodesic Voronoi (E_i = d_i + b_i), balanced by the same
-    # gradient rule on b_i. With geodesic d_i and ties to the lower index every such region is
+    return None, options.max_iter, best, m
+
+
+def _fallback_division(
+    problem: _Component, targets: np.ndarray, options: DarpOptions, best: tuple[float, np.ndarray] | None
+) -> tuple[np.ndarray, str]:
+    """Box labels when the loop did not converge: the better balanced of the best connected
+    assignment seen and the repaired additively weighted Voronoi split."""
+    # Additively weighted geodesic Voronoi (E_i = d_i + b_i), balanced by the same gradient
+    # rule on b_i. With geodesic d_i and ties to the lower index every such region is
     # connected (each cell's predecessor on its robot's shortest path scores lower still);
     # the final repair makes it so for Euclidean d_i too.
-    bias, _ = _additive_balance(dist, w, targets, seed_flat, options, unit)
-    voronoi = np.argmin(dist + bias[:, None], axis=0)
-    voronoi[seed_flat] = np.arange(n)
+    n, inside, w = len(problem.seeds), problem.inside, problem.w
+    bias, _ = _additive_balance(problem.dist, w, targets, problem.seed_flat, options, problem.unit)
+    voronoi = np.argmin(problem.dist + bias[:, None], axis=0)
+    voronoi[problem.seed_flat] = np.arange(n)
     candidates: list[tuple[float, np.ndarray, str]] = []
     if best is not None:
         candidates.append((best[0], best[1], "best-connected"))
-    g = np.full(box.size, -1, dtype=np.int64)
+    g = np.full(problem.box.size, -1, dtype=np.int64)
     g[inside] = voronoi
-    fixed = repair(g.reshape(box.shape), box, local_seeds)
+    fixed = repair(g.reshape(problem.box.shape), problem.box, problem.seeds)
     shares = np.bincount(fixed.ravel()[inside], weights=w, minlength=n)
     candidates.append((float(np.max(np.abs(shares - targets))), fixed, "repaired"))
-    discrepancy, chosen, how = min(candidates, key=lambda c: c[0])
-    out[r0:r1, c0:c1] = chosen
-    return out, False, options.max_iter, how, m
+    _discrepancy, chosen, how = min(candidates, key=lambda c: c[0])
+    return chosen, how
+
+
+def _divide_component(
+    comp: np.ndarray, seeds: list[Cell], weights: np.ndarray, targets: np.ndarray, correction: np.ndarray, run: _Run
+) -> tuple[np.ndarray, bool, int, str, np.ndarray]:
+    """DARP on one connected component: ``(local labels 0..n-1 on comp, -1 elsewhere;
+    converged, iterations, fallback kind or "", final m)``."""
+    problem = _component_problem(comp, seeds, weights, run.division)
+    converged, iterations, best, m = _darp_loop(problem, targets, run.rng, run.options, correction)
+    if converged is not None:
+        return problem.placed(converged), True, iterations, "", m
+    chosen, how = _fallback_division(problem, targets, run.options, best)
+    return problem.placed(chosen), False, iterations, how, m
 
 
 def _additive_balance(

@@ -30,7 +30,7 @@ def mega_free_mask(free: np.ndarray) -> np.ndarray:
 
 def to_fine(mega: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     """Upsample a mega-cell array to the fine grid (each value repeated 2 x 2), cropped to ``shape``."""
-    return np.repeat(np.repeat(mega, 2, axis=0), 2, axis=1)[: shape[0], : shape[1]]
+    return from_blocks(mega, 2, shape)
 
 
 def full_mega_cells(territory: np.ndarray) -> np.ndarray:
@@ -70,3 +70,27 @@ class MegaGrid:
     def shape(self) -> tuple[int, int]:
         """Mega grid shape ``(ceil(rows/2), ceil(cols/2))``."""
         return (int(self.mega_free.shape[0]), int(self.mega_free.shape[1]))
+
+
+def block_sums(mask: np.ndarray, values: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """Blocks of ``factor x factor`` cells (the last ones cut by the map's edge): per block
+    whether it holds a True cell of ``mask``, and the sum of ``values`` over those cells.
+
+    With ``mask`` the free mega cells this is the grid of "mega cells of mega cells" on which
+    DARP divides large maps (:func:`planners.paper.darp.darp`).
+    """
+    if factor < 1:
+        raise ValueError(f"factor must be a positive integer, got {factor}")
+    rows, cols = mask.shape
+    blocks = (-(-rows // factor), -(-cols // factor))
+    padded = np.zeros((blocks[0] * factor, blocks[1] * factor))
+    padded[:rows, :cols] = np.where(mask, values, 0.0)
+    occupied = np.zeros(padded.shape, dtype=bool)
+    occupied[:rows, :cols] = mask
+    shape4 = (blocks[0], factor, blocks[1], factor)
+    return np.asarray(occupied.reshape(shape4).any(axis=(1, 3))), padded.reshape(shape4).sum(axis=(1, 3))
+
+
+def from_blocks(blocks: np.ndarray, factor: int, shape: tuple[int, int]) -> np.ndarray:
+    """Each block's value repeated over its ``factor x factor`` cells, cropped to ``shape``."""
+    return np.repeat(np.repeat(blocks, factor, axis=0), factor, axis=1)[: shape[0], : shape[1]]
