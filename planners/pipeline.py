@@ -56,8 +56,17 @@ from planners.paper.regions import territories_valid
 from planners.paper.territories import DivisionSetup, prepare_division, territories
 from planners.paper.uf_compensation import territory_walk
 from planners.result import Plan, RobotPlan
-from planners.walks.portfolio import EXTRA_WALKS, ScoredWalk, base_kinds, best_walk, improve_walk, polish_kinds
+from planners.walks.portfolio import (
+    EXTRA_WALKS,
+    ScoredWalk,
+    WalkSettings,
+    base_kinds,
+    best_walk,
+    improve_walk,
+    polish_kinds,
+)
 from planners.walks.shortcuts import shorten_returns
+from planners.walks.territory_pool import improve_walks, walk_territories
 
 #: Stage-by-stage progress (INFO): the ``plan`` CLI shows it on stderr for large maps.
 logger = logging.getLogger("planners")
@@ -378,7 +387,7 @@ def polish(context: WalkContext, chosen: Candidate, moves_kept: int) -> tuple[Ca
     if not options.polishes:
         return chosen, moves_kept
     labels = chosen.labels
-    walks = [context.improve(w) for w in chosen.walks]
+    walks = improve_walks(chosen.walks, context.walk_settings)
     walks = context.polish_slowest(labels, walks, polish_kinds)
     second = options.second_round
     if context.problem.thorough if second == "auto" else bool(second):
@@ -499,8 +508,17 @@ class WalkContext:
         return ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
 
     def walks(self, labels: np.ndarray) -> list[ScoredWalk]:
-        """Every robot's walk of its territory in ``labels``."""
+        """Every robot's walk of its territory in ``labels`` (with the portfolio: on large maps in
+        worker processes, :func:`planners.walks.territory_pool.walk_territories`)."""
+        if self.options.polishes:
+            context = (self.problem.cells, self.rng, self.walk_settings, self.cache)
+            return walk_territories(labels, *context, fast=self.options.fast)
         return [self.walk(labels == i, i) for i in range(self.problem.n)]
+
+    @property
+    def walk_settings(self) -> WalkSettings:
+        options = self.options
+        return WalkSettings(options.tree, options.return_to_start, options.t_s, options.t_t)
 
     def improve(self, walk: ScoredWalk) -> ScoredWalk:
         """:func:`planners.walks.portfolio.improve_walk` with this plan's times."""

@@ -262,6 +262,75 @@ def candidate_walk(
     return path
 
 
+#: A cached walk: its path (in the cropped territory's coordinates), time, moves and turns.
+Hit = tuple[list[Cell], float, int, int]
+#: The cache of deterministic walks :func:`best_walk` fills (a dict kept by the caller).
+WalkCache = dict[tuple[object, ...], Hit]
+
+
+@dataclass(frozen=True)
+class CroppedTerritory:
+    """A territory cropped to its bounding box, aligned to the 2 x 2 mega-cell grid (so the STC
+    walk is the same as on the full map), with the start in its coordinates and the digest that
+    keys the cache of deterministic walks."""
+
+    local: np.ndarray
+    start: Cell
+    offset: Cell
+    digest: bytes
+
+    @classmethod
+    def of(cls, territory: np.ndarray, start: Cell, digest: bool = True) -> CroppedTerritory:
+        territory = np.asarray(territory, dtype=bool)
+        rr = np.flatnonzero(territory.any(axis=1))
+        cc = np.flatnonzero(territory.any(axis=0))
+        r0, c0 = (int(rr[0]) // 2) * 2, (int(cc[0]) // 2) * 2
+        local = territory[r0 : int(rr[-1]) + 1, c0 : int(cc[-1]) + 1]
+        key = hashlib.blake2b(np.packbits(local).tobytes(), digest_size=16).digest() if digest else b""
+        return cls(local, (start[0] - r0, start[1] - c0), (r0, c0), key)
+
+
+@dataclass(frozen=True)
+class WalkSettings:
+    """The plan's settings every walk of the portfolio gets (:func:`candidate_walk`)."""
+
+    tree: str = "turn-aware"
+    return_to_start: bool = False
+    t_s: float = 1.0
+    t_t: float = 1.5
+
+    def cache_key(self, kind: str, cropped: CroppedTerritory) -> tuple[object, ...]:
+        """The key of ``kind``'s walk of ``cropped`` in a :data:`WalkCache`."""
+        options = (self.tree, self.return_to_start, self.t_s, self.t_t)
+        return (kind, cropped.digest, cropped.local.shape, cropped.start, *options)
+
+    def scored(self, cropped: CroppedTerritory, kind: str, rng: np.random.Generator) -> Hit:
+        """``kind``'s walk of ``cropped`` with its timing."""
+        path = candidate_walk(
+            cropped.local,
+            cropped.start,
+            kind,
+            rng,
+            tree=self.tree,
+            return_to_start=self.return_to_start,
+            t_s=self.t_s,
+            t_t=self.t_t,
+        )
+        timing = path_timing(path, self.t_s, self.t_t)
+        return path, timing.time, timing.moves, timing.turns
+
+
+def fastest(cropped: CroppedTerritory, kinds: tuple[str, ...], hits: list[Hit]) -> ScoredWalk:
+    """The fastest of the walks ``hits`` of ``kinds`` (first listed wins ties), in map coordinates."""
+    best: ScoredWalk | None = None
+    for kind, (path, time, moves, turns) in zip(kinds, hits, strict=True):
+        if best is None or time < best.time - 1e-9:
+            best = ScoredWalk(path, time, moves, turns, kind)
+    assert best is not None
+    r0, c0 = cropped.offset
+    return ScoredWalk([(r + r0, c + c0) for r, c in best.path], best.time, best.moves, best.turns, best.kind)
+
+
 def best_walk(
     territory: np.ndarray,
     start: Cell,
@@ -272,39 +341,26 @@ def best_walk(
     return_to_start: bool = False,
     t_s: float = 1.0,
     t_t: float = 1.5,
-    cache: dict[tuple[object, ...], tuple[list[Cell], float, int, int]] | None = None,
+    cache: WalkCache | None = None,
 ) -> ScoredWalk:
     """The fastest of the ``kinds`` of walks over ``territory`` (first listed wins ties).
 
-    The territory is cropped to its bounding box (aligned to the 2 x 2 mega-cell grid, so the
-    STC walk is the same as on the full map) before walking. With ``cache`` (a dict kept by the
-    caller), walks that use no randomness (all but the STC walks) are computed once per
-    territory, start and options.
+    The territory is cropped to its bounding box (:class:`CroppedTerritory`) before walking.
+    With ``cache`` (a dict kept by the caller), walks that use no randomness (all but the STC
+    walks) are computed once per territory, start and options.
     """
-    territory = np.asarray(territory, dtype=bool)
-    rr = np.flatnonzero(territory.any(axis=1))
-    cc = np.flatnonzero(territory.any(axis=0))
-    r0, c0 = (int(rr[0]) // 2) * 2, (int(cc[0]) // 2) * 2
-    local = territory[r0 : int(rr[-1]) + 1, c0 : int(cc[-1]) + 1]
-    local_start = (start[0] - r0, start[1] - c0)
-    best: ScoredWalk | None = None
-    digest = hashlib.blake2b(np.packbits(local).tobytes(), digest_size=16).digest() if cache is not None else b""
+    cropped = CroppedTerritory.of(territory, start, digest=cache is not None)
+    settings = WalkSettings(tree, return_to_start, t_s, t_t)
+    hits = []
     for kind in kinds:
-        key = (kind, digest, local.shape, local_start, tree, return_to_start, t_s, t_t)
+        key = settings.cache_key(kind, cropped)
         hit = cache.get(key) if cache is not None and kind not in RANDOM_WALKS else None
         if hit is None:
-            path = candidate_walk(
-                local, local_start, kind, rng, tree=tree, return_to_start=return_to_start, t_s=t_s, t_t=t_t
-            )
-            timing = path_timing(path, t_s, t_t)
-            hit = (path, timing.time, timing.moves, timing.turns)
+            hit = settings.scored(cropped, kind, rng)
             if cache is not None and kind not in RANDOM_WALKS:
                 cache[key] = hit
-        path, time, moves, turns = hit
-        if best is None or time < best.time - 1e-9:
-            best = ScoredWalk(path, time, moves, turns, kind)
-    assert best is not None
-    return ScoredWalk([(r + r0, c + c0) for r, c in best.path], best.time, best.moves, best.turns, best.kind)
+        hits.append(hit)
+    return fastest(cropped, kinds, hits)
 
 
 def improve_walk(walk: ScoredWalk, *, return_to_start: bool = False, t_s: float = 1.0, t_t: float = 1.5) -> ScoredWalk:

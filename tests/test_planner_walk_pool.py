@@ -1,0 +1,68 @@
+"""The walks of :mod:`planners.walks.territory_pool` in worker processes equal the serial ones."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coverage_envs.map_io import load_map
+from coverage_envs.starts import resolve_starts
+from planners import plan
+from planners.walks import territory_pool
+from planners.walks.portfolio import WalkSettings, best_walk, improve_walk
+from planners.walks.territory_pool import WORKERS_ENV, improve_walks, pool_workers, walk_territories
+
+
+def _division() -> tuple[np.ndarray, list[tuple[int, int]]]:
+    result = plan(
+        load_map("random-32-32-20"),
+        resolve_starts(load_map("random-32-32-20"), "spread", 3, np.random.default_rng(0)),
+        method="darp-stc",
+    )
+    return result.assignment, [r.start for r in result.robots]
+
+
+@pytest.mark.parametrize("workers", ["2", "3"])
+def test_pooled_walks_equal_the_serial_walks(monkeypatch: pytest.MonkeyPatch, workers: str) -> None:
+    labels, starts = _division()
+    settings = WalkSettings(return_to_start=False, t_s=1.0, t_t=2.0)
+    kinds = ("greedy-heading", "stc-uf", "lookahead", "stc-full", "segment")
+    serial_cache: dict = {}
+    rng = np.random.default_rng(5)
+    serial = [
+        best_walk(labels == i, s, rng, kinds=kinds, t_s=1.0, t_t=2.0, cache=serial_cache) for i, s in enumerate(starts)
+    ]
+    monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
+    monkeypatch.setenv(WORKERS_ENV, workers)
+    assert pool_workers(1) == int(workers)
+    cache: dict = {}
+    pooled = walk_territories(labels, starts, np.random.default_rng(5), settings, cache, kinds_for=lambda _t: kinds)
+    assert pooled == serial
+    assert cache.keys() == serial_cache.keys()
+    # A second call takes the deterministic walks from the cache and still agrees.
+    assert (
+        walk_territories(labels, starts, np.random.default_rng(5), settings, cache, kinds_for=lambda _t: kinds)
+        == serial
+    )
+    improved = improve_walks(pooled, settings)
+    assert improved == [improve_walk(w, t_s=1.0, t_t=2.0) for w in serial]
+
+
+def test_a_plan_with_pooled_walks_is_the_serial_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = load_map("room-32-32-4")
+    starts = resolve_starts(grid, "spread", 3, np.random.default_rng(1))
+    serial = plan(grid, starts, method="expert", seed=3)
+    monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    pooled = plan(grid, starts, method="expert", seed=3)
+    assert pooled.paths == serial.paths
+    assert np.array_equal(pooled.assignment, serial.assignment)
+
+
+def test_pool_workers(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert pool_workers(territory_pool.POOL_MIN_CELLS - 1) == 0
+    monkeypatch.setenv(WORKERS_ENV, "1")
+    assert pool_workers(territory_pool.POOL_MIN_CELLS) == 0
+    monkeypatch.setenv(WORKERS_ENV, "two")
+    with pytest.raises(ValueError, match=WORKERS_ENV):
+        pool_workers(territory_pool.POOL_MIN_CELLS)
