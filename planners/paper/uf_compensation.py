@@ -75,22 +75,33 @@ def unit_cycle(
     return best[1]
 
 
-def _unit_cycle_cropped(
-    unit_labels: np.ndarray,
-    boxes: list,
-    unit: int,
-    entry: Cell,
-    rng: np.random.Generator,
-    tree: str,
-    t_s: float,
-    t_t: float,
-) -> np.ndarray:
-    """:func:`unit_cycle` on the bounding box of unit ``unit`` (0-based), in map coordinates."""
-    rs, cs = boxes[unit]
-    mask = unit_labels[rs, cs] == unit + 1
-    offset = np.array([2 * rs.start, 2 * cs.start])
-    local = (entry[0] - int(offset[0]), entry[1] - int(offset[1]))
-    return unit_cycle(mask, local, rng, tree, t_s, t_t) + offset
+@dataclass(frozen=True)
+class LoopUnits:
+    """The loop units of a territory: 4-connected groups of its mega cells (numbered from 1 in
+    ``labels``, per mega cell), each unit's bounding box and the unit of each fine cell (-1: a
+    small cell)."""
+
+    labels: np.ndarray
+    boxes: list
+    fine: np.ndarray
+
+    @classmethod
+    def of(cls, territory: np.ndarray, partial: bool) -> LoopUnits:
+        """The units of the full mega cells of ``territory`` (with ``partial`` also of those with
+        three sub-cells in it)."""
+        rows, cols = territory.shape
+        mega = partial_mega_cells(territory) if partial else full_mega_cells(territory)
+        labels, _ = ndimage.label(mega, structure=FOUR_CONNECTED)
+        fine = np.repeat(np.repeat(labels, 2, axis=0), 2, axis=1)[:rows, :cols] - 1
+        return cls(labels, ndimage.find_objects(labels), fine)
+
+    def cycle(self, unit: int, entry: Cell, rng: np.random.Generator, tree: str, t_s: float, t_t: float) -> np.ndarray:
+        """:func:`unit_cycle` of unit ``unit`` (0-based) on its bounding box, in map coordinates."""
+        rs, cs = self.boxes[unit]
+        mask = self.labels[rs, cs] == unit + 1
+        offset = np.array([2 * rs.start, 2 * cs.start])
+        local = (entry[0] - int(offset[0]), entry[1] - int(offset[1]))
+        return unit_cycle(mask, local, rng, tree, t_s, t_t) + offset
 
 
 def repair_cycle(cycle: np.ndarray, territory: np.ndarray) -> np.ndarray:
@@ -166,72 +177,88 @@ def territory_walk(
         A :class:`Walk`.
     """
     territory = np.asarray(territory, dtype=bool)
-    rows, cols = territory.shape
-    mega = partial_mega_cells(territory) if partial and compensation else full_mega_cells(territory)
-    unit_labels, _n_units = ndimage.label(mega, structure=FOUR_CONNECTED)
-    fine_units = np.repeat(np.repeat(unit_labels, 2, axis=0), 2, axis=1)[:rows, :cols] - 1
-    boxes = ndimage.find_objects(unit_labels)
+    units = LoopUnits.of(territory, bool(partial and compensation))
     if compensation is None:
-        return _plain_stc(territory, start, unit_labels, boxes, fine_units, rng, tree, return_to_start, t_s, t_t)
-    # The walk runs on flat indices of the territory padded by one cell (Python lists: no numpy
-    # scalar indexing per step). ``open_cells``: territory cells not claimed yet.
-    grid = PaddedGrid.of(territory)
-    width = grid.width
-    open_cells = grid.inside
-    unit_of = np.pad(fine_units, 1, constant_values=-1).ravel().tolist()
-    offsets = list(grid.offsets())
-    flat_path: list[int] = [grid.index(start)]
-    entered = 0
-    # Frames: [kind, cell-or-cycle, position, return_to]; kind 0 = branch cell, 1 = unit cycle
-    # (a list of flat indices).
-    stack: list[list] = []
-
-    def enter(cell: int, return_to: int | None) -> None:
-        nonlocal entered
-        unit = unit_of[cell]
-        if unit < 0:
-            open_cells[cell] = False
-            stack.append([0, cell, 0, return_to])
-            return
-        r, c = divmod(cell, width)
-        cycle = _unit_cycle_cropped(unit_labels, boxes, unit, (r - 1, c - 1), rng, tree, t_s, t_t)
-        if partial:
-            cycle = repair_cycle(cycle, territory)
-        flat = ((cycle[:, 0] + 1) * width + cycle[:, 1] + 1).tolist()
-        for k in flat:
-            open_cells[k] = False
-        entered += 1
-        stack.append([1, flat, 0, return_to])
-
-    enter(flat_path[0], None)
-    while stack:
-        frame = stack[-1]
-        cell = frame[1] if frame[0] == 0 else frame[1][frame[2]]
-        branch = -1
-        for off in offsets:
-            if open_cells[cell + off]:
-                branch = cell + off
-                break
-        if branch >= 0:
-            flat_path.append(branch)
-            enter(branch, cell)
-            continue
-        if frame[0] == 1:
-            cycle = frame[1]
-            frame[2] += 1
-            if frame[2] < len(cycle):
-                flat_path.append(cycle[frame[2]])
-                continue
-            if len(cycle) > 1:
-                flat_path.append(cycle[0])
-        stack.pop()
-        if frame[3] is not None:
-            flat_path.append(frame[3])
-    path: list[Cell] = grid.cells(flat_path)
+        return _plain_stc(territory, start, units, rng, tree, return_to_start, t_s, t_t)
+    walk = _UpFirstWalk(territory, units, rng, tree, t_s, t_t, partial)
+    path: list[Cell] = walk.grid.cells(walk.run(start))
     if not return_to_start:
         # The returns of spikes and cycles, and the revisits of repaired cycles, come off.
         path = end_at_last_new(path)
-    return Walk(path=path, n_units=entered)
+    return Walk(path=path, n_units=walk.entered)
+
+
+class _UpFirstWalk:
+    """The UF walk of one territory on flat indices of the territory padded by one cell (Python
+    lists: no numpy scalar indexing per step). ``open_cells``: territory cells not claimed yet.
+    The depth-first search keeps frames ``[kind, cell-or-cycle, position, return_to]``; kind 0 =
+    a branch cell, 1 = a unit cycle (a list of flat indices)."""
+
+    def __init__(
+        self,
+        territory: np.ndarray,
+        units: LoopUnits,
+        rng: np.random.Generator,
+        tree: str,
+        t_s: float,
+        t_t: float,
+        partial: bool,
+    ) -> None:
+        self.territory, self.units, self.rng = territory, units, rng
+        self.tree, self.t_s, self.t_t, self.partial = tree, t_s, t_t, partial
+        self.grid = PaddedGrid.of(territory)
+        self.open_cells = self.grid.inside
+        self.unit_of = np.pad(units.fine, 1, constant_values=-1).ravel().tolist()
+        self.stack: list[list] = []
+        self.entered = 0
+
+    def enter(self, cell: int, return_to: int | None) -> None:
+        """Claim ``cell``: a branch cell, or the whole cycle of the unit holding it."""
+        unit = self.unit_of[cell]
+        if unit < 0:
+            self.open_cells[cell] = False
+            self.stack.append([0, cell, 0, return_to])
+            return
+        r, c = divmod(cell, self.grid.width)
+        cycle = self.units.cycle(unit, (r - 1, c - 1), self.rng, self.tree, self.t_s, self.t_t)
+        if self.partial:
+            cycle = repair_cycle(cycle, self.territory)
+        flat = ((cycle[:, 0] + 1) * self.grid.width + cycle[:, 1] + 1).tolist()
+        open_cells = self.open_cells
+        for k in flat:
+            open_cells[k] = False
+        self.entered += 1
+        self.stack.append([1, flat, 0, return_to])
+
+    def run(self, start: Cell) -> list[int]:
+        """The walk from ``start``: branch up-first into open cells, else follow the cycle, else return."""
+        open_cells, offsets, stack = self.open_cells, self.grid.offsets(), self.stack
+        flat_path: list[int] = [self.grid.index(start)]
+        self.enter(flat_path[0], None)
+        while stack:
+            frame = stack[-1]
+            cell = frame[1] if frame[0] == 0 else frame[1][frame[2]]
+            branch = -1
+            for off in offsets:
+                if open_cells[cell + off]:
+                    branch = cell + off
+                    break
+            if branch >= 0:
+                flat_path.append(branch)
+                self.enter(branch, cell)
+                continue
+            if frame[0] == 1:
+                cycle = frame[1]
+                frame[2] += 1
+                if frame[2] < len(cycle):
+                    flat_path.append(cycle[frame[2]])
+                    continue
+                if len(cycle) > 1:
+                    flat_path.append(cycle[0])
+            stack.pop()
+            if frame[3] is not None:
+                flat_path.append(frame[3])
+        return flat_path
 
 
 def end_at_last_new(path: list[Cell]) -> list[Cell]:
@@ -248,9 +275,7 @@ def end_at_last_new(path: list[Cell]) -> list[Cell]:
 def _plain_stc(
     territory: np.ndarray,
     start: Cell,
-    unit_labels: np.ndarray,
-    boxes: list,
-    fine_units: np.ndarray,
+    units: LoopUnits,
     rng: np.random.Generator,
     tree: str,
     return_to_start: bool,
@@ -261,6 +286,7 @@ def _plain_stc(
     from collections import deque
 
     rows, cols = territory.shape
+    fine_units = units.fine
     lead: list[Cell] = [start]
     if fine_units[start] < 0:
         parent: dict[Cell, Cell | None] = {start: None}
@@ -285,7 +311,7 @@ def _plain_stc(
             node = parent[node]
         lead.reverse()
     entry = lead[-1]
-    cycle = _unit_cycle_cropped(unit_labels, boxes, int(fine_units[entry]), entry, rng, tree, t_s, t_t)
+    cycle = units.cycle(int(fine_units[entry]), entry, rng, tree, t_s, t_t)
     path = lead[:-1] + [(int(r), int(c)) for r, c in cycle]
     if return_to_start:
         path = [*path, entry, *lead[-2::-1]]

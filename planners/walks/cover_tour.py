@@ -135,75 +135,99 @@ def cover_tour(
     if links is None:
         return None
     grid = PaddedGrid.of(territory)
-    padded, width, offsets = grid.padded, grid.width, grid.offsets()
-    cells = np.flatnonzero(padded.ravel())
-    plinks = np.pad(links, ((1, 1), (1, 1), (0, 0))).reshape(-1, 4)
-    adj: dict[int, set[int]] = {int(c): {int(c) + offsets[h] for h in range(4) if plinks[c, h]} for c in cells}
-    # Components of the links.
-    src, dst = [], []
-    for c, nbs in adj.items():
-        for b in nbs:
-            src.append(c)
-            dst.append(b)
-    graph = csr_matrix((np.ones(len(src)), (src, dst)), shape=(padded.size, padded.size))
-    _, label = connected_components(graph, directed=False)
-    groups = DisjointSet(np.unique(label[cells]).tolist())
-    cyclic: dict[int, bool] = {}
-    for c in cells.tolist():
-        root = int(label[c])
-        cyclic[root] = cyclic.get(root, True) and len(adj[c]) == 2
-    # Merge cycles into their neighbours: swap two parallel links of a 2 x 2 block.
-    swaps: list[tuple[int, int, int, int, int]] = []
-    for a in cells.tolist():
-        for step, across in ((1, width), (width, 1)):
-            b, c, d = a + step, a + across, a + step + across
-            if b in adj[a] and c in adj and d in adj[c] and label[a] != label[c]:
-                # The swap a-b, c-d -> a-c, b-d: each cell trades one link for another.
-                trade = {a: (b, c), b: (a, d), c: (d, a), d: (c, b)}
-                before = sum(_bent(adj[x], x) for x in trade)
-                after = sum(_bent((adj[x] - {old}) | {new}, x) for x, (old, new) in trade.items())
-                swaps.append((after - before, a, b, c, d))
-    swaps.sort()
-    for _, a, b, c, d in swaps:
-        ra, rc = groups[int(label[a])], groups[int(label[c])]
-        if ra == rc or b not in adj[a] or d not in adj[c]:
-            continue
-        if not (cyclic[ra] or cyclic[rc]):
-            continue  # two paths would only trade halves
-        adj[a].discard(b)
-        adj[b].discard(a)
-        adj[c].discard(d)
-        adj[d].discard(c)
-        adj[a].add(c)
-        adj[c].add(a)
-        adj[b].add(d)
-        adj[d].add(b)
-        both = cyclic[ra] and cyclic[rc]
-        groups.merge(ra, rc)
-        cyclic[groups[ra]] = both
-    # Pieces: walk each merged group from an end (cycles cut open next to their first cell).
-    s0 = (start[0] + 1) * width + start[1] + 1
-    members: dict[int, list[int]] = {}
-    for c in cells.tolist():
-        members.setdefault(groups[int(label[c])], []).append(c)
-    pieces: list[list[int]] = []
-    for root, group in members.items():
-        if cyclic[root]:
-            a = group[0]
-            b = min(adj[a])
+    cover = _LinkedCover(grid, links)
+    cover.merge_cycles()
+    pieces = cover.pieces(grid.index(start))
+    return grid.cells(piece_tour(grid.padded, pieces, budget=budget, turn_weight=turn_weight))
+
+
+class _LinkedCover:
+    """The cover's links as an adjacency of padded flat indices, its connected groups (merged
+    by :meth:`merge_cycles`) and whether each group is a cycle."""
+
+    def __init__(self, grid: PaddedGrid, links: np.ndarray) -> None:
+        padded, offsets = grid.padded, grid.offsets()
+        self.width = grid.width
+        self.cells = np.flatnonzero(padded.ravel())
+        plinks = np.pad(links, ((1, 1), (1, 1), (0, 0))).reshape(-1, 4)
+        self.adj: dict[int, set[int]] = {
+            int(c): {int(c) + offsets[h] for h in range(4) if plinks[c, h]} for c in self.cells
+        }
+        src, dst = [], []
+        for c, nbs in self.adj.items():
+            for b in nbs:
+                src.append(c)
+                dst.append(b)
+        graph = csr_matrix((np.ones(len(src)), (src, dst)), shape=(padded.size, padded.size))
+        _, self.label = connected_components(graph, directed=False)
+        self.groups = DisjointSet(np.unique(self.label[self.cells]).tolist())
+        self.cyclic: dict[int, bool] = {}
+        for c in self.cells.tolist():
+            root = int(self.label[c])
+            self.cyclic[root] = self.cyclic.get(root, True) and len(self.adj[c]) == 2
+
+    def swaps(self) -> list[tuple[int, int, int, int, int]]:
+        """Every swap a-b, c-d -> a-c, b-d of two parallel links of a 2 x 2 block between two
+        groups, with its change in turns, cheapest first."""
+        adj, label, width = self.adj, self.label, self.width
+        swaps: list[tuple[int, int, int, int, int]] = []
+        for a in self.cells.tolist():
+            for step, across in ((1, width), (width, 1)):
+                b, c, d = a + step, a + across, a + step + across
+                if b in adj[a] and c in adj and d in adj[c] and label[a] != label[c]:
+                    # Each cell trades one link for another.
+                    trade = {a: (b, c), b: (a, d), c: (d, a), d: (c, b)}
+                    before = sum(_bent(adj[x], x) for x in trade)
+                    after = sum(_bent((adj[x] - {old}) | {new}, x) for x, (old, new) in trade.items())
+                    swaps.append((after - before, a, b, c, d))
+        swaps.sort()
+        return swaps
+
+    def merge_cycles(self) -> None:
+        """Merge cycles into their neighbours by :meth:`swaps` (never two paths)."""
+        adj, label, groups, cyclic = self.adj, self.label, self.groups, self.cyclic
+        for _, a, b, c, d in self.swaps():
+            ra, rc = groups[int(label[a])], groups[int(label[c])]
+            if ra == rc or b not in adj[a] or d not in adj[c]:
+                continue
+            if not (cyclic[ra] or cyclic[rc]):
+                continue  # two paths would only trade halves
             adj[a].discard(b)
             adj[b].discard(a)
-        first = s0 if s0 in adj and root == groups[int(label[s0])] else next(c for c in group if len(adj[c]) <= 1)
-        piece = [first]
-        previous, cell = -1, first
-        while True:
-            nxt = [x for x in adj[cell] if x != previous]
-            if not nxt:
-                break
-            previous, cell = cell, nxt[0]
-            piece.append(cell)
-        assert len(piece) == len(group), "a merged group is not one path"
-        pieces.append(piece)
-    pieces.sort(key=lambda p: p[0] != s0)
-    return grid.cells(piece_tour(padded, pieces, budget=budget, turn_weight=turn_weight))
+            adj[c].discard(d)
+            adj[d].discard(c)
+            adj[a].add(c)
+            adj[c].add(a)
+            adj[b].add(d)
+            adj[d].add(b)
+            both = cyclic[ra] and cyclic[rc]
+            groups.merge(ra, rc)
+            cyclic[groups[ra]] = both
 
+    def pieces(self, s0: int) -> list[list[int]]:
+        """Each merged group walked from an end (cycles cut open next to their first cell), the
+        piece of the start ``s0`` first."""
+        adj, label, groups = self.adj, self.label, self.groups
+        members: dict[int, list[int]] = {}
+        for c in self.cells.tolist():
+            members.setdefault(groups[int(label[c])], []).append(c)
+        pieces: list[list[int]] = []
+        for root, group in members.items():
+            if self.cyclic[root]:
+                a = group[0]
+                b = min(adj[a])
+                adj[a].discard(b)
+                adj[b].discard(a)
+            first = s0 if s0 in adj and root == groups[int(label[s0])] else next(c for c in group if len(adj[c]) <= 1)
+            piece = [first]
+            previous, cell = -1, first
+            while True:
+                nxt = [x for x in adj[cell] if x != previous]
+                if not nxt:
+                    break
+                previous, cell = cell, nxt[0]
+                piece.append(cell)
+            assert len(piece) == len(group), "a merged group is not one path"
+            pieces.append(piece)
+        pieces.sort(key=lambda p: p[0] != s0)
+        return pieces

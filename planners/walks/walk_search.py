@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -58,15 +59,37 @@ def lookahead_walk(
         The cells of the walk; it ends at the last newly covered cell.
     """
     grid = PaddedGrid.of(territory)
-    width = grid.width
-    offsets = grid.offsets(priority)
-    inside = grid.inside
-    opposite = [offsets.index(-off) for off in offsets]
+    weights = _LookaheadWeights(turn_weight, degree_weight, orphan_weight, target_degree_weight, slack)
+    rules = _LookaheadRules(grid, grid.offsets(priority), weights)
+    return frontier_walk(grid, start, rules.offsets, rules.choose, rules.transit)
 
-    def degree(c: int, todo: list[bool]) -> int:
+
+@dataclass(frozen=True)
+class _LookaheadWeights:
+    turn: float
+    degree: float
+    orphan: float
+    target_degree: float
+    slack: int
+
+
+class _LookaheadRules:
+    """The step choice and the transit of :func:`lookahead_walk` (see the module docstring)."""
+
+    def __init__(self, grid: PaddedGrid, offsets: tuple[int, int, int, int], weights: _LookaheadWeights) -> None:
+        self.width = grid.width
+        self.inside = grid.inside
+        self.offsets = offsets
+        self.opposite = [offsets.index(-off) for off in offsets]
+        self.weights = weights
+
+    def degree(self, c: int, todo: list[bool]) -> int:
+        width = self.width
         return todo[c - width] + todo[c - 1] + todo[c + width] + todo[c + 1]
 
-    def choose(pos: int, heading: int, todo: list[bool]) -> int:
+    def choose(self, pos: int, heading: int, todo: list[bool]) -> int:
+        """The uncovered neighbour of least turn + degree + orphan cost (ties: tie-break order)."""
+        offsets, weights, degree = self.offsets, self.weights, self.degree
         best = -1
         best_key = (0.0, 0)
         for k, off in enumerate(offsets):
@@ -77,14 +100,15 @@ def lookahead_walk(
             todo[nb] = False
             orphans = sum(1 for o in offsets if pos + o != nb and todo[pos + o] and degree(pos + o, todo) == 0)
             todo[nb] = True
-            key = (turn_weight * turn + degree_weight * degree(nb, todo) + orphan_weight * orphans, k)
+            key = (weights.turn * turn + weights.degree * degree(nb, todo) + weights.orphan * orphans, k)
             if best < 0 or key < best_key:
                 best_key = key
                 best = k
         return best
 
-    def transit(pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
-        # Breadth-first search through covered cells, straight on first.
+    def transit(self, pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
+        """Breadth-first search through covered cells, straight on first, to the best target."""
+        offsets, opposite, inside, slack = self.offsets, self.opposite, self.inside, self.weights.slack
         parent = {pos: -1}
         dist = {pos: 0}
         arrive = {pos: heading}
@@ -112,12 +136,13 @@ def lookahead_walk(
                         queue.append(nb)
         if not targets:
             raise ValueError("the territory is not 4-connected")
-        goal = min(
-            targets, key=lambda g: (dist[g] + turn_weight * turns[g] + target_degree_weight * degree(g, todo), g)
-        )
-        return search_leg(parent, pos, goal), arrive[goal]
+        weights = self.weights
 
-    return frontier_walk(grid, start, offsets, choose, transit)
+        def cost(g: int) -> tuple[float, int]:
+            return (dist[g] + weights.turn * turns[g] + weights.target_degree * self.degree(g, todo), g)
+
+        goal = min(targets, key=cost)
+        return search_leg(parent, pos, goal), arrive[goal]
 
 
 #: Walks longer than this many cells pay for each reversal by its length in :func:`two_opt`'s
