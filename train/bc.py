@@ -3,10 +3,11 @@
 The dataset is generated in the PettingZoo env itself: each step records every live robot's
 observation (exactly what the policy will see), the teacher's action for it, the action mask
 and the reward, so a value target (the discounted return) is available too. The teacher is
-the expert planner (:class:`baselines.expert.ExpertPolicy`) or the greedy frontier walker. With
-``dagger_rounds > 0`` (greedy teacher only: the expert follows a fixed plan and has no answer
-off it) further episodes are driven by the student while the teacher labels them (DAgger,
-Ross et al. 2011), so the student also learns to recover from its own mistakes.
+the expert planner (:class:`baselines.expert.ExpertPolicy`), the greedy frontier walker or the
+replanning expert (:class:`train.teachers.ReplanTeacher`). With ``dagger_rounds > 0`` (greedy
+or replan teacher: the open-loop expert follows a fixed plan and has no answer off it) further
+episodes are driven by the student while the teacher labels them (DAgger, Ross et al. 2011), so
+the student also learns to recover from its own mistakes.
 
 Training minimises the cross-entropy of the teacher's actions under the policy (with the action
 mask for a ``MaskablePPO`` network) plus a small value-regression term, so PPO fine-tuning from
@@ -24,10 +25,8 @@ import numpy as np
 
 from train.ppo import PPOConfig, final_evaluation, make_model, make_venv, train_ppo, write_report
 from train.sb3_policy import SB3Policy
+from train.teachers import DAGGER_TEACHERS, TEACHERS, make_teacher
 from train.vec_env import MapSource
-
-#: Teachers :func:`make_teacher` knows.
-TEACHERS = ("expert", "greedy")
 
 #: Seeds of dataset episodes start here (disjoint from PPO's evaluation seeds).
 DATA_SEED_OFFSET = 100_000
@@ -71,19 +70,6 @@ class Dataset:
         )
 
 
-def make_teacher(name: str) -> Any:
-    """A fresh teacher policy: ``"expert"`` (needs the planner) or ``"greedy"``."""
-    if name == "expert":
-        from baselines.expert import ExpertPolicy
-
-        return ExpertPolicy()
-    if name == "greedy":
-        from baselines.greedy import GreedyPolicy
-
-        return GreedyPolicy()
-    raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
-
-
 def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
     out = np.empty_like(rewards)
     running = 0.0
@@ -106,7 +92,7 @@ def collect(
     """Play one episode per seed in the env and record the teacher's labels.
 
     Args:
-        teacher: ``"expert"`` or ``"greedy"``.
+        teacher: A name of :data:`train.teachers.TEACHERS`.
         source: Map source of the episodes.
         n_robots: Robots per episode.
         seeds: Episode seeds.
@@ -289,8 +275,10 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
 
     if config.teacher not in TEACHERS:
         raise ValueError(f"unknown teacher {config.teacher!r}; choose from {', '.join(TEACHERS)}")
-    if config.dagger_rounds and config.teacher != "greedy":
-        raise ValueError("DAgger needs a teacher that can label any state: use --teacher greedy")
+    if config.dagger_rounds and config.teacher not in DAGGER_TEACHERS:
+        raise ValueError(
+            f"DAgger needs a teacher that can label any state: use --teacher {' or '.join(DAGGER_TEACHERS)}"
+        )
     ppo = config.ppo
     if ppo.threads > 0:
         torch.set_num_threads(ppo.threads)

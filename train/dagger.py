@@ -1,0 +1,299 @@
+"""Behaviour cloning + DAgger over a mixture of map families and robot counts, on the MAPPO actor.
+
+The dataset holds every robot's observation (with the observation settings of
+:attr:`DaggerConfig.observation`, e.g. the ``work_distance`` / ``teammates`` / ``last_blocked``
+channels), the teacher's action and the action mask, from episodes that cycle through the
+families x robot counts of the config. Round 0 is driven by the teacher; every DAgger round
+(Ross et al. 2011) is driven by the student (its sampled actions, with *unstick*) while the
+teacher labels each state, and the actor is refitted on the aggregated data. The teacher must
+label any state: ``greedy`` or ``replan`` (:mod:`train.teachers`).
+
+The actor is :class:`train.mappo_policy.Actor` (the PPO network's layers) and the result is a
+MAPPO model zip (:func:`train.mappo_policy.save_model`): its observation settings are stored in
+it, ``mappo:PATH`` loads it as a policy that acts from its observations alone, and
+``coverage-envs train mappo --init-from PATH`` fine-tunes it.
+
+After each round the student is scored (most likely actions) on a few episodes per family and
+robot count from validation seeds outside the validation suites (:data:`CURVE_SEEDS`), beside
+greedy: ``progress.csv`` and ``learning_curve.png``.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from coverage_envs.coverage_core import CoverageCore
+from coverage_envs.env_config import EnvConfig
+from train.bc import Dataset, collect
+from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, save_model
+from train.teachers import DAGGER_TEACHERS
+from train.vec_env import MapSource
+
+#: The observation channels the recipes add to the default observation.
+CHANNELS: dict[str, Any] = {"work_distance": True, "teammates": True, "last_blocked": True}
+
+#: The map families of the 16 x 16 suites (new maps from training seeds).
+FAMILIES_16: tuple[str, ...] = ("random-16-16-10", "blobs-16-16-12", "rooms-16-16-5", "maze-16-16-2")
+
+#: Training episodes use seeds from here on (``+ 10_000 * seed``): disjoint from the suites'
+#: reserved ranges (10M-11M, 20M-21M) and from the other trainers' defaults.
+DAGGER_SEED_OFFSET = 300_000
+
+#: Seeds of the per-round learning-curve episodes: validation seeds (``baselines.suites``),
+#: past the ones the validation suites use.
+CURVE_SEEDS = 10_500_000
+
+
+@dataclass
+class DaggerConfig:
+    """Options of :func:`train_dagger`.
+
+    Attributes:
+        out: Output directory (``model.zip``, ``progress.csv``, ``learning_curve.png``).
+        families: Generator specs the episodes cycle through.
+        robots: Robot counts the episodes cycle through.
+        teacher: ``"greedy"`` or ``"replan"``.
+        observation: Observation keywords of the env (stored in the model).
+        episodes: Teacher-driven episodes (round 0).
+        dagger_rounds: Student-driven rounds at most (the budget may stop them first).
+        dagger_episodes: Episodes per DAgger round.
+        epochs: Passes over the round-0 data; ``dagger_epochs`` over the aggregated data after
+            each round.
+        batch_size, learning_rate: Adam on the masked cross-entropy.
+        arch: ``"cnn"`` or ``"mlp"`` actor.
+        seed: Seeds the episodes (``DAGGER_SEED_OFFSET + 10_000 * seed + i``) and the network.
+        minutes: Wall-clock budget: no DAgger round starts when the last one would not fit.
+        max_samples: Robot-steps kept at most (beyond, a uniform random subset of the aggregated
+            data is kept, so every round stays represented).
+        curve_episodes: Learning-curve episodes per family x robot count after each round (0: none).
+        env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
+    """
+
+    out: Path
+    families: tuple[str, ...] = FAMILIES_16
+    robots: tuple[int, ...] = (2, 3, 4)
+    teacher: str = "greedy"
+    observation: dict[str, Any] = field(default_factory=lambda: dict(CHANNELS))
+    episodes: int = 240
+    dagger_rounds: int = 4
+    dagger_episodes: int = 96
+    epochs: int = 8
+    dagger_epochs: int = 3
+    batch_size: int = 256
+    learning_rate: float = 1e-3
+    arch: str = "cnn"
+    seed: int = 0
+    minutes: float | None = None
+    max_samples: int = 400_000
+    curve_episodes: int = 1
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.teacher not in DAGGER_TEACHERS:
+            raise ValueError(f"teacher must label any state: one of {', '.join(DAGGER_TEACHERS)}, got {self.teacher!r}")
+        if not self.families or not self.robots:
+            raise ValueError("families and robots must not be empty")
+        for spec in self.families:
+            MapSource("generator", spec)  # a bad spec fails here
+        EnvConfig(**self.observation)  # bad observation keywords fail here
+
+    def episode_list(self, count: int, first: int) -> list[tuple[str, int, int]]:
+        """``count`` ``(family, robots, seed)`` episodes cycling through the mixture, seeds from ``first``."""
+        combos = [(family, n) for family in self.families for n in self.robots]
+        return [(*combos[i % len(combos)], first + i) for i in range(count)]
+
+
+def collect_mixture(
+    config: DaggerConfig, episodes: Sequence[tuple[str, int, int]], student: Any | None = None
+) -> Dataset:
+    """The teacher-labelled robot-steps of ``episodes`` (student-driven when ``student`` is given)."""
+    groups: dict[tuple[str, int], list[int]] = {}
+    for family, n, seed in episodes:
+        groups.setdefault((family, n), []).append(seed)
+    kwargs = {**config.env_kwargs, **config.observation}
+    parts = [
+        collect(config.teacher, MapSource("generator", family), n, seeds, kwargs, student=student)
+        for (family, n), seeds in groups.items()
+    ]
+    return Dataset.concatenate(parts)
+
+
+def fit_actor(
+    actor: Actor, data: Dataset, epochs: int, *, batch_size: int, learning_rate: float, seed: int
+) -> list[dict[str, float]]:
+    """Masked cross-entropy of the teacher's actions; per epoch mean ``loss`` and ``accuracy``."""
+    optimizer = torch.optim.Adam(actor.parameters(), lr=learning_rate)
+    rng = np.random.default_rng(seed)
+    actor.train()
+    history = []
+    for _ in range(epochs):
+        order = rng.permutation(len(data))
+        loss_sum = correct = 0.0
+        for start in range(0, len(order), batch_size):
+            idx = np.sort(order[start : start + batch_size])
+            obs = torch.as_tensor(data.observations[idx].astype(np.float32))
+            masks = torch.as_tensor(data.masks[idx])
+            actions = torch.as_tensor(data.actions[idx])
+            logits = actor(obs, masks)
+            loss = torch.nn.functional.cross_entropy(logits, actions)
+            optimizer.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(actor.parameters(), 1.0)
+            optimizer.step()
+            loss_sum += loss.item() * len(idx)
+            correct += float((logits.argmax(dim=1) == actions).sum())
+        history.append({"loss": loss_sum / len(order), "accuracy": correct / len(order)})
+    actor.eval()
+    return history
+
+
+def _subsample(data: Dataset, limit: int, rng: np.random.Generator) -> Dataset:
+    if len(data) <= limit:
+        return data
+    keep = np.sort(rng.choice(len(data), limit, replace=False))
+    return Dataset(
+        data.observations[keep], data.actions[keep], data.masks[keep], data.returns[keep], data.episodes, data.coverage
+    )
+
+
+def curve_point(config: DaggerConfig, policy: MAPPOPolicy) -> dict[str, float]:
+    """The student (most likely actions) and greedy on the learning-curve episodes: the student's
+    completion share, mean coverage and mean makespan over greedy's (per episode)."""
+    from baselines.evaluation import evaluate_episodes
+
+    episodes = [
+        (f"gen:{family}", n, CURVE_SEEDS + i)
+        for family in config.families
+        for n in config.robots
+        for i in range(config.curve_episodes)
+    ]
+    rows = evaluate_episodes([policy, "greedy"], episodes, {**config.env_kwargs})
+    greedy = {(r["map"], r["robots"], r["seed"]): r for r in rows if r["policy"] == "greedy"}
+    mine = [r for r in rows if r["policy"] != "greedy"]
+    ratios = [r["makespan"] / greedy[(r["map"], r["robots"], r["seed"])]["makespan"] for r in mine]
+    return {
+        "complete": float(np.mean([r["coverage_rate"] >= 1.0 for r in mine])),
+        "coverage": float(np.mean([r["coverage_rate"] for r in mine])),
+        "over_greedy": float(np.mean(ratios)),
+    }
+
+
+@dataclass
+class _Run:
+    """The state of one :func:`train_dagger` run between its stages."""
+
+    config: DaggerConfig
+    actor: Actor
+    observation: dict[str, Any]
+    started: float = field(default_factory=time.perf_counter)
+    data: Dataset | None = None
+    next_seed: int = 0
+    rows: list[dict[str, float]] = field(default_factory=list)
+
+    def minutes(self) -> float:
+        return (time.perf_counter() - self.started) / 60
+
+    def policy(self, deterministic: bool = True) -> MAPPOPolicy:
+        return MAPPOPolicy(self.actor, self.observation, name="student", deterministic=deterministic)
+
+    def round(self, index: int, student: MAPPOPolicy | None, count: int, epochs: int) -> None:
+        """Collect ``count`` episodes, aggregate, refit, record a progress row."""
+        config = self.config
+        fresh = collect_mixture(config, config.episode_list(count, self.next_seed), student)
+        self.next_seed += count
+        data = fresh if self.data is None else Dataset.concatenate([self.data, fresh])
+        self.data = _subsample(data, config.max_samples, np.random.default_rng(config.seed + index))
+        fits = fit_actor(
+            self.actor,
+            self.data,
+            epochs,
+            batch_size=config.batch_size,
+            learning_rate=config.learning_rate,
+            seed=config.seed + index,
+        )
+        row = {
+            "round": float(index),
+            "minutes": self.minutes(),
+            "samples": float(len(self.data)),
+            "driver_coverage": fresh.coverage,
+            "loss": fits[-1]["loss"],
+            "accuracy": fits[-1]["accuracy"],
+        }
+        if config.curve_episodes:
+            row.update({f"curve_{k}": v for k, v in curve_point(config, self.policy()).items()})
+        row["minutes_with_curve"] = self.minutes()
+        self.rows.append(row)
+        print(", ".join(f"{k} {v:.3f}" for k, v in row.items()), flush=True)
+
+
+def _write_progress(rows: list[dict[str, float]], out: Path) -> Path:
+    path = out / "progress.csv"
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
+
+
+def plot_curve(rows: list[dict[str, float]], path: Path, title: str) -> Path | None:
+    """The student's completion and makespan over greedy's on the curve episodes, per round."""
+    if not rows or "curve_complete" not in rows[0]:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rounds = [int(r["round"]) for r in rows]
+    fig, (left, right) = plt.subplots(1, 2, figsize=(9, 3.4))
+    left.plot(rounds, [100 * r["curve_complete"] for r in rows], marker="o")
+    left.set_ylabel("complete % (curve episodes)")
+    left.set_ylim(0, 102)
+    right.plot(rounds, [r["curve_over_greedy"] for r in rows], marker="o", color="tab:orange")
+    right.axhline(1.0, color="grey", linestyle="--", linewidth=1)
+    right.set_ylabel("makespan / greedy's (mean)")
+    for ax in (left, right):
+        ax.set_xlabel("round (0: teacher data; then DAgger)")
+        ax.grid(alpha=0.3)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def train_dagger(config: DaggerConfig) -> dict[str, Any]:
+    """Teacher data, then DAgger rounds while the budget lasts; save the actor as a MAPPO zip.
+
+    Returns:
+        ``model`` (the zip's path), ``rows`` (one progress row per round), ``minutes``, ``samples``.
+    """
+    torch.manual_seed(config.seed)
+    config.out.mkdir(parents=True, exist_ok=True)
+    env_config = EnvConfig(generator=config.families[0], n_robots=config.robots[0], **config.observation)
+    core = CoverageCore(env_config)
+    actor = Actor((core.n_channels, core.window, core.window), config.arch)
+    run = _Run(config, actor, observation_settings(env_config))
+    run.next_seed = DAGGER_SEED_OFFSET + 10_000 * config.seed
+    run.round(0, None, config.episodes, config.epochs)
+    budget = None if config.minutes is None else config.minutes * 60
+    for index in range(1, config.dagger_rounds + 1):
+        last = run.rows[-1]["minutes_with_curve"] - (run.rows[-2]["minutes_with_curve"] if index > 1 else 0.0)
+        if budget is not None and (run.minutes() + last) * 60 > budget:
+            print(f"budget: stopping before DAgger round {index} ({run.minutes():.1f} min used)")
+            break
+        run.round(index, run.policy(deterministic=False), config.dagger_episodes, config.dagger_epochs)
+    info = {"recipe": "dagger", "config": {k: str(v) for k, v in asdict(config).items()}, "progress": run.rows}
+    model = save_model(config.out / "model.zip", actor, run.observation, info=info)
+    _write_progress(run.rows, config.out)
+    plot_curve(run.rows, config.out / "learning_curve.png", f"BC + DAgger ({config.teacher} teacher)")
+    assert run.data is not None
+    return {"model": model, "rows": run.rows, "minutes": run.minutes(), "samples": len(run.data)}

@@ -1,0 +1,103 @@
+"""Teachers that label any state, for DAgger: the greedy walker and a replanning expert.
+
+:class:`ReplanTeacher` labels each robot with the first move of an expert plan of the rest of
+the coverage from the current state (:func:`planners.replan.replan`: the robots' cells and
+headings, the covered set). A plan costs about a second on a 16 x 16 map, so it is cached: the
+teacher keeps following its current plan and replans only when the state leaves it (a robot
+is neither where its path says nor one step further along it), or when every robot has reached
+the end of its path while reachable cells are still uncovered. While the teacher drives, it
+plans once per episode; while a student drives (DAgger), it replans at each of the student's
+departures from the plan.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from baselines.policy import EnvView, ScriptedPolicy
+from coverage_envs.actions import Action, delta_to_action
+from coverage_envs.grid_map import Cell
+
+
+class ReplanTeacher(ScriptedPolicy):
+    """The expert, replanned from the current state whenever the state leaves its plan.
+
+    Args:
+        method: The planner preset of :func:`planners.replan.replan`.
+
+    Attributes:
+        replans: Plans made since construction (the teacher's cost).
+    """
+
+    name = "replan"
+
+    def __init__(self, method: str = "expert") -> None:
+        super().__init__()
+        self.method = method
+        self.replans = 0
+        self._paths: list[list[Cell]] | None = None
+        self._index: list[int] = []
+        self._reachable: np.ndarray | None = None
+
+    def on_reset(self, view: EnvView) -> None:
+        self._paths = None
+        self._reachable = view.grid_map.reachable_mask(view.starts)
+
+    def _follows_plan(self, positions: np.ndarray, covered: np.ndarray) -> bool:
+        """Advance each robot along its path; False when a robot left it or the plan ran out."""
+        if self._paths is None:
+            return False
+        for i, path in enumerate(self._paths):
+            cell, k = (int(positions[i, 0]), int(positions[i, 1])), self._index[i]
+            if k + 1 < len(path) and cell == path[k + 1]:
+                self._index[i] = k + 1
+            elif cell != path[k]:
+                return False
+        finished = all(k + 1 >= len(path) for k, path in zip(self._index, self._paths))
+        assert self._reachable is not None
+        return not (finished and bool((self._reachable & ~covered).any()))
+
+    def _replan(self, view: EnvView) -> None:
+        from planners.replan import replan
+
+        headings = [int(h) for h in np.asarray(view.env.core.headings)]
+        plan = replan(view.grid_map, view.positions.tolist(), view.covered, headings=headings, method=self.method)
+        self._paths = [[(int(r), int(c)) for r, c in robot.path] for robot in plan.robots]
+        self._index = [0] * len(self._paths)
+        self.replans += 1
+
+    def robot_actions(self, view: EnvView) -> np.ndarray:
+        positions, covered = view.positions, view.covered
+        if not self._follows_plan(positions, covered):
+            self._replan(view)
+        assert self._paths is not None
+        actions = np.full(len(self._paths), int(Action.STAY), dtype=np.int64)
+        for i, path in enumerate(self._paths):
+            k = self._index[i]
+            if k + 1 < len(path):
+                actions[i] = delta_to_action(path[k + 1][0] - path[k][0], path[k + 1][1] - path[k][1])
+        return actions
+
+
+def make_teacher(name: str, **options: Any) -> Any:
+    """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"`` or ``"replan"``."""
+    if name == "expert":
+        from baselines.expert import ExpertPolicy
+
+        return ExpertPolicy()
+    if name == "greedy":
+        from baselines.greedy import GreedyPolicy
+
+        return GreedyPolicy()
+    if name == "replan":
+        return ReplanTeacher(**options)
+    raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
+
+
+#: Teachers :func:`make_teacher` knows.
+TEACHERS = ("expert", "greedy", "replan")
+
+#: Teachers that label any state (DAgger needs one): the expert's open-loop plan cannot.
+DAGGER_TEACHERS = ("greedy", "replan")
