@@ -3,7 +3,7 @@
 Huang, Li and Zhao, "A Multi-robot Coverage Path Planning Algorithm Based on Improved DARP
 Algorithm" (Sections 2-3), on top of DARP (Kapoutsis, Chatzichristofis, Kosmatopoulos, J.
 Intell. Robot. Syst. 86, 2017) and STC (Gabriely and Rimon, AMAI 31, 2001). The stages, in the
-order :func:`plan` runs them (``docs/planner.md`` walks through them):
+order :func:`plan` (and :func:`run_stages`, on a validated problem) runs them (``docs/planner.md`` walks through them):
 
 1. :func:`reachable_space`: validate the starts; only free cells connected to some start are
    planned.
@@ -49,15 +49,25 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.division.bisection import bisection_division
 from planners.division.growth import growth_division
 from planners.division.rebalance import rebalance_territories
-from planners.options import DEFAULT_METHOD, PRESETS, PlannerOptions, resolve_options
+from planners.options import DEFAULT_METHOD, PRESETS, PlannerOptions, options_from_keywords
 from planners.paper.darp import DarpOptions, DarpResult, darp
 from planners.paper.mega_grid import to_fine
 from planners.paper.regions import territories_valid
 from planners.paper.territories import DivisionSetup, prepare_division, territories
 from planners.paper.uf_compensation import territory_walk
+from planners.remaining import LEFT_KINDS, Remaining, timed_walk, until_last_must
 from planners.result import Plan, RobotPlan
-from planners.walks.portfolio import EXTRA_WALKS, ScoredWalk, base_kinds, best_walk, improve_walk, polish_kinds
+from planners.walks.portfolio import (
+    EXTRA_WALKS,
+    ScoredWalk,
+    WalkSettings,
+    base_kinds,
+    best_walk,
+    improve_walk,
+    polish_kinds,
+)
 from planners.walks.shortcuts import shorten_returns
+from planners.walks.territory_pool import improve_walks, walk_territories
 
 #: Stage-by-stage progress (INFO): the ``plan`` CLI shows it on stderr for large maps.
 logger = logging.getLogger("planners")
@@ -87,12 +97,15 @@ EPS = 1e-9
 
 @dataclass(frozen=True)
 class Problem:
-    """The validated input of one plan (stage 1)."""
+    """The validated input of one plan (stage 1); with ``remaining`` (a coverage in progress,
+    :func:`planners.replan`) the division balances the must-cover cells and every walk covers
+    only them (:meth:`planners.remaining.Remaining.finish`)."""
 
     grid_map: GridMap
     cells: list[Cell]
     reachable: np.ndarray
     caps: np.ndarray
+    remaining: Remaining | None = None
 
     @property
     def n(self) -> int:
@@ -156,83 +169,50 @@ def plan(
         grid_map: The map.
         starts: One ``(row, col)`` start per robot.
         method: Preset name (:data:`PRESETS`: ``"darp-stc"``, ``"astar-darp-uf-stc"``,
-            ``"expert"``); its values fill the options not given explicitly. Default
-            ``"expert"``.
-        division: ``"geodesic"`` (A*-DARP) or ``"euclidean"`` (DARP) initial evaluation.
-        tree: ``"kruskal"`` or ``"turn-aware"``.
-        compensation: ``"uf"`` (cover every reachable cell) or ``None`` (plain STC); the
-            default takes the preset's value.
-        seed: Seed of the one random generator used.
-        return_to_start: Make every path end back at its start.
-        t_s: Time of a straight move.
-        t_t: Time of a 90-degree turn and move.
+            ``"expert"``, ``"expert-fast"``); its values fill the options not given explicitly.
+            Default ``"expert"``.
+        division, tree, compensation, seed, return_to_start, t_s, t_t, rebalance, portfolio,
+            refine, growth, cover, fast, bisection, second_round: One field each of
+            :class:`planners.options.PlannerOptions`, which documents its effect;
+            ``None`` (``"default"`` for ``compensation``) takes the preset's value.
         capacities: Relative share of each robot (defaults to equal).
-        rebalance: Number of time-based rebalancing passes (DARP re-runs; none when the
-            growth division is tried).
-        portfolio: Walk each territory several ways and keep the fastest
-            (:mod:`planners.walks.portfolio`; only with ``compensation="uf"``).
-        refine: Cell-moving rebalancing (:mod:`planners.division.rebalance`) after the passes, with a
-            budget of ``refine`` x reachable cells (at most :data:`REFINE_CELLS_CAP`) walked per division; 0 = off.
-        growth: On maps where DARP divides less than half the cells, also try a division grown
-            straight on the fine grid (load-balanced growth from the starts) and keep whichever
-            division ends with the lower makespan.
-        bisection: Also try a division into near-rectangular territories by recursive
-            bisection (:func:`planners.division.bisection.bisection_division`) and keep whichever
-            division ends with the lowest makespan (on by default in ``expert``; its effect:
-            ``docs/planner.md``).
-        second_round: The second round of :func:`polish` (with ``portfolio``): ``True`` always,
-            ``False`` never; ``"auto"`` (the ``expert`` default) runs it on maps of at most
-            :data:`THOROUGH_CELLS` reachable cells, so that 64 x 64 maps stay within the
-            planning-time target. It lowers makespans on larger maps too, for more planning
-            time (``docs/planner.md``; ``benchmarks/planner_tables.py --only gaps --second-round``).
-        cover: Finally also walk the slowest robot's territory along a minimum-turn path
-            cover (:mod:`planners.walks.cover_tour`), then the new slowest robot's, until the slowest
-            has been tried (territories of up to :data:`POLISH_CELLS` cells; with ``portfolio``).
-            Off in every preset: it lowers makespans a little for much more planning time
-            (``docs/planner.md``; ``benchmarks/planner_tables.py --only gaps --cover``).
-        fast: While divisions are compared and refined, walk with the corridor tour only the
-            territories made largely of corridors at least 3 cells long (aisles), not those of
-            short corridors and corners too (maps of scattered obstacles). Faster there, with
-            longer makespans (preset ``"expert-fast"``).
         darp_options: DARP loop tuning (default :class:`planners.paper.darp.DarpOptions`, with
             at most :data:`CANDIDATE_DARP_ITERATIONS` iterations when other candidate divisions
             are tried too).
         certify: Also solve the linear relaxation of the coverage problem
             (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, not counted in
-            ``planning_time``) and report its bound as
-            ``metrics["relaxation_lower_bound"]`` and ``metrics["relaxation_gap"]``: no plan
-            of these robots can have a makespan below it, so the gap is certified.
+            ``planning_time``) and report its bound as ``metrics["relaxation_lower_bound"]``
+            and ``metrics["relaxation_gap"]``: no plan of these robots can have a makespan
+            below it, so the gap is certified.
 
     Returns:
-        A :class:`Plan`. Its ``diagnostics`` hold ``converged``, ``iterations``, ``fallback``,
-        ``shares`` (territory cells per robot), ``darp_shares`` / ``darp_targets`` (weights),
-        ``max_share_discrepancy``, ``unreachable_cells``, ``seedless_robots``, ``passes``,
-        ``valid_territories``, ``walks`` (the kind of each walk), ``refine_moves`` and
-        ``division_kind`` (``"darp"``, ``"growth"`` or ``"bisection"``: the division kept).
+        A :class:`Plan` (:attr:`Plan.diagnostics` lists the division's details).
 
     Raises:
         ValueError: for bad starts (off the map, on an obstacle, duplicated), a map without
             free cells, more robots than reachable cells, or unknown option values.
     """
     began = time.perf_counter()
-    given = {
-        "division": division,
-        "tree": tree,
-        "rebalance": rebalance,
-        "portfolio": portfolio,
-        "refine": refine,
-        "growth": growth,
-        "cover": cover,
-        "fast": fast,
-        "bisection": bisection,
-        "second_round": second_round,
-    }
-    overrides: dict[str, Any] = {k: v for k, v in given.items() if v is not None}
-    if compensation != "default":
-        overrides["compensation"] = compensation
-    overrides.update(seed=seed, return_to_start=return_to_start, t_s=t_s, t_t=t_t)
-    options = resolve_options(method, overrides)
+    given = {"division": division, "tree": tree, "rebalance": rebalance, "portfolio": portfolio, "refine": refine}
+    given.update(growth=growth, cover=cover, fast=fast, bisection=bisection, second_round=second_round)
+    options = options_from_keywords(
+        method, compensation=compensation, seed=seed, return_to_start=return_to_start, t_s=t_s, t_t=t_t, given=given
+    )
     problem = reachable_space(grid_map, starts, capacities)
+    return run_stages(problem, options, darp_options=darp_options, certify=certify, began=began)
+
+
+def run_stages(
+    problem: Problem,
+    options: PlannerOptions,
+    *,
+    darp_options: DarpOptions | None = None,
+    certify: bool = False,
+    began: float | None = None,
+) -> Plan:
+    """Stages 2-7 on a validated :class:`Problem` (stage 1's outcome) with resolved ``options``
+    (:func:`plan` documents ``darp_options`` and ``certify``; ``began``: when planning began)."""
+    began = time.perf_counter() if began is None else began
     if not isinstance(certify, (bool, np.bool_)):
         raise ValueError(f"certify must be True or False, got {certify!r}")
     if darp_options is not None and not isinstance(darp_options, DarpOptions):
@@ -240,7 +220,8 @@ def plan(
     context = WalkContext(problem, np.random.default_rng(options.seed), options)
     reachable = np.count_nonzero(problem.reachable)
     _progress(began, "%d reachable cells, %d robots, %s", reachable, problem.n, options.method)
-    setup = prepare_division(problem.reachable, problem.cells)
+    weight = None if problem.remaining is None else problem.remaining.cell_weight(problem.reachable)
+    setup = prepare_division(problem.reachable, problem.cells, weight)
     stage = darp_division(context, setup, darp_options)
     _progress(began, "DARP division done")
     candidates = candidate_divisions(context, setup, stage.candidate)
@@ -345,7 +326,8 @@ def candidate_divisions(context: WalkContext, setup: DivisionSetup, darp_candida
         if grown is not None:
             candidates.append(Candidate("growth", grown, context.walks(grown)))
     if _tries_bisection(context):
-        cut = bisection_division(problem.reachable, problem.cells, problem.caps)
+        cost = None if problem.remaining is None else setup.cell_cost(problem.reachable.shape)
+        cut = bisection_division(problem.reachable, problem.cells, problem.caps, cost)
         candidates.append(Candidate("bisection", cut, context.walks(cut)))
     if not problem.thorough:
         # On large maps a candidate whose walks start far slower than the best one's is not
@@ -378,7 +360,10 @@ def polish(context: WalkContext, chosen: Candidate, moves_kept: int) -> tuple[Ca
     if not options.polishes:
         return chosen, moves_kept
     labels = chosen.labels
-    walks = [context.improve(w) for w in chosen.walks]
+    if context.problem.remaining is None:
+        walks = improve_walks(chosen.walks, context.walk_settings)
+    else:
+        walks = [context.improve(w, i) for i, w in enumerate(chosen.walks)]
     walks = context.polish_slowest(labels, walks, polish_kinds)
     second = options.second_round
     if context.problem.thorough if second == "auto" else bool(second):
@@ -419,33 +404,18 @@ def score(
     ]
     metrics = compute_metrics([r.path for r in robots], problem.grid_map, t_s=options.t_s, t_t=options.t_t)
     span = max(r.time for r in robots)
-    lower = makespan_lower_bound(int(reachable.sum()), n, options.t_s)
-    turn_lower = turn_lower_bound(reachable, n, options.t_s, options.t_t)
+    if problem.remaining is None:
+        lower = makespan_lower_bound(int(reachable.sum()), n, options.t_s)
+        turn_lower = turn_lower_bound(reachable, n, options.t_s, options.t_t)
+    else:  # one move per must-cover cell
+        lower = turn_lower = makespan_lower_bound(int(problem.remaining.must.sum()) + n, n, options.t_s)
     metrics.update(lower_bound=lower, optimality_gap=_gap(span, lower))
     metrics.update(turn_lower_bound=turn_lower, turn_gap=_gap(span, turn_lower))
     planning_time = time.perf_counter() - began
     if certify:
         relaxed = relaxation_lower_bound(reachable, problem.cells, options.t_s, options.t_t)
         metrics.update(relaxation_lower_bound=relaxed, relaxation_gap=_gap(span, relaxed))
-    result = stage.result
-    diagnostics = {
-        "converged": result.converged,
-        "iterations": result.iterations,
-        "fallback": result.fallback,
-        "fallback_used": bool(result.fallback),
-        "shares": np.bincount(labels[labels >= 0], minlength=n)[:n].tolist(),
-        "darp_shares": result.shares.tolist(),
-        "darp_targets": result.targets.tolist(),
-        "max_share_discrepancy": result.max_discrepancy,
-        "unreachable_cells": int(problem.grid_map.n_free - int(reachable.sum())),
-        "small_cells": int(setup.small.sum()),
-        "seedless_robots": [i for i, s in enumerate(setup.seeds) if s is None],
-        "passes": stage.passes,
-        "valid_territories": territories_valid(labels, problem.cells),
-        "walks": [w.kind for w in walks],
-        "refine_moves": moves_kept,
-        "division_kind": chosen.kind,
-    }
+    diagnostics = _diagnostics(problem, setup, stage, chosen, moves_kept)
     return Plan(
         robots=robots,
         assignment=labels,
@@ -455,6 +425,31 @@ def score(
         planning_time=planning_time,
         options=options.as_dict(),
     )
+
+
+def _diagnostics(
+    problem: Problem, setup: DivisionSetup, stage: DarpStage, chosen: Candidate, moves_kept: int
+) -> dict[str, Any]:
+    """:attr:`Plan.diagnostics` of the division ``chosen``."""
+    result, labels, n = stage.result, chosen.labels, problem.n
+    return {
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "fallback": result.fallback,
+        "fallback_used": bool(result.fallback),
+        "shares": np.bincount(labels[labels >= 0], minlength=n)[:n].tolist(),
+        "darp_shares": result.shares.tolist(),
+        "darp_targets": result.targets.tolist(),
+        "max_share_discrepancy": result.max_discrepancy,
+        "unreachable_cells": int(problem.grid_map.n_free - int(problem.reachable.sum())),
+        "small_cells": int(setup.small.sum()),
+        "seedless_robots": [i for i, s in enumerate(setup.seeds) if s is None],
+        "passes": stage.passes,
+        "valid_territories": territories_valid(labels, problem.cells),
+        "walks": [w.kind for w in chosen.walks],
+        "refine_moves": moves_kept,
+        "division_kind": chosen.kind,
+    }
 
 
 @dataclass
@@ -470,6 +465,34 @@ class WalkContext:
     def walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...] | None = None) -> ScoredWalk:
         """Robot ``robot``'s walk inside ``territory``: with the portfolio the fastest of ``kinds``
         (default :func:`planners.walks.portfolio.base_kinds`), else the STC (+ UF) walk."""
+        if self.problem.remaining is None:
+            return self._raw_walk(territory, robot, kinds)
+        # A coverage in progress: each kind of walk finished, the fastest kept.
+        if not self.options.polishes:
+            return self._finish(self._raw_walk(territory, robot, None), robot, territory)
+        tried = kinds or base_kinds(territory, self.options.fast)
+        finished = [
+            self._finish(self._raw_walk(territory, robot, (k,)), robot, territory) for k in tried if k not in LEFT_KINDS
+        ]
+        if kinds is None or set(tried) & LEFT_KINDS:  # the greedy walks of what is left too
+            finished.append(self.greedy_left(territory, robot))
+        return min(finished, key=lambda w: w.time)
+
+    def greedy_left(self, territory: np.ndarray, robot: int) -> ScoredWalk:
+        """:meth:`planners.remaining.Remaining.greedy` of robot ``robot`` (a coverage in progress)."""
+        assert self.problem.remaining is not None
+        start, options = self.problem.cells[robot], self.options
+        return self.problem.remaining.greedy(territory, robot, start, t_s=options.t_s, t_t=options.t_t)
+
+    def _finish(self, walk: ScoredWalk, robot: int, territory: np.ndarray) -> ScoredWalk:
+        assert self.problem.remaining is not None
+        options = self.options
+        return self.problem.remaining.finish(
+            walk, robot, territory, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t
+        )
+
+    def _raw_walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...] | None) -> ScoredWalk:
+        """The walk of the whole ``territory`` (:meth:`walk` without a coverage in progress)."""
         options, start = self.options, self.problem.cells[robot]
         if options.polishes:
             return best_walk(
@@ -499,13 +522,32 @@ class WalkContext:
         return ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
 
     def walks(self, labels: np.ndarray) -> list[ScoredWalk]:
-        """Every robot's walk of its territory in ``labels``."""
+        """Every robot's walk of its territory in ``labels`` (with the portfolio: on large maps in
+        worker processes, :func:`planners.walks.territory_pool.walk_territories`)."""
+        if self.options.polishes and self.problem.remaining is None:
+            context = (self.problem.cells, self.rng, self.walk_settings, self.cache)
+            return walk_territories(labels, *context, fast=self.options.fast)
         return [self.walk(labels == i, i) for i in range(self.problem.n)]
 
-    def improve(self, walk: ScoredWalk) -> ScoredWalk:
-        """:func:`planners.walks.portfolio.improve_walk` with this plan's times."""
+    @property
+    def walk_settings(self) -> WalkSettings:
+        """The walk options of this plan, for :mod:`planners.walks.territory_pool`."""
         options = self.options
-        return improve_walk(walk, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t)
+        return WalkSettings(options.tree, options.return_to_start, options.t_s, options.t_t)
+
+    def improve(self, walk: ScoredWalk, robot: int) -> ScoredWalk:
+        """:func:`planners.walks.portfolio.improve_walk` with this plan's times (robot ``robot``'s walk)."""
+        options, remaining = self.options, self.problem.remaining
+        if remaining is None:
+            return improve_walk(walk, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t)
+        timing = path_timing(walk.path, options.t_s, options.t_t)
+        raw = ScoredWalk(walk.path, timing.time, timing.moves, timing.turns, walk.kind)
+        better = improve_walk(raw, return_to_start=options.return_to_start, t_s=options.t_s, t_t=options.t_t)
+        if better is raw:
+            return walk
+        path = better.path if options.return_to_start else until_last_must(better.path, remaining.must)
+        again = timed_walk(path, remaining.headings[robot], walk.kind, t_s=options.t_s, t_t=options.t_t)
+        return again if again.time < walk.time - EPS else walk
 
     def refine(self, labels: np.ndarray, walks: list[ScoredWalk]) -> tuple[np.ndarray, list[ScoredWalk], int]:
         """Cell-moving rebalancing, then the full base portfolio for the robots whose territory changed."""
@@ -555,7 +597,7 @@ class WalkContext:
             territory = labels == slowest
             if int(territory.sum()) > POLISH_CELLS:
                 continue
-            walk = self.improve(self.walk(territory, slowest, kinds=kinds_for(territory, self.options.fast)))
+            walk = self.improve(self.walk(territory, slowest, kinds=kinds_for(territory, self.options.fast)), slowest)
             if walk.time < walks[slowest].time - EPS:
                 walks[slowest] = walk
 
@@ -569,10 +611,10 @@ class WalkContext:
         tried = []
         for i in range(self.problem.n):
             territory = labels == i
-            walk = self.improve(self.walk(territory, i, kinds=polish_kinds(territory, self.options.fast)))
+            walk = self.improve(self.walk(territory, i, kinds=polish_kinds(territory, self.options.fast)), i)
             tried.append(walk if walk.time < walks[i].time - EPS else walks[i])
         new_labels, new_walks, moved = self.refine(labels, tried)
-        new_walks = [w if w is tried[i] else self.improve(w) for i, w in enumerate(new_walks)]
+        new_walks = [w if w is tried[i] else self.improve(w, i) for i, w in enumerate(new_walks)]
         new_walks = self.polish_slowest(new_labels, new_walks, polish_kinds)
         if max(w.time for w in new_walks) < span - EPS:
             return new_labels, new_walks, moves_kept + moved
