@@ -51,6 +51,9 @@ ROW_KEYS = (
     "slip",
 )
 
+#: The row figures :func:`summarize` gives as mean and spread (``key`` and ``key_std``).
+SUMMARY_METRICS = ("coverage_rate", "makespan", "min_time", "mean_time", "time_ratio", "turns", "collisions")
+
 #: At most this many episodes per :func:`evaluate` call (and ``--seeds`` values per run), so a
 #: typo such as ``--seeds 0-1000000000`` is an error, not a list that fills the memory.
 MAX_EPISODES = 100_000
@@ -387,15 +390,7 @@ def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     summary = []
     for (policy, map_name, robots), group in groups.items():
         entry: dict[str, Any] = {"policy": policy, "map": map_name, "robots": robots, "episodes": len(group)}
-        for key in (
-            "coverage_rate",
-            "makespan",
-            "min_time",
-            "mean_time",
-            "time_ratio",
-            "turns",
-            "collisions",
-        ):
+        for key in SUMMARY_METRICS:
             entry[key], entry[f"{key}_std"] = stats([float(r[key]) for r in group])
         entry["complete"] = sum(r["coverage_rate"] >= 1.0 for r in group) / len(group)
         entry["unreachable_cells"] = stats([float(r.get("unreachable_cells", 0)) for r in group])[0]

@@ -96,6 +96,24 @@ def _one_hot_planes(window: int) -> np.ndarray:
     return as_strided(line[area - 1 :], (area, window, window), (-item, window * item, item), writeable=False)
 
 
+class _ListOrArray:
+    """A :class:`StepResult` field given as a Python list or an array: read as an array of
+    ``dtype``, converted (once) at its first read."""
+
+    def __init__(self, dtype: type) -> None:
+        self.dtype = dtype
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.slot = f"_{name}"
+
+    def __get__(self, result: object, owner: type | None = None) -> np.ndarray:
+        value = getattr(result, self.slot)
+        if isinstance(value, list):
+            value = np.array(value, dtype=self.dtype)
+            setattr(result, self.slot, value)
+        return value
+
+
 class StepResult:
     """What one :meth:`CoverageCore.step` did; every array is new (safe to keep).
 
@@ -113,6 +131,11 @@ class StepResult:
 
     __slots__ = ("_blocked", "_newly_covered", "_rewards", "_step_time", "terminated", "truncated")
 
+    rewards = _ListOrArray(np.float64)
+    newly_covered = _ListOrArray(bool)
+    step_time = _ListOrArray(np.float64)
+    blocked = _ListOrArray(bool)
+
     def __init__(
         self,
         rewards: np.ndarray | list[float],
@@ -128,30 +151,6 @@ class StepResult:
         self._blocked = blocked
         self.terminated = terminated
         self.truncated = truncated
-
-    @property
-    def rewards(self) -> np.ndarray:
-        if isinstance(self._rewards, list):
-            self._rewards = np.array(self._rewards, dtype=np.float64)
-        return self._rewards
-
-    @property
-    def newly_covered(self) -> np.ndarray:
-        if isinstance(self._newly_covered, list):
-            self._newly_covered = np.array(self._newly_covered, dtype=bool)
-        return self._newly_covered
-
-    @property
-    def step_time(self) -> np.ndarray:
-        if isinstance(self._step_time, list):
-            self._step_time = np.array(self._step_time, dtype=np.float64)
-        return self._step_time
-
-    @property
-    def blocked(self) -> np.ndarray:
-        if isinstance(self._blocked, list):
-            self._blocked = np.array(self._blocked, dtype=bool)
-        return self._blocked
 
     def per_robot_terms(self) -> tuple[list[float], list[float], list[float], list[float]]:
         """Per robot, as Python floats: the rewards, then the unweighted coverage, time and

@@ -15,6 +15,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "benchmarks" / "compare_revisions.py"
 
 
+def _run(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run(
+        [sys.executable, str(SCRIPT), *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
+    )
+
+
 def _worktrees() -> str:
     return subprocess.run(["git", "-C", str(ROOT), "worktree", "list"], capture_output=True, text=True).stdout
 
@@ -23,14 +30,7 @@ def _worktrees() -> str:
 def test_quick_comparison_of_head_with_itself(tmp_path: Path) -> None:
     before = _worktrees()
     out = tmp_path / "compare.json"
-    result = subprocess.run(
-        [sys.executable, str(SCRIPT), "HEAD", "HEAD", "--quick", "--repeats", "1", "--json", str(out)],
-        cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = _run("HEAD", "HEAD", "--quick", "--repeats", "1", "--json", str(out), timeout=300)
     assert result.returncode == 0, result.stderr
     assert "| head / base |" in result.stdout and "load average" in result.stdout
     data = json.loads(out.read_text())
@@ -44,12 +44,5 @@ def test_quick_comparison_of_head_with_itself(tmp_path: Path) -> None:
 
 
 def test_an_unknown_revision_is_one_usage_error() -> None:
-    result = subprocess.run(
-        [sys.executable, str(SCRIPT), "no-such-revision-x", "--quick"],
-        cwd=ROOT,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = _run("no-such-revision-x", "--quick", timeout=60)
     assert result.returncode == 2 and "unknown revision" in result.stderr
