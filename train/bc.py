@@ -106,50 +106,45 @@ def collect(
     kwargs = {"starts": "spread", **(env_kwargs or {}), **source.env_kwargs(), "n_robots": n_robots}
     env = parallel_env(**kwargs)
     labeller = make_teacher(teacher)
-    obs_parts: list[np.ndarray] = []
-    act_parts: list[np.ndarray] = []
-    mask_parts: list[np.ndarray] = []
-    ret_parts: list[np.ndarray] = []
-    coverage: list[float] = []
-    agents = list(env.possible_agents)
-    for seed in seeds:
-        observations, infos = env.reset(seed=seed)
-        labeller.reset(env, seed=seed)
-        if student is not None:
-            student.reset(env, seed=seed)
-        episode_obs: list[np.ndarray] = []
-        episode_act: list[np.ndarray] = []
-        episode_mask: list[np.ndarray] = []
-        episode_rew: list[np.ndarray] = []
-        while env.agents:
-            live = [a for a in agents if a in observations]
-            labels = labeller.act(observations, infos)
-            episode_obs.append(np.stack([observations[a] for a in live]).astype(np.float16))
-            label_array = np.array([int(labels[a]) for a in live], dtype=np.int64)
-            episode_act.append(label_array)
-            masks = np.stack([np.asarray(infos[a]["action_mask"], dtype=bool) for a in live])
-            masks[np.arange(len(live)), label_array] = True
-            episode_mask.append(masks)
-            executed = student.act(observations, infos) if student is not None else labels
-            observations, rewards, _, _, infos = env.step(executed)
-            episode_rew.append(np.array([float(rewards[a]) for a in live], dtype=np.float32))
-        metrics = next(info["metrics"] for info in infos.values() if "metrics" in info)
-        coverage.append(float(metrics["coverage_rate"]))
-        # Every robot lives for the whole episode, so each step's arrays are robot-aligned.
-        rew = np.stack(episode_rew)  # (T, n)
-        returns = np.stack([_discounted(rew[:, i], gamma) for i in range(rew.shape[1])], axis=1)
-        obs_parts.append(np.stack(episode_obs, axis=1).reshape(-1, *episode_obs[0].shape[1:]))
-        act_parts.append(np.stack(episode_act, axis=1).reshape(-1))
-        mask_parts.append(np.stack(episode_mask, axis=1).reshape(-1, 5))
-        ret_parts.append(returns.T.reshape(-1))
+    parts = [_play_episode(env, labeller, student, seed, gamma) for seed in seeds]
     env.close()
+    return Dataset.concatenate(parts)
+
+
+def _play_episode(env: Any, labeller: Any, student: Any | None, seed: int, gamma: float) -> Dataset:
+    """One episode of :func:`collect` (driven by ``student`` if given, else by ``labeller``)."""
+    observations, infos = env.reset(seed=seed)
+    labeller.reset(env, seed=seed)
+    if student is not None:
+        student.reset(env, seed=seed)
+    agents = list(env.possible_agents)
+    episode_obs: list[np.ndarray] = []
+    episode_act: list[np.ndarray] = []
+    episode_mask: list[np.ndarray] = []
+    episode_rew: list[np.ndarray] = []
+    while env.agents:
+        live = [a for a in agents if a in observations]
+        labels = labeller.act(observations, infos)
+        episode_obs.append(np.stack([observations[a] for a in live]).astype(np.float16))
+        label_array = np.array([int(labels[a]) for a in live], dtype=np.int64)
+        episode_act.append(label_array)
+        masks = np.stack([np.asarray(infos[a]["action_mask"], dtype=bool) for a in live])
+        masks[np.arange(len(live)), label_array] = True
+        episode_mask.append(masks)
+        executed = student.act(observations, infos) if student is not None else labels
+        observations, rewards, _, _, infos = env.step(executed)
+        episode_rew.append(np.array([float(rewards[a]) for a in live], dtype=np.float32))
+    metrics = next(info["metrics"] for info in infos.values() if "metrics" in info)
+    # Every robot lives for the whole episode, so each step's arrays are robot-aligned.
+    rew = np.stack(episode_rew)  # (T, n)
+    returns = np.stack([_discounted(rew[:, i], gamma) for i in range(rew.shape[1])], axis=1)
     return Dataset(
-        np.concatenate(obs_parts),
-        np.concatenate(act_parts),
-        np.concatenate(mask_parts),
-        np.concatenate(ret_parts).astype(np.float32),
-        len(seeds),
-        float(np.mean(coverage)),
+        np.stack(episode_obs, axis=1).reshape(-1, *episode_obs[0].shape[1:]),
+        np.stack(episode_act, axis=1).reshape(-1),
+        np.stack(episode_mask, axis=1).reshape(-1, 5),
+        returns.T.reshape(-1).astype(np.float32),
+        1,
+        float(metrics["coverage_rate"]),
     )
 
 
@@ -273,33 +268,53 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
     """
     import torch
 
+    _check_teacher(config)
+    ppo = config.ppo
+    if ppo.threads > 0:
+        torch.set_num_threads(ppo.threads)
+    ppo.out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    venv = make_venv(ppo)
+    model = make_model(ppo, venv)
+    data, history = _clone(config, model, started)
+    seconds = time.perf_counter() - started
+    model.save(ppo.out / "model.zip")
+    venv.close()
+    result = _report_bc(config, model, data, history, seconds)
+    if config.finetune_timesteps > 0:
+        overrides: dict[str, Any] = {"timesteps": config.finetune_timesteps, "out": ppo.out / "finetune"}
+        if config.budget_minutes is not None:
+            overrides["max_minutes"] = max(0.1, config.budget_minutes - seconds / 60)
+        finetune_config = replace(ppo, **{**overrides, **config.finetune})
+        result["finetune"] = train_ppo(finetune_config, init_model=model)
+    return result
+
+
+def _check_teacher(config: BCConfig) -> None:
     if config.teacher not in TEACHERS:
         raise ValueError(f"unknown teacher {config.teacher!r}; choose from {', '.join(TEACHERS)}")
     if config.dagger_rounds and config.teacher not in DAGGER_TEACHERS:
         raise ValueError(
             f"DAgger needs a teacher that can label any state: use --teacher {' or '.join(DAGGER_TEACHERS)}"
         )
-    ppo = config.ppo
-    if ppo.threads > 0:
-        torch.set_num_threads(ppo.threads)
-    out = ppo.out
-    out.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
-    venv = make_venv(ppo)
-    model = make_model(ppo, venv)
-    seeds = list(range(DATA_SEED_OFFSET + 1000 * ppo.seed, DATA_SEED_OFFSET + 1000 * ppo.seed + config.episodes))
-    data = collect(config.teacher, ppo.source, ppo.n_robots, seeds, ppo.env_kwargs, gamma=ppo.gamma)
-    collect_seconds = time.perf_counter() - started
+
+
+def _log_epoch(entry: dict[str, float]) -> None:
     print(
-        f"dataset: {len(data):,} robot-steps from {data.episodes} {config.teacher} episodes "
-        f"(coverage {100 * data.coverage:.1f} %) in {collect_seconds:.0f} s"
+        f"epoch {int(entry['epoch'])}: loss {entry['loss']:.3f} (policy {entry['policy_loss']:.3f}, "
+        f"value {entry['value_loss']:.3f}), accuracy {100 * entry['accuracy']:.1f} %"
     )
 
-    def log(entry: dict[str, float]) -> None:
-        print(
-            f"epoch {int(entry['epoch'])}: loss {entry['loss']:.3f} (policy {entry['policy_loss']:.3f}, "
-            f"value {entry['value_loss']:.3f}), accuracy {100 * entry['accuracy']:.1f} %"
-        )
+
+def _clone(config: BCConfig, model: Any, started: float) -> tuple[Dataset, list[dict[str, float]]]:
+    """The teacher's dataset and the DAgger rounds, each followed by a fit: ``(data, epochs)``."""
+    ppo = config.ppo
+    seeds = list(range(DATA_SEED_OFFSET + 1000 * ppo.seed, DATA_SEED_OFFSET + 1000 * ppo.seed + config.episodes))
+    data = collect(config.teacher, ppo.source, ppo.n_robots, seeds, ppo.env_kwargs, gamma=ppo.gamma)
+    print(
+        f"dataset: {len(data):,} robot-steps from {data.episodes} {config.teacher} episodes "
+        f"(coverage {100 * data.coverage:.1f} %) in {time.perf_counter() - started:.0f} s"
+    )
 
     def fit_round(dataset: Dataset, round_index: int) -> list[dict[str, float]]:
         dagger_epochs = config.dagger_epochs or max(1, config.epochs // 2)
@@ -311,7 +326,7 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
             learning_rate=config.learning_rate,
             value_coef=config.value_coef,
             seed=ppo.seed + round_index,
-            log=log,
+            log=_log_epoch,
         )
 
     history = fit_round(data, 0)
@@ -329,12 +344,16 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
             f"dataset {len(data):,} robot-steps"
         )
         history += fit_round(data, round_index + 1)
-    seconds = time.perf_counter() - started
-    model.save(out / "model.zip")
-    venv.close()
-    finetuning = config.finetune_timesteps > 0
+    return data, history
+
+
+def _report_bc(
+    config: BCConfig, model: Any, data: Dataset, history: list[dict[str, float]], seconds: float
+) -> dict[str, Any]:
+    """Score the cloned model on the evaluation seeds and write its ``report.md``."""
+    ppo = config.ppo
     # With fine-tuning, the references are scored once, in the fine-tuned run's report.
-    final = final_evaluation(model, replace(ppo, references=()) if finetuning else ppo, name="bc")
+    final = final_evaluation(model, replace(ppo, references=()) if config.finetune_timesteps > 0 else ppo, name="bc")
     last = history[-1] if history else {"accuracy": math.nan}
     extra_lines = [
         f"- behaviour cloning of the {config.teacher} teacher: {data.episodes} episodes (teacher and DAgger), "
@@ -344,7 +363,7 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
     ]
     bc_config = replace(ppo, timesteps=0)
     report = write_report(bc_config, [], final, seconds=seconds, fps=math.nan, kind="bc", extra=extra_lines)
-    result: dict[str, Any] = {
+    return {
         "model": model,
         "final": final["scores"],
         "rows": final["rows"],
@@ -353,10 +372,3 @@ def train_bc(config: BCConfig) -> dict[str, Any]:
         "seconds": seconds,
         "report": report,
     }
-    if finetuning:
-        overrides: dict[str, Any] = {"timesteps": config.finetune_timesteps, "out": out / "finetune"}
-        if config.budget_minutes is not None:
-            overrides["max_minutes"] = max(0.1, config.budget_minutes - seconds / 60)
-        finetune_config = replace(ppo, **{**overrides, **config.finetune})
-        result["finetune"] = train_ppo(finetune_config, init_model=model)
-    return result

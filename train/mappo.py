@@ -466,6 +466,34 @@ class Trainer:
     def update(self, batch: dict[str, np.ndarray]) -> dict[str, float]:
         """Advantages, then ``n_epochs`` of clipped PPO on the actor and value regression."""
         cfg = self.config
+        data, returns, values = self._training_batch(batch)
+        size = len(data["actions"])
+        train_actor = self.iteration >= cfg.critic_warmup
+        self.actor.train()
+        self.critic.train()
+        sums = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "clip_fraction": 0.0, "approx_kl": 0.0}
+        updates = 0
+        minibatch = math.ceil(size / cfg.n_minibatches)
+        for _ in range(cfg.n_epochs):
+            order = torch.from_numpy(self.rng.permutation(size))
+            for start in range(0, size, minibatch):
+                idx = order[start : start + minibatch]
+                sums["value_loss"] += self._critic_step(data, idx)
+                if train_actor:
+                    for key, value in self._actor_step(data, idx).items():
+                        sums[key] += value
+                updates += 1
+        self.iteration += 1
+        stats = {key: value / max(1, updates) for key, value in sums.items()}
+        stats["actor_trained"] = float(train_actor)
+        explained = 1.0 - float(np.var(returns - values)) / max(float(np.var(returns)), 1e-8)
+        stats["explained_variance"] = explained
+        return stats
+
+    def _training_batch(self, batch: dict[str, np.ndarray]) -> tuple[dict[str, torch.Tensor], np.ndarray, np.ndarray]:
+        """The rollout's flat tensors with GAE advantages (normalised) and value targets
+        (normalised; the value normaliser is updated here), plus the raw returns and values."""
+        cfg = self.config
         steps, envs, n = batch["rewards"].shape
         rows, cols = batch["states"].shape[-2:]
         inputs = critic_inputs(
@@ -479,69 +507,64 @@ class Trainer:
         advantages = gae(batch["rewards"], values, batch["ended"], all_values[steps], cfg.gamma, cfg.gae_lambda)
         returns = advantages + values
         size = steps * envs * n
-        flat_inputs = torch.from_numpy(inputs[: size])
-        obs = torch.from_numpy(batch["obs"].reshape(size, *batch["obs"].shape[2:]))
-        masks = torch.from_numpy(batch["masks"].reshape(size, 5))
-        actions = torch.from_numpy(batch["actions"].reshape(size))
-        old_log_probs = torch.from_numpy(batch["log_probs"].reshape(size))
         adv = torch.from_numpy(advantages.reshape(size))
-        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         ret = torch.from_numpy(returns.reshape(size).astype(np.float32))
         old_values = torch.from_numpy(values.reshape(size).astype(np.float32))
         norm = self.critic.value_norm
         norm.update(ret)
-        target = norm.normalize(ret)
-        old_normalised = norm.normalize(old_values)
-        train_actor = self.iteration >= cfg.critic_warmup
-        self.actor.train()
-        self.critic.train()
-        sums = {"policy_loss": 0.0, "value_loss": 0.0, "entropy": 0.0, "clip_fraction": 0.0, "approx_kl": 0.0}
-        updates = 0
-        minibatch = math.ceil(size / cfg.n_minibatches)
+        data = {
+            "inputs": torch.from_numpy(inputs[:size]),
+            "obs": torch.from_numpy(batch["obs"].reshape(size, *batch["obs"].shape[2:])),
+            "masks": torch.from_numpy(batch["masks"].reshape(size, 5)),
+            "actions": torch.from_numpy(batch["actions"].reshape(size)),
+            "old_log_probs": torch.from_numpy(batch["log_probs"].reshape(size)),
+            "advantages": (adv - adv.mean()) / (adv.std() + 1e-8),
+            "target": norm.normalize(ret),
+            "old_values": norm.normalize(old_values),
+        }
+        return data, returns, values
+
+    def _critic_step(self, data: dict[str, torch.Tensor], idx: torch.Tensor) -> float:
+        """One clipped Huber value-regression step on minibatch ``idx``; its loss."""
+        cfg = self.config
 
         def huber(predicted: torch.Tensor, wanted: torch.Tensor) -> torch.Tensor:
             return nn.functional.huber_loss(predicted, wanted, delta=cfg.huber_delta, reduction="none")
 
-        for _ in range(cfg.n_epochs):
-            order = torch.from_numpy(self.rng.permutation(size))
-            for start in range(0, size, minibatch):
-                idx = order[start : start + minibatch]
-                predicted = self.critic(flat_inputs[idx])
-                value_loss = huber(predicted, target[idx])
-                if cfg.value_clip > 0:
-                    change = (predicted - old_normalised[idx]).clamp(-cfg.value_clip, cfg.value_clip)
-                    value_loss = torch.maximum(value_loss, huber(old_normalised[idx] + change, target[idx]))
-                value_loss = value_loss.mean()
-                self.critic_optimizer.zero_grad()
-                value_loss.backward()
-                nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
-                self.critic_optimizer.step()
-                sums["value_loss"] += value_loss.item()
-                if train_actor:
-                    logits = self.actor(obs[idx], masks[idx])
-                    log_probs = torch.log_softmax(logits, dim=1).gather(1, actions[idx, None]).squeeze(1)
-                    ratio = torch.exp(log_probs - old_log_probs[idx])
-                    gain = torch.minimum(
-                        ratio * adv[idx], ratio.clamp(1 - cfg.clip_range, 1 + cfg.clip_range) * adv[idx]
-                    )
-                    entropy = masked_entropy(logits).mean()
-                    policy_loss = -gain.mean() - cfg.ent_coef * entropy
-                    self.actor_optimizer.zero_grad()
-                    policy_loss.backward()
-                    nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
-                    self.actor_optimizer.step()
-                    with torch.no_grad():
-                        sums["policy_loss"] += policy_loss.item()
-                        sums["entropy"] += entropy.item()
-                        sums["clip_fraction"] += float(((ratio - 1).abs() > cfg.clip_range).float().mean())
-                        sums["approx_kl"] += float(((ratio - 1) - torch.log(ratio)).mean())
-                updates += 1
-        self.iteration += 1
-        stats = {key: value / max(1, updates) for key, value in sums.items()}
-        stats["actor_trained"] = float(train_actor)
-        explained = 1.0 - float(np.var(returns - values)) / max(float(np.var(returns)), 1e-8)
-        stats["explained_variance"] = explained
-        return stats
+        target, old = data["target"][idx], data["old_values"][idx]
+        predicted = self.critic(data["inputs"][idx])
+        value_loss = huber(predicted, target)
+        if cfg.value_clip > 0:
+            change = (predicted - old).clamp(-cfg.value_clip, cfg.value_clip)
+            value_loss = torch.maximum(value_loss, huber(old + change, target))
+        value_loss = value_loss.mean()
+        self.critic_optimizer.zero_grad()
+        value_loss.backward()
+        nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
+        self.critic_optimizer.step()
+        return value_loss.item()
+
+    def _actor_step(self, data: dict[str, torch.Tensor], idx: torch.Tensor) -> dict[str, float]:
+        """One clipped-PPO step of the actor on minibatch ``idx``; its statistics."""
+        cfg = self.config
+        adv = data["advantages"][idx]
+        logits = self.actor(data["obs"][idx], data["masks"][idx])
+        log_probs = torch.log_softmax(logits, dim=1).gather(1, data["actions"][idx, None]).squeeze(1)
+        ratio = torch.exp(log_probs - data["old_log_probs"][idx])
+        gain = torch.minimum(ratio * adv, ratio.clamp(1 - cfg.clip_range, 1 + cfg.clip_range) * adv)
+        entropy = masked_entropy(logits).mean()
+        policy_loss = -gain.mean() - cfg.ent_coef * entropy
+        self.actor_optimizer.zero_grad()
+        policy_loss.backward()
+        nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
+        self.actor_optimizer.step()
+        with torch.no_grad():
+            return {
+                "policy_loss": policy_loss.item(),
+                "entropy": entropy.item(),
+                "clip_fraction": float(((ratio - 1).abs() > cfg.clip_range).float().mean()),
+                "approx_kl": float(((ratio - 1) - torch.log(ratio)).mean()),
+            }
 
     def maybe_next_stage(self) -> bool:
         """Switch to the next curriculum stage once its bound is passed (before a rollout)."""
@@ -627,64 +650,16 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(config.summary(), indent=2, default=str) + "\n")
     started = time.perf_counter()
-    deadline = started + config.max_minutes * 60 if config.max_minutes is not None else math.inf
     trainer = Trainer(config, init_actor)
     seeds = validation_seeds(config.eval_episodes)
     references = evaluate_with_references(
         None, config.source, config.n_robots, seeds, config.env_kwargs, config.references
     )
-    history = [_validate(trainer, seeds, started)]
-    best = (history[0]["complete"], -history[0]["makespan"])
-    trainer.save(out / "best_model.zip")
-    next_eval = config.eval_freq if config.eval_freq > 0 else math.inf
-    progress_path = out / "progress.csv"
-    train_seconds = 0.0
-    with progress_path.open("w", newline="") as handle:
-        writer: csv.DictWriter[str] | None = None
-        while trainer.timesteps < config.timesteps and time.perf_counter() < deadline:
-            tick = time.perf_counter()
-            trainer.maybe_next_stage()
-            batch = trainer.rollout()
-            stats = trainer.update(batch)
-            train_seconds += time.perf_counter() - tick
-            finished, trainer.copies.finished = trainer.copies.finished, []
-            row = {
-                "timesteps": trainer.timesteps,
-                "minutes": round((time.perf_counter() - started) / 60, 3),
-                "stage": trainer.stage,
-                "episodes": len(finished),
-                "rollout_coverage": float(np.mean([f["coverage"] for f in finished])) if finished else math.nan,
-                "rollout_complete": float(np.mean([f["coverage"] >= 1.0 for f in finished])) if finished else math.nan,
-                "rollout_makespan": float(np.mean([f["makespan"] for f in finished])) if finished else math.nan,
-                "fps": trainer.timesteps / max(train_seconds, 1e-9),
-                **stats,
-            }
-            if writer is None:
-                writer = csv.DictWriter(handle, fieldnames=list(row))
-                writer.writeheader()
-            writer.writerow(row)
-            handle.flush()
-            if trainer.timesteps >= next_eval:
-                next_eval += config.eval_freq
-                history.append(_validate(trainer, seeds, started))
-                rank = (history[-1]["complete"], -history[-1]["makespan"])
-                if rank > best:
-                    best = rank
-                    trainer.save(out / "best_model.zip")
-                if config.progress:
-                    h = history[-1]
-                    print(
-                        f"{trainer.timesteps:>9,} steps {h['minutes']:5.1f} min: validation coverage "
-                        f"{100 * h['coverage']:.1f} %, complete {100 * h['complete']:.0f} %, "
-                        f"makespan {h['makespan']:.1f}; "
-                        f"rollouts complete {100 * row['rollout_complete']:.0f} %, {row['fps']:,.0f} fps",
-                        flush=True,
-                    )
+    validations = _Validations(trainer, seeds, started)
+    train_seconds = _training_loop(trainer, validations, started)
     trainer.save(out / "model.zip")
-    if history[-1]["timesteps"] < trainer.timesteps:
-        history.append(_validate(trainer, seeds, started))
-        if (history[-1]["complete"], -history[-1]["makespan"]) > best:
-            trainer.save(out / "best_model.zip")
+    validations.finish()
+    history = validations.history
     minutes = (time.perf_counter() - started) / 60
     final = evaluate_with_references(
         trainer.policy("trained"),
@@ -695,26 +670,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
         config.references,
     )
     fps = trainer.timesteps / max(train_seconds, 1e-9)
-    first = VALIDATION_SEED_OFFSET
-    progress_figure = plot_progress(progress_path, out / "training_curve.png")
-    bullets = [
-        f"- {trainer.timesteps:,} robot-steps ({trainer.iteration} iterations of {config.n_steps} x "
-        f"{config.n_envs} copies x {config.n_robots} robots) in {train_seconds / 60:.1f} min of training, "
-        f"{fps:,.0f} fps; {minutes:.1f} min with the periodic validations",
-        f"- actor: {config.arch}, masked, shared by all robots"
-        + (f", started from `{config.init_from}`" if config.init_from else "")
-        + (", started from a given actor" if init_actor is not None else "")
-        + f"; centralised critic on state() + own position + elapsed time; seed {config.seed}",
-        f"- lr {config.learning_rate:g} (critic {config.critic_lr:g}), {config.n_epochs} epochs x "
-        f"{config.n_minibatches} minibatches, entropy {config.ent_coef:g}, clip {config.clip_range:g}, "
-        f"gamma {config.gamma:g}, lambda {config.gae_lambda:g}, critic warm-up {config.critic_warmup} iterations, "
-        f"team reward {'yes' if config.train_env_kwargs()['team_reward'] else 'no'}",
-        f"- observation settings: {json.dumps(trainer.observation)}",
-        f"- validation seeds {first}..{first + config.final_eval_episodes - 1} (periodic: the first "
-        f"{config.eval_episodes}); per-iteration statistics in `progress.csv`",
-    ]
-    if progress_figure is not None:
-        bullets.append(f"- training episodes: ![training curve]({progress_figure.name})")
+    bullets = _report_bullets(trainer, init_actor is not None, train_seconds, minutes, fps)
     report = write_training_report(
         out,
         title=f"# Training report: MAPPO on {config.source.label}, {config.n_robots} robots",
@@ -736,3 +692,109 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
         "fps": fps,
         "report": report,
     }
+
+
+class _Validations:
+    """The periodic validations of a run; keeps ``best_model.zip`` (completion first, then makespan)."""
+
+    def __init__(self, trainer: Trainer, seeds: list[int], started: float) -> None:
+        self.trainer, self.seeds, self.started = trainer, seeds, started
+        self.history = [_validate(trainer, seeds, started)]
+        self.best = self._rank()
+        trainer.save(trainer.config.out / "best_model.zip")
+
+    def _rank(self) -> tuple[float, float]:
+        return (self.history[-1]["complete"], -self.history[-1]["makespan"])
+
+    def run(self) -> dict[str, float]:
+        """Validate now; save ``best_model.zip`` if this is the best so far."""
+        self.history.append(_validate(self.trainer, self.seeds, self.started))
+        if self._rank() > self.best:
+            self.best = self._rank()
+            self.trainer.save(self.trainer.config.out / "best_model.zip")
+        return self.history[-1]
+
+    def finish(self) -> None:
+        """A last validation of the final weights, unless the last one saw them."""
+        if self.history[-1]["timesteps"] < self.trainer.timesteps:
+            self.run()
+
+
+def _training_loop(trainer: Trainer, validations: _Validations, started: float) -> float:
+    """Rollouts and updates until the timesteps or the minutes run out, one ``progress.csv`` row
+    per iteration and a validation every ``eval_freq`` steps; returns the seconds of training."""
+    config = trainer.config
+    deadline = started + config.max_minutes * 60 if config.max_minutes is not None else math.inf
+    next_eval = config.eval_freq if config.eval_freq > 0 else math.inf
+    train_seconds = 0.0
+    with (config.out / "progress.csv").open("w", newline="") as handle:
+        writer: csv.DictWriter[str] | None = None
+        while trainer.timesteps < config.timesteps and time.perf_counter() < deadline:
+            tick = time.perf_counter()
+            trainer.maybe_next_stage()
+            stats = trainer.update(trainer.rollout())
+            train_seconds += time.perf_counter() - tick
+            row = _progress_row(trainer, stats, started, train_seconds)
+            if writer is None:
+                writer = csv.DictWriter(handle, fieldnames=list(row))
+                writer.writeheader()
+            writer.writerow(row)
+            handle.flush()
+            if trainer.timesteps >= next_eval:
+                next_eval += config.eval_freq
+                h = validations.run()
+                if config.progress:
+                    print(
+                        f"{trainer.timesteps:>9,} steps {h['minutes']:5.1f} min: validation coverage "
+                        f"{100 * h['coverage']:.1f} %, complete {100 * h['complete']:.0f} %, "
+                        f"makespan {h['makespan']:.1f}; "
+                        f"rollouts complete {100 * row['rollout_complete']:.0f} %, {row['fps']:,.0f} fps",
+                        flush=True,
+                    )
+    return train_seconds
+
+
+def _progress_row(trainer: Trainer, stats: dict[str, float], started: float, train_seconds: float) -> dict[str, Any]:
+    """One ``progress.csv`` row: the episodes that finished in the last rollout and the update's statistics."""
+    finished, trainer.copies.finished = trainer.copies.finished, []
+
+    def mean(values: list[float]) -> float:
+        return float(np.mean(values)) if values else math.nan
+
+    return {
+        "timesteps": trainer.timesteps,
+        "minutes": round((time.perf_counter() - started) / 60, 3),
+        "stage": trainer.stage,
+        "episodes": len(finished),
+        "rollout_coverage": mean([f["coverage"] for f in finished]),
+        "rollout_complete": mean([f["coverage"] >= 1.0 for f in finished]),
+        "rollout_makespan": mean([f["makespan"] for f in finished]),
+        "fps": trainer.timesteps / max(train_seconds, 1e-9),
+        **stats,
+    }
+
+
+def _report_bullets(trainer: Trainer, given_actor: bool, train_seconds: float, minutes: float, fps: float) -> list[str]:
+    """The run's summary lines of ``report.md`` (and the training-curve figure, drawn here)."""
+    config, out = trainer.config, trainer.config.out
+    first = VALIDATION_SEED_OFFSET
+    progress_figure = plot_progress(out / "progress.csv", out / "training_curve.png")
+    bullets = [
+        f"- {trainer.timesteps:,} robot-steps ({trainer.iteration} iterations of {config.n_steps} x "
+        f"{config.n_envs} copies x {config.n_robots} robots) in {train_seconds / 60:.1f} min of training, "
+        f"{fps:,.0f} fps; {minutes:.1f} min with the periodic validations",
+        f"- actor: {config.arch}, masked, shared by all robots"
+        + (f", started from `{config.init_from}`" if config.init_from else "")
+        + (", started from a given actor" if given_actor else "")
+        + f"; centralised critic on state() + own position + elapsed time; seed {config.seed}",
+        f"- lr {config.learning_rate:g} (critic {config.critic_lr:g}), {config.n_epochs} epochs x "
+        f"{config.n_minibatches} minibatches, entropy {config.ent_coef:g}, clip {config.clip_range:g}, "
+        f"gamma {config.gamma:g}, lambda {config.gae_lambda:g}, critic warm-up {config.critic_warmup} iterations, "
+        f"team reward {'yes' if config.train_env_kwargs()['team_reward'] else 'no'}",
+        f"- observation settings: {json.dumps(trainer.observation)}",
+        f"- validation seeds {first}..{first + config.final_eval_episodes - 1} (periodic: the first "
+        f"{config.eval_episodes}); per-iteration statistics in `progress.csv`",
+    ]
+    if progress_figure is not None:
+        bullets.append(f"- training episodes: ![training curve]({progress_figure.name})")
+    return bullets

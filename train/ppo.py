@@ -355,29 +355,10 @@ def train_ppo(config: PPOConfig, init_model: Any | None = None) -> dict[str, Any
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(config.summary(), indent=2) + "\n")
     venv = make_venv(config)
-    model = make_model(config, VecMonitor(venv))
-    if init_model is not None:
-        copy_weights(model, init_model)
-    elif config.init_weights is not None:
-        from train.sb3_policy import load_model
-
-        copy_weights(model, load_model(config.init_weights), source_name=str(config.init_weights))
-
+    model = _initial_model(config, venv, init_model)
     history: list[dict[str, float]] = []
     evaluator = EvalCallback(config, history)
-    callbacks: list[BaseCallback] = [evaluator]
-    if config.max_minutes is not None:
-        callbacks.insert(0, TimeLimitCallback(config.max_minutes))
-    if config.curriculum:
-        callbacks.append(CurriculumCallback(venv, config.curriculum))
-    if config.checkpoint_freq > 0:
-        callbacks.append(
-            CheckpointCallback(
-                save_freq=max(1, config.checkpoint_freq // venv.num_envs),
-                save_path=str(out / "checkpoints"),
-                name_prefix="model",
-            )
-        )
+    callbacks = _callbacks(config, venv, evaluator)
     started = time.perf_counter()
     start_steps = model.num_timesteps
     model.learn(
@@ -564,3 +545,33 @@ def write_training_report(
         json.dumps({"history": list(history), "final": final["scores"]}, indent=2, default=float) + "\n"
     )
     return path
+
+
+def _initial_model(config: PPOConfig, venv: CoverageVecEnv, init_model: Any | None) -> Any:
+    """A fresh model on ``venv``, with the weights of ``init_model`` or ``config.init_weights``."""
+    model = make_model(config, VecMonitor(venv))
+    if init_model is not None:
+        copy_weights(model, init_model)
+    elif config.init_weights is not None:
+        from train.sb3_policy import load_model
+
+        copy_weights(model, load_model(config.init_weights), source_name=str(config.init_weights))
+    return model
+
+
+def _callbacks(config: PPOConfig, venv: CoverageVecEnv, evaluator: EvalCallback) -> list[BaseCallback]:
+    """The time limit, the periodic evaluation, the curriculum and the checkpoints, as configured."""
+    callbacks: list[BaseCallback] = [evaluator]
+    if config.max_minutes is not None:
+        callbacks.insert(0, TimeLimitCallback(config.max_minutes))
+    if config.curriculum:
+        callbacks.append(CurriculumCallback(venv, config.curriculum))
+    if config.checkpoint_freq > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(1, config.checkpoint_freq // venv.num_envs),
+                save_path=str(config.out / "checkpoints"),
+                name_prefix="model",
+            )
+        )
+    return callbacks
