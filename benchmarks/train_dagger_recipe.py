@@ -48,6 +48,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--epochs", type=int, default=8)
     parser.add_argument("--dagger-epochs", type=int, default=3)
     parser.add_argument("--arch", choices=("cnn", "mlp"), default="cnn")
+    parser.add_argument("--max-replans", type=int, default=20, help="replan teacher: plans per episode at most")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
         "--smoke", action="store_true", help="tiny settings on 8 x 8 / 12 x 12 maps (tests: about a minute)"
@@ -69,6 +70,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "arch": args.arch,
         "seed": args.seed,
         "minutes": args.minutes,
+        "max_replans": args.max_replans,
     }
     if args.smoke:
         options.update(

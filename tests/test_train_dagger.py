@@ -98,3 +98,40 @@ def test_recipe_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path, mon
     policy = make_policy(f"mappo:{out / 'model.zip'}")
     again = evaluate([policy], ["gen:random-8-8-10"], [2], [10_600_000], {"max_cycles": 40})
     assert again[0]["makespan"] == rows[0]["makespan"]
+
+
+def test_replan_teacher_with_a_bound_ends_a_student_episode_early() -> None:
+    from train.bc import collect
+    from train.vec_env import MapSource
+
+    class Wanderer:
+        """Always the last allowed move: leaves any plan at once."""
+
+        def reset(self, env: object, seed: int | None = None) -> None:
+            self.env = env
+
+        def act(self, observations: dict, infos: dict) -> dict:
+            return {a: int(np.flatnonzero(infos[a]["action_mask"])[-1]) for a in observations}
+
+    data = collect(
+        "replan", MapSource("generator", "random-6-6-10"), 2, [DAGGER_SEED_OFFSET], {"max_cycles": 200},
+        student=Wanderer(), teacher_options={"max_replans": 3},
+    )  # fmt: skip
+    assert data.episodes == 1 and 0 < len(data) <= 2 * 3 and data.coverage < 1.0
+
+
+def test_recipe_training_seeds_are_disjoint_from_the_suites() -> None:
+    from baselines.suites import HELDOUT_SEEDS, VALIDATION_SEEDS
+    from train.dagger import CURVE_SEEDS
+
+    config = DaggerConfig(out=Path("unused"))
+    last = DAGGER_SEED_OFFSET + 10_000 * config.seed + config.episodes + config.dagger_rounds * config.dagger_episodes
+    training = range(DAGGER_SEED_OFFSET, last)
+    for reserved in (HELDOUT_SEEDS, VALIDATION_SEEDS):
+        assert training.stop <= reserved.start or training.start >= reserved.stop
+    assert config.episodes + 12 * config.dagger_episodes < 10_000  # the recipe's most rounds stay in its seed's block
+    # The learning-curve episodes are validation seeds, past those of the validation suites.
+    from baselines.suites import SUITES
+
+    suite_seeds = {seed for name in ("validation-16", "validation-32") for *_, seed in SUITES[name].episodes()}
+    assert CURVE_SEEDS in VALIDATION_SEEDS and CURVE_SEEDS > max(suite_seeds)

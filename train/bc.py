@@ -88,6 +88,7 @@ def collect(
     *,
     student: Any | None = None,
     gamma: float = 0.99,
+    teacher_options: dict[str, Any] | None = None,
 ) -> Dataset:
     """Play one episode per seed in the env and record the teacher's labels.
 
@@ -100,12 +101,13 @@ def collect(
         student: If given, a policy of the baselines protocol that chooses the executed actions
             (DAgger); the teacher only labels.
         gamma: Discount of the recorded returns.
+        teacher_options: Keywords of the teacher (:func:`train.teachers.make_teacher`).
     """
     from coverage_envs.grid_coverage_v0 import parallel_env
 
     kwargs = {"starts": "spread", **(env_kwargs or {}), **source.env_kwargs(), "n_robots": n_robots}
     env = parallel_env(**kwargs)
-    labeller = make_teacher(teacher)
+    labeller = make_teacher(teacher, **(teacher_options or {}))
     parts = [_play_episode(env, labeller, student, seed, gamma) for seed in seeds]
     env.close()
     return Dataset.concatenate(parts)
@@ -125,6 +127,8 @@ def _play_episode(env: Any, labeller: Any, student: Any | None, seed: int, gamma
     while env.agents:
         live = [a for a in agents if a in observations]
         labels = labeller.act(observations, infos)
+        if getattr(labeller, "exhausted", False):
+            break  # the teacher cannot label this state within its budget (ReplanTeacher)
         episode_obs.append(np.stack([observations[a] for a in live]).astype(np.float16))
         label_array = np.array([int(labels[a]) for a in live], dtype=np.int64)
         episode_act.append(label_array)
@@ -134,7 +138,6 @@ def _play_episode(env: Any, labeller: Any, student: Any | None, seed: int, gamma
         executed = student.act(observations, infos) if student is not None else labels
         observations, rewards, _, _, infos = env.step(executed)
         episode_rew.append(np.array([float(rewards[a]) for a in live], dtype=np.float32))
-    metrics = next(info["metrics"] for info in infos.values() if "metrics" in info)
     # Every robot lives for the whole episode, so each step's arrays are robot-aligned.
     rew = np.stack(episode_rew)  # (T, n)
     returns = np.stack([_discounted(rew[:, i], gamma) for i in range(rew.shape[1])], axis=1)
@@ -144,7 +147,7 @@ def _play_episode(env: Any, labeller: Any, student: Any | None, seed: int, gamma
         np.stack(episode_mask, axis=1).reshape(-1, 5),
         returns.T.reshape(-1).astype(np.float32),
         1,
-        float(metrics["coverage_rate"]),
+        float(env.core.coverage_rate),
     )
 
 

@@ -73,6 +73,8 @@ class DaggerConfig:
         minutes: Wall-clock budget: no DAgger round starts when the last one would not fit.
         max_samples: Robot-steps kept at most (beyond, a uniform random subset of the aggregated
             data is kept, so every round stays represented).
+        max_replans: Plans per episode of the ``replan`` teacher at most (a student-driven
+            episode ends when it would need more; ``None``: no bound).
         curve_episodes: Learning-curve episodes per family x robot count after each round (0: none).
         env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
     """
@@ -93,6 +95,7 @@ class DaggerConfig:
     seed: int = 0
     minutes: float | None = None
     max_samples: int = 400_000
+    max_replans: int | None = 20
     curve_episodes: int = 1
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
@@ -119,8 +122,11 @@ def collect_mixture(
     for family, n, seed in episodes:
         groups.setdefault((family, n), []).append(seed)
     kwargs = {**config.env_kwargs, **config.observation}
+    options = {"max_replans": config.max_replans} if config.teacher == "replan" else {}
     parts = [
-        collect(config.teacher, MapSource("generator", family), n, seeds, kwargs, student=student)
+        collect(
+            config.teacher, MapSource("generator", family), n, seeds, kwargs, student=student, teacher_options=options
+        )
         for (family, n), seeds in groups.items()
     ]
     return Dataset.concatenate(parts)

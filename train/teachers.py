@@ -7,7 +7,9 @@ teacher keeps following its current plan and replans only when the state leaves 
 is neither where its path says nor one step further along it), or when every robot has reached
 the end of its path while reachable cells are still uncovered. While the teacher drives, it
 plans once per episode; while a student drives (DAgger), it replans at each of the student's
-departures from the plan.
+departures from the plan. A weak student departs nearly every step, so ``max_replans`` bounds
+the plans per episode: when one more would be needed, :attr:`ReplanTeacher.exhausted` turns
+True and :func:`train.bc.collect` ends the episode there (its states so far are kept).
 """
 
 from __future__ import annotations
@@ -26,23 +28,31 @@ class ReplanTeacher(ScriptedPolicy):
 
     Args:
         method: The planner preset of :func:`planners.replan.replan`.
+        max_replans: Plans per episode at most (``None``: no bound).
 
     Attributes:
         replans: Plans made since construction (the teacher's cost).
+        exhausted: The episode needed more than ``max_replans`` plans (its last labels are
+            the old plan's, not to be used).
     """
 
     name = "replan"
 
-    def __init__(self, method: str = "expert") -> None:
+    def __init__(self, method: str = "expert", max_replans: int | None = None) -> None:
         super().__init__()
         self.method = method
+        self.max_replans = max_replans
         self.replans = 0
+        self.exhausted = False
+        self._episode_plans = 0
         self._paths: list[list[Cell]] | None = None
         self._index: list[int] = []
         self._reachable: np.ndarray | None = None
 
     def on_reset(self, view: EnvView) -> None:
         self._paths = None
+        self.exhausted = False
+        self._episode_plans = 0
         self._reachable = view.grid_map.reachable_mask(view.starts)
 
     def _follows_plan(self, positions: np.ndarray, covered: np.ndarray) -> bool:
@@ -71,7 +81,11 @@ class ReplanTeacher(ScriptedPolicy):
     def robot_actions(self, view: EnvView) -> np.ndarray:
         positions, covered = view.positions, view.covered
         if not self._follows_plan(positions, covered):
-            self._replan(view)
+            if self.max_replans is not None and self._episode_plans >= self.max_replans:
+                self.exhausted = True
+            else:
+                self._replan(view)
+                self._episode_plans += 1
         assert self._paths is not None
         actions = np.full(len(self._paths), int(Action.STAY), dtype=np.int64)
         for i, path in enumerate(self._paths):
