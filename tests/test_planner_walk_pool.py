@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from test_planner_refine import SETTINGS, territories
 
 from coverage_envs.map_io import load_map
 from coverage_envs.starts import resolve_starts
 from planners import plan
 from planners.walks import territory_pool
-from planners.walks.portfolio import WalkSettings, best_walk, improve_walk
-from planners.walks.territory_pool import WORKERS_ENV, improve_walks, pool_workers, walk_territories
+from planners.walks.portfolio import RANDOM_WALKS, WalkSettings, best_walk, candidate_walk, improve_walk
+from planners.walks.territory_pool import WORKERS_ENV, improve_walks, pool_workers, stc_draws, walk_territories
 
 
 def _division() -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -22,8 +25,8 @@ def _division() -> tuple[np.ndarray, list[tuple[int, int]]]:
     return result.assignment, [r.start for r in result.robots]
 
 
-@pytest.mark.parametrize("workers", ["2", "3"])
-def test_pooled_walks_equal_the_serial_walks(monkeypatch: pytest.MonkeyPatch, workers: str) -> None:
+@pytest.mark.parametrize(("workers", "miscount"), [("2", 0), ("3", 0), ("2", 1)])
+def test_pooled_walks_equal_the_serial_walks(monkeypatch: pytest.MonkeyPatch, workers: str, miscount: int) -> None:
     labels, starts = _division()
     settings = WalkSettings(return_to_start=False, t_s=1.0, t_t=2.0)
     kinds = ("greedy-heading", "stc-uf", "lookahead", "stc-full", "segment")
@@ -34,10 +37,15 @@ def test_pooled_walks_equal_the_serial_walks(monkeypatch: pytest.MonkeyPatch, wo
     ]
     monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
     monkeypatch.setenv(WORKERS_ENV, workers)
+    if miscount:  # a count that misses: the walks from there on are walked again, in order
+        draws = territory_pool.stc_draws
+        monkeypatch.setattr(territory_pool, "stc_draws", lambda *a: draws(*a) + miscount)
     assert pool_workers(1) == int(workers)
     cache: dict = {}
-    pooled = walk_territories(labels, starts, np.random.default_rng(5), settings, cache, kinds_for=lambda _t: kinds)
+    pooled_rng = np.random.default_rng(5)
+    pooled = walk_territories(labels, starts, pooled_rng, settings, cache, kinds_for=lambda _t: kinds)
     assert pooled == serial
+    assert pooled_rng.bit_generator.state == rng.bit_generator.state
     assert cache.keys() == serial_cache.keys()
     # A second call takes the deterministic walks from the cache and still agrees.
     assert (
@@ -46,6 +54,19 @@ def test_pooled_walks_equal_the_serial_walks(monkeypatch: pytest.MonkeyPatch, wo
     )
     improved = improve_walks(pooled, settings)
     assert improved == [improve_walk(w, t_s=1.0, t_t=2.0) for w in serial]
+
+
+@SETTINGS
+@given(territories(), st.sampled_from(RANDOM_WALKS), st.sampled_from(["turn-aware", "kruskal"]), st.integers(0, 9))
+def test_stc_draws_counts_the_numbers_an_stc_walk_draws(
+    case: tuple[np.ndarray, tuple[int, int]], kind: str, tree: str, seed: int
+) -> None:
+    territory, start = case
+    rng = np.random.default_rng(seed)
+    rng.integers(0, 9, dtype=np.int32)  # a 32-bit number in the buffer, which draws of doubles keep
+    before = rng.bit_generator.state
+    candidate_walk(territory, start, kind, rng, tree=tree)
+    assert rng.bit_generator.state == territory_pool._advanced(before, stc_draws(territory, kind, tree))
 
 
 def test_a_plan_with_pooled_walks_is_the_serial_plan(monkeypatch: pytest.MonkeyPatch) -> None:

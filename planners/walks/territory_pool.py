@@ -1,10 +1,14 @@
-"""Every robot's walk of its territory at once; on large maps the deterministic walks in a process pool.
+"""Every robot's walk of its territory at once; on large maps in a process pool, same results.
 
 The walks of different territories are independent, except that the STC walks draw from the
-plan's one random generator in robot order. :func:`walk_territories` therefore runs the random
-walks in this process, in that order, while worker processes run the deterministic ones (the
-greedy, lookahead, segment, corridor and tree walks); it then keeps each robot's fastest walk
-as :func:`planners.walks.portfolio.best_walk` does. The result is the serial loop's, with any
+plan's one random generator in robot order. :func:`walk_territories` therefore gives each
+worker the generator's state at its robot's turn: the state after the draws of the robots
+before it, whose number :func:`stc_draws` counts ahead (each loop unit's spanning tree draws one
+number per edge, twice for the two comb orientations of the turn-aware tree). A worker reports
+the state it ended in; where that is not the one expected (a count that missed), that robot's
+STC walks and every later robot's are walked again here, in order, with the generator itself.
+Each robot's fastest walk is then kept as :func:`planners.walks.portfolio.best_walk` does, and
+the generator is left where the serial loop leaves it: the result is the serial loop's, with any
 number of workers. :func:`improve_walks` is :func:`planners.walks.portfolio.improve_walk` of
 every walk, in the pool too.
 
@@ -21,10 +25,12 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from planners.paper.uf_compensation import LoopUnits
 from planners.walks.portfolio import (
     RANDOM_WALKS,
     CroppedTerritory,
@@ -68,10 +74,61 @@ def _pool(workers: int) -> Iterator[Executor | None]:
         yield pool
 
 
-def _deterministic_walks(cropped: CroppedTerritory, kinds: tuple[str, ...], settings: WalkSettings) -> list[Hit]:
-    """The walks ``kinds`` (none of :data:`RANDOM_WALKS`) of ``cropped``: a worker's job."""
-    unused = np.random.default_rng(0)  # the deterministic walks draw nothing from it
-    return [settings.scored(cropped, kind, unused) for kind in kinds]
+#: A bit generator's state (:attr:`numpy.random.BitGenerator.state`).
+RngState = dict[str, Any]
+
+
+def stc_draws(local: np.ndarray, kind: str, tree: str) -> int:
+    """The numbers the STC walk ``kind`` (one of :data:`planners.walks.portfolio.RANDOM_WALKS`) of
+    the cropped territory ``local`` draws from the generator: per loop unit one per edge between
+    its mega cells, twice with the turn-aware tree on a unit that is not a tree
+    (:func:`planners.paper.uf_compensation.unit_cycle`, :func:`planners.paper.spanning_tree.spanning_tree`)."""
+    labels = LoopUnits.of(local, partial=kind == "stc-full").labels
+    n = int(labels.max()) + 1
+    right = (labels[:, :-1] == labels[:, 1:]) & (labels[:, :-1] > 0)
+    down = (labels[:-1, :] == labels[1:, :]) & (labels[:-1, :] > 0)
+    edges = np.bincount(labels[:, :-1][right], minlength=n) + np.bincount(labels[:-1, :][down], minlength=n)
+    cells = np.bincount(labels.ravel(), minlength=n)
+    trees = edges[1:] == cells[1:] - 1
+    orientations = np.where(trees | (tree != "turn-aware"), 1, 2)
+    return int((orientations * edges[1:]).sum())
+
+
+def _advanced(state: RngState, draws: int) -> RngState:
+    """A PCG64 ``state`` after ``draws`` 64-bit draws (doubles), its 32-bit buffer kept."""
+    bits = np.random.PCG64()
+    bits.state = state  # type: ignore[assignment]  # a PCG64 state, as a plain dict
+    bits.advance(draws)
+    after: RngState = dict(bits.state)
+    after["has_uint32"], after["uinteger"] = state["has_uint32"], state["uinteger"]
+    return after
+
+
+def _robot_walks(
+    cropped: CroppedTerritory, kinds: tuple[str, ...], settings: WalkSettings, state: RngState | None
+) -> tuple[dict[str, Hit], RngState | None]:
+    """A worker's job: the walks ``kinds`` of ``cropped``, the STC walks (only with ``state``)
+    drawing from a generator in ``state``; and the state it ends in."""
+    rng = np.random.default_rng(0)  # the deterministic walks draw nothing from it
+    if state is not None:
+        rng.bit_generator.state = state
+    hits = {
+        kind: settings.scored(cropped, kind, rng) for kind in kinds if state is not None or kind not in RANDOM_WALKS
+    }
+    return hits, dict(rng.bit_generator.state) if state is not None else None
+
+
+def _speculative_states(
+    rng: np.random.Generator, cropped: list[CroppedTerritory], kinds: list[tuple[str, ...]], tree: str
+) -> list[RngState] | None:
+    """The generator's state at each robot's turn and after the last one (counted by
+    :func:`stc_draws`), or ``None`` when it is not a PCG64 generator."""
+    if not isinstance(rng.bit_generator, np.random.PCG64):
+        return None
+    states: list[RngState] = [dict(rng.bit_generator.state)]
+    for crop, ks in zip(cropped, kinds, strict=True):
+        states.append(_advanced(states[-1], sum(stc_draws(crop.local, k, tree) for k in ks if k in RANDOM_WALKS)))
+    return states
 
 
 def walk_territories(
@@ -87,31 +144,38 @@ def walk_territories(
     """Robot ``i``'s fastest walk of its territory ``labels == i`` for every robot, of the walks
     ``kinds_for(territory)`` (default :func:`planners.walks.portfolio.base_kinds` with ``fast``):
     the same as :func:`planners.walks.portfolio.best_walk` robot by robot with ``rng`` and
-    ``cache``, the deterministic walks in worker processes on large maps."""
+    ``cache``, in worker processes on large maps (see the module docstring)."""
     territories = [labels == i for i in range(len(starts))]
     kinds = [kinds_for(t) if kinds_for else base_kinds(t, fast) for t in territories]
     cropped = [CroppedTerritory.of(t, s) for t, s in zip(territories, starts, strict=True)]
     hits: list[dict[str, Hit]] = [{} for _ in starts]
-    todo: list[tuple[str, ...]] = []
     for i, crop in enumerate(cropped):
         for kind in kinds[i]:
             hit = cache.get(settings.cache_key(kind, crop)) if kind not in RANDOM_WALKS else None
             if hit is not None:
                 hits[i][kind] = hit
-        todo.append(tuple(k for k in kinds[i] if k not in RANDOM_WALKS and k not in hits[i]))
+    todo = [tuple(k for k in ks if k not in h) for ks, h in zip(kinds, hits, strict=True)]
     with _pool(pool_workers(sum(int(np.count_nonzero(c.local)) for c in cropped))) as pool:
-        jobs = {}
+        states = _speculative_states(rng, cropped, kinds, settings.tree) if pool is not None else None
+        jobs = []
         if pool is not None:
-            jobs = {
-                i: pool.submit(_deterministic_walks, cropped[i], todo[i], settings) for i, t in enumerate(todo) if t
-            }
+            jobs = [
+                pool.submit(_robot_walks, crop, t, settings, states[i] if states else None)
+                for i, (crop, t) in enumerate(zip(cropped, todo, strict=True))
+            ]
+        exact = states is not None
         for i, crop in enumerate(cropped):
-            for kind in kinds[i]:
-                if kind in RANDOM_WALKS:
+            if jobs:
+                done, end = jobs[i].result()
+                exact = exact and end == states[i + 1]  # type: ignore[index]
+                hits[i].update((k, h) for k, h in done.items() if exact or k not in RANDOM_WALKS)
+            for kind in todo[i]:
+                if kind not in hits[i]:
                     hits[i][kind] = settings.scored(crop, kind, rng)
-                elif kind not in hits[i]:
-                    hit = jobs[i].result()[todo[i].index(kind)] if pool else settings.scored(crop, kind, rng)
-                    hits[i][kind] = cache[settings.cache_key(kind, crop)] = hit
+                if kind not in RANDOM_WALKS:
+                    cache[settings.cache_key(kind, crop)] = hits[i][kind]
+            if exact:
+                rng.bit_generator.state = states[i + 1]  # type: ignore[index]
     return [fastest(crop, k, [h[kind] for kind in k]) for crop, k, h in zip(cropped, kinds, hits, strict=True)]
 
 
