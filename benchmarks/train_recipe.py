@@ -26,6 +26,7 @@ import argparse
 import json
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -103,41 +104,8 @@ def main() -> None:
     torch.set_num_threads(1)
     out: Path = args.out
     config = recipe_config(out, args.arch, mask=args.ablation != "nomask", seed=args.seed)
-    scores: dict[str, dict[str, float]] = {}
-    lines: list[str] = []
-    if args.ablation == "scratch":
-        config = replace(config, learning_rate=3e-4, ent_coef=0.01, timesteps=args.timesteps, max_minutes=args.minutes)
-        result = train_ppo(config)
-        final = dict(result["final"])
-        scores[f"maskable-ppo from scratch ({args.arch})"] = final.pop("trained")
-        minutes = result["seconds"] / 60
-        steps = result["model"].num_timesteps
-        lines.append(f"- MaskablePPO from scratch: {steps:,} timesteps, {result['fps']:,.0f} fps")
-    else:
-        dagger = args.dagger_rounds if args.teacher == "greedy" else 0
-        bc = BCConfig(
-            ppo=config,
-            teacher=args.teacher,
-            episodes=args.episodes,
-            dagger_rounds=dagger,
-            dagger_episodes=args.dagger_episodes,
-            epochs=args.epochs,
-            finetune_timesteps=args.timesteps,
-            budget_minutes=args.minutes,
-        )
-        result = train_bc(bc)
-        tuned = result["finetune"]
-        final = dict(tuned["final"])
-        label = f"BC {args.teacher}" + (f" + {dagger} DAgger" if dagger else "")
-        scores[label] = result["final"]["bc"]
-        scores[f"{label} + PPO"] = final.pop("trained")
-        minutes = (result["seconds"] + tuned["seconds"]) / 60
-        lines += [
-            f"- BC: {result['dataset']:,} robot-steps, teacher-action accuracy "
-            f"{100 * result['history'][-1]['accuracy']:.1f} %, {result['seconds'] / 60:.1f} min",
-            f"- PPO fine-tuning: {tuned['model'].num_timesteps:,} timesteps in {tuned['seconds'] / 60:.1f} min "
-            f"({tuned['fps']:,.0f} fps)",
-        ]
+    run = run_scratch if args.ablation == "scratch" else run_bc
+    scores, final, minutes, lines = run(args, config)
     scores.update(final)
     title = f"random-16-16-10, 2 robots, {config.final_eval_episodes} held-out seeds"
     summary_figure(scores, out / "recipe.png", title)
@@ -156,6 +124,44 @@ def main() -> None:
     record = {"minutes": minutes, "scores": scores, "args": vars(args)}
     (out / "recipe.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     print("\n".join(text))
+
+
+def run_scratch(args: argparse.Namespace, config: PPOConfig) -> tuple[dict[str, Any], dict[str, Any], float, list[str]]:
+    """The ``scratch`` ablation: MaskablePPO without a teacher. ``(scores, references, minutes, lines)``."""
+    config = replace(config, learning_rate=3e-4, ent_coef=0.01, timesteps=args.timesteps, max_minutes=args.minutes)
+    result = train_ppo(config)
+    final = dict(result["final"])
+    scores = {f"maskable-ppo from scratch ({args.arch})": final.pop("trained")}
+    steps = result["model"].num_timesteps
+    lines = [f"- MaskablePPO from scratch: {steps:,} timesteps, {result['fps']:,.0f} fps"]
+    return scores, final, result["seconds"] / 60, lines
+
+
+def run_bc(args: argparse.Namespace, config: PPOConfig) -> tuple[dict[str, Any], dict[str, Any], float, list[str]]:
+    """BC (+ DAgger with the greedy teacher), then PPO fine-tuning. ``(scores, references, minutes, lines)``."""
+    dagger = args.dagger_rounds if args.teacher == "greedy" else 0
+    bc = BCConfig(
+        ppo=config,
+        teacher=args.teacher,
+        episodes=args.episodes,
+        dagger_rounds=dagger,
+        dagger_episodes=args.dagger_episodes,
+        epochs=args.epochs,
+        finetune_timesteps=args.timesteps,
+        budget_minutes=args.minutes,
+    )
+    result = train_bc(bc)
+    tuned = result["finetune"]
+    final = dict(tuned["final"])
+    label = f"BC {args.teacher}" + (f" + {dagger} DAgger" if dagger else "")
+    scores = {label: result["final"]["bc"], f"{label} + PPO": final.pop("trained")}
+    lines = [
+        f"- BC: {result['dataset']:,} robot-steps, teacher-action accuracy "
+        f"{100 * result['history'][-1]['accuracy']:.1f} %, {result['seconds'] / 60:.1f} min",
+        f"- PPO fine-tuning: {tuned['model'].num_timesteps:,} timesteps in {tuned['seconds'] / 60:.1f} min "
+        f"({tuned['fps']:,.0f} fps)",
+    ]
+    return scores, final, (result["seconds"] + tuned["seconds"]) / 60, lines
 
 
 if __name__ == "__main__":

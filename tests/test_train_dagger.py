@@ -135,3 +135,22 @@ def test_recipe_training_seeds_are_disjoint_from_the_suites() -> None:
 
     suite_seeds = {seed for name in ("validation-16", "validation-32") for *_, seed in SUITES[name].episodes()}
     assert CURVE_SEEDS in VALIDATION_SEEDS and CURVE_SEEDS > max(suite_seeds)
+
+
+def test_mappo_recipe_fine_tunes_a_dagger_model(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    dagger = importlib.import_module("train_dagger_recipe")
+    mappo = importlib.import_module("train_mappo_recipe")
+    dagger.main(["--smoke", "--out", str(tmp_path / "dagger")])
+    out = tmp_path / "ft"
+    mappo.main([
+        "--variant", "finetune", "--init-from", str(tmp_path / "dagger" / "model.zip"), "--out", str(out),
+        "--minutes", "0.2", "--generator", "random-8-8-10", "--robots", "3", "--max-cycles", "30",
+        "--eval-episodes", "1", "--final-episodes", "1", "--references", "greedy", "--n-envs", "2",
+        "--n-steps", "16", "--timesteps", "96",
+    ])  # fmt: skip
+    meta, _, _ = read_model(out / "model.zip")
+    assert meta["observation"]["work_distance"] and meta["observation"]["last_blocked"]
+    assert "MAPPO fine-tuning" in (out / "recipe.md").read_text()
+    with pytest.raises(SystemExit):
+        mappo.parse_args(["--variant", "finetune"])

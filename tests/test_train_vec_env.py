@@ -208,3 +208,24 @@ def test_map_source_parse() -> None:
     assert MapSource.parse("random-8-8-10").eval_spec == "gen:random-8-8-10"
     with pytest.raises(ValueError):
         MapSource.parse("gen:nonsense-1")
+
+
+@pytest.mark.parametrize("layout", ["channels_last", "flat"])
+def test_obs_layout_is_honoured(layout: str) -> None:
+    plain = CoverageVecEnv(2, 2, MapSource("generator", "random-8-8-10"), seed=3)
+    shaped = CoverageVecEnv(2, 2, MapSource("generator", "random-8-8-10"), seed=3, obs_layout=layout)
+    first, again = plain.reset(), shaped.reset()
+    expected = first.transpose(0, 2, 3, 1) if layout == "channels_last" else first.reshape(len(first), -1)
+    assert shaped.observation_space.shape == expected.shape[1:]
+    np.testing.assert_array_equal(again, expected)
+    actions = np.zeros(plain.num_envs, dtype=np.int64)
+    for _ in range(3):
+        first = plain.step(actions)[0]
+        again = shaped.step(actions)[0]
+    expected = first.transpose(0, 2, 3, 1) if layout == "channels_last" else first.reshape(len(first), -1)
+    np.testing.assert_array_equal(again, expected)
+
+
+def test_action_mask_in_obs_is_refused_with_a_clear_error() -> None:
+    with pytest.raises(ValueError, match=r"action_mask_in_obs=True .* not supported by CoverageVecEnv"):
+        CoverageVecEnv(1, 2, action_mask_in_obs=True)

@@ -37,6 +37,7 @@ from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.episode_source import EpisodeSource
 from coverage_envs.map_generators import generator_from_spec
+from coverage_envs.observation_format import format_views, view_shape
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,9 @@ class CoverageVecEnv(VecEnv):
         source: The map source (default: ``DEFAULT_GENERATOR``, ``random-16-16-10``).
         seed: If given, :meth:`seed` is called with it (applied at the first :meth:`reset`).
         **env_kwargs: Further :class:`~coverage_envs.env_config.EnvConfig` options
-            (``starts``, ``max_cycles``, ``view_radius``, reward weights, ...).
+            (``starts``, ``max_cycles``, ``view_radius``, reward weights, ...). ``obs_layout``
+            shapes the observations as in the env; ``action_mask_in_obs=True`` is refused (a
+            ``ValueError``): the masks come from :meth:`action_masks`.
 
     Attributes:
         config: The :class:`EnvConfig` shared by every copy.
@@ -111,6 +114,11 @@ class CoverageVecEnv(VecEnv):
         for key in ("map", "generator", "n_robots", "render_mode"):
             if key in env_kwargs:
                 raise ValueError(f"pass {key!r} through the CoverageVecEnv arguments, not env_kwargs")
+        if env_kwargs.get("action_mask_in_obs"):
+            raise ValueError(
+                "action_mask_in_obs=True (Dict observations) is not supported by CoverageVecEnv: it hands the "
+                "masks out through action_masks() (MaskablePPO); leave action_mask_in_obs off"
+            )
         self.source = source or MapSource("generator", "random-16-16-10")
         self.config = EnvConfig.from_kwargs(**self.source.env_kwargs(), n_robots=n_robots, **env_kwargs)
         self.n_envs = n_envs
@@ -120,7 +128,8 @@ class CoverageVecEnv(VecEnv):
         self._rngs: list[np.random.Generator | None] = [None] * n_envs
         self.render_mode = None
         core = self.cores[0]
-        shape = (core.n_channels, core.window, core.window)
+        shape = view_shape(self.config, core.n_channels)  # obs_layout: channels_first, channels_last or flat
+        self._layout = self.config.obs_layout
         observation_space = spaces.Box(0.0, 1.0, shape=shape, dtype=np.float32)
         super().__init__(n_envs * self.n_robots, observation_space, spaces.Discrete(5))
         self._obs = np.zeros((self.num_envs, *shape), dtype=np.float32)
@@ -145,7 +154,7 @@ class CoverageVecEnv(VecEnv):
         core = self.cores[k]
         core.reset(grid_map, starts, rng)
         n = self.n_robots
-        self._obs[k * n : (k + 1) * n] = core.observations()
+        self._obs[k * n : (k + 1) * n] = format_views(core.observations(), self._layout)
         masks = core.action_masks()
         for i in range(n):
             self.reset_infos[k * n + i] = {"action_mask": masks[i]}
@@ -180,7 +189,7 @@ class CoverageVecEnv(VecEnv):
             result = core.step(self._actions[k])
             block = slice(k * n, (k + 1) * n)
             rewards[block] = result.rewards
-            observations = core.observations()
+            observations = format_views(core.observations(), self._layout)
             if result.terminated or result.truncated:
                 dones[block] = True
                 metrics = core.metrics()
