@@ -235,52 +235,13 @@ def train_rllib(config: RLlibConfig) -> dict[str, Any]:
         algorithm = algorithm_config(config).build_algo()
         timer = PhaseTimer(algorithm)
         seeds = eval_seeds(config.eval_episodes)
-        references: dict[str, dict[str, float]] = {}
         names = available_references(config.references)
-        if names and config.eval_every > 0:
-            from baselines.evaluation import evaluate
-
-            rows = evaluate(names, [config.source.eval_spec], [config.n_robots], seeds, config.env_kwargs)
-            references = {n: score([r for r in rows if r["policy"] == n]) for n in names}
-        history: list[dict[str, float]] = []
-        iterations: list[dict[str, float]] = []
-        started = time.perf_counter()
-        deadline = started + 60 * config.max_minutes if config.max_minutes is not None else float("inf")
-
-        def evaluate_now(record: dict[str, float]) -> None:
-            result = score(evaluate_module(algorithm.get_module(MODULE_ID), config, seeds))
-            result.update(timesteps=record["agent_steps"], minutes=(time.perf_counter() - started) / 60)
-            history.append(result)
-
-        lap_start, longest = started, 0.0
-        for index in range(1, config.iterations + 1):
-            record = iteration_record(algorithm.train(), timer)
-            record.update(iteration=float(index), minutes=(time.perf_counter() - started) / 60)
-            iterations.append(record)
-            if not config.quiet:
-                print(
-                    f"iteration {index}: {int(record['env_steps']):,} env steps, return "
-                    f"{record['episode_return_mean']:.1f}, {record['minutes']:.1f} min",
-                    flush=True,
-                )
-            if config.eval_every > 0 and index % config.eval_every == 0:
-                evaluate_now(record)
-            longest = max(longest, time.perf_counter() - lap_start)
-            lap_start = time.perf_counter()
-            if lap_start + longest >= deadline:  # the next iteration (and evaluation) may not fit
-                break
-        seconds = time.perf_counter() - started
-        if config.eval_every > 0 and iterations:
-            if not history or history[-1]["timesteps"] < iterations[-1]["agent_steps"]:
-                evaluate_now(iterations[-1])
+        references = _reference_scores(config, names, seeds) if config.eval_every > 0 else {}
+        history, iterations, seconds = _iterate(algorithm, config, timer, seeds)
         checkpoint = Path(algorithm.save_to_path(str((out / "checkpoint").resolve())))
         module = algorithm.get_module(MODULE_ID)
-        final_seeds = eval_seeds(config.final_episodes)
-        rows = evaluate_module(module, config, final_seeds)
-        if names:
-            from baselines.evaluation import evaluate
-
-            rows += evaluate(names, [config.source.eval_spec], [config.n_robots], final_seeds, config.env_kwargs)
+        rows = evaluate_module(module, config, eval_seeds(config.final_episodes))
+        rows += _reference_rows(config, names, eval_seeds(config.final_episodes))
         scores = {p: score([r for r in rows if r["policy"] == p]) for p in dict.fromkeys(r["policy"] for r in rows)}
         report = write_report(config, history, iterations, scores, references, seconds=seconds, resources=resources)
         timer.close()
@@ -298,6 +259,64 @@ def train_rllib(config: RLlibConfig) -> dict[str, Any]:
         "checkpoint": checkpoint,
         "report": report,
     }
+
+
+def _reference_rows(config: RLlibConfig, names: list[str], seeds: list[int]) -> list[dict[str, Any]]:
+    """The reference policies' episodes on ``seeds`` (none without names)."""
+    if not names:
+        return []
+    from baselines.evaluation import evaluate
+
+    return evaluate(names, [config.source.eval_spec], [config.n_robots], seeds, config.env_kwargs)
+
+
+def _reference_scores(config: RLlibConfig, names: list[str], seeds: list[int]) -> dict[str, dict[str, float]]:
+    """Per reference policy its scores on the periodic evaluation seeds."""
+    from train.ppo import score
+
+    rows = _reference_rows(config, names, seeds)
+    return {n: score([r for r in rows if r["policy"] == n]) for n in names} if rows else {}
+
+
+def _iterate(
+    algorithm: Any, config: RLlibConfig, timer: PhaseTimer, seeds: list[int]
+) -> tuple[list[dict[str, float]], list[dict[str, float]], float]:
+    """Training iterations until ``iterations`` or the minutes run out (no iteration starts that
+    would not fit), evaluating every ``eval_every`` and at the end: ``(history, iterations, seconds)``."""
+    from train.ppo import score
+
+    history: list[dict[str, float]] = []
+    iterations: list[dict[str, float]] = []
+    started = time.perf_counter()
+    deadline = started + 60 * config.max_minutes if config.max_minutes is not None else float("inf")
+
+    def evaluate_now(record: dict[str, float]) -> None:
+        result = score(evaluate_module(algorithm.get_module(MODULE_ID), config, seeds))
+        result.update(timesteps=record["agent_steps"], minutes=(time.perf_counter() - started) / 60)
+        history.append(result)
+
+    lap_start, longest = started, 0.0
+    for index in range(1, config.iterations + 1):
+        record = iteration_record(algorithm.train(), timer)
+        record.update(iteration=float(index), minutes=(time.perf_counter() - started) / 60)
+        iterations.append(record)
+        if not config.quiet:
+            print(
+                f"iteration {index}: {int(record['env_steps']):,} env steps, return "
+                f"{record['episode_return_mean']:.1f}, {record['minutes']:.1f} min",
+                flush=True,
+            )
+        if config.eval_every > 0 and index % config.eval_every == 0:
+            evaluate_now(record)
+        longest = max(longest, time.perf_counter() - lap_start)
+        lap_start = time.perf_counter()
+        if lap_start + longest >= deadline:  # the next iteration (and evaluation) may not fit
+            break
+    seconds = time.perf_counter() - started
+    if config.eval_every > 0 and iterations:
+        if not history or history[-1]["timesteps"] < iterations[-1]["agent_steps"]:
+            evaluate_now(iterations[-1])
+    return history, iterations, seconds
 
 
 def write_report(
