@@ -48,6 +48,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--epochs", type=int, default=8)
     parser.add_argument("--dagger-epochs", type=int, default=3)
     parser.add_argument("--arch", choices=("cnn", "mlp"), default="cnn")
+    parser.add_argument("--keep-rounds", action="store_true", help="also save OUT/round-K.zip after each round")
     parser.add_argument("--max-replans", type=int, default=20, help="replan teacher: plans per episode at most")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -71,6 +72,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "seed": args.seed,
         "minutes": args.minutes,
         "max_replans": args.max_replans,
+        "keep_rounds": args.keep_rounds,
     }
     if args.smoke:
         options.update(

@@ -87,8 +87,9 @@ def test_recipe_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path, mon
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
     recipe = importlib.import_module("train_dagger_recipe")
     out = tmp_path / "dagger"
-    recipe.main(["--smoke", "--out", str(out), "--minutes", "1"])
-    for name in ("model.zip", "progress.csv", "learning_curve.png", "recipe.md", "recipe.json"):
+    recipe.main(["--smoke", "--out", str(out), "--minutes", "1", "--keep-rounds"])
+    names = ("model.zip", "round-0.zip", "round-1.zip", "progress.csv", "learning_curve.png", "recipe.md")
+    for name in (*names, "recipe.json"):
         assert (out / name).is_file(), name
     meta, _, _ = read_model(out / "model.zip")
     assert meta["observation"]["work_distance"] and meta["observation"]["teammates"]

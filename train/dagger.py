@@ -76,6 +76,7 @@ class DaggerConfig:
         max_replans: Plans per episode of the ``replan`` teacher at most (a student-driven
             episode ends when it would need more; ``None``: no bound).
         curve_episodes: Learning-curve episodes per family x robot count after each round (0: none).
+        keep_rounds: Also save the actor after each round (``OUT/round-K.zip``, for ablations).
         env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
     """
 
@@ -97,6 +98,7 @@ class DaggerConfig:
     max_samples: int = 400_000
     max_replans: int | None = 20
     curve_episodes: int = 1
+    keep_rounds: bool = False
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -237,6 +239,8 @@ class _Run:
             row.update({f"curve_{k}": v for k, v in curve_point(config, self.policy()).items()})
         row["minutes_with_curve"] = self.minutes()
         self.rows.append(row)
+        if config.keep_rounds:
+            save_model(config.out / f"round-{index}.zip", self.actor, self.observation, info={"round": index})
         print(", ".join(f"{k} {v:.3f}" for k, v in row.items()), flush=True)
 
 
