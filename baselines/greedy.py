@@ -41,72 +41,87 @@ class GreedyPolicy(ScriptedPolicy):
         self._stalled = np.zeros(n, dtype=np.int64)
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
-        grid = view.grid_map
-        cols = grid.cols
+        """One action per robot, in index order: a stalled robot unsticks, else it steps onto an
+        adjacent uncovered cell, else it follows its route to the nearest unclaimed one."""
+        cols = view.grid_map.cols
         positions = view.positions
         uncovered = self._reachable & ~view.covered
         masks = view.action_masks().astype(bool)
         moved = (positions != self._last_positions).any(axis=1)
         self._stalled = np.where(moved, 0, self._stalled + 1)
-        step_dirs = self._last_actions.copy()
-        self._heading = np.where(moved, step_dirs, self._heading)
-
+        self._heading = np.where(moved, self._last_actions, self._heading)
         actions = np.zeros(view.n_robots, dtype=np.int64)
-        if not uncovered.any():
-            self._remember(positions, actions)
-            return actions
-        claimed: set[int] = set()
-        # Cells held now or already chosen as a target this step: moving there would be blocked.
-        occupied = set((positions[:, 0] * cols + positions[:, 1]).tolist())
-        for robot in range(view.n_robots):
-            r, c = (int(v) for v in positions[robot])
-            if self._stalled[robot] >= 2:
-                options = [
-                    a
-                    for a in (1, 2, 3, 4)
-                    if masks[robot, a]
-                    and (r + int(ACTION_DELTAS[a, 0])) * cols + c + int(ACTION_DELTAS[a, 1]) not in occupied
-                ]
-                if options:
-                    actions[robot] = int(self.rng.choice(options))
-                    occupied.add(
-                        (r + int(ACTION_DELTAS[actions[robot], 0])) * cols + c + int(ACTION_DELTAS[actions[robot], 1])
-                    )
-                    self._route[robot] = []
-                continue
-            # Adjacent uncovered cell: prefer the current heading, then UF priority order.
-            order = [int(self._heading[robot])] if self._heading[robot] else []
-            order += [a for a in (1, 2, 3, 4) if a not in order]
-            step = None
-            for a in order:
-                nr, nc = r + int(ACTION_DELTAS[a, 0]), c + int(ACTION_DELTAS[a, 1])
-                if masks[robot, a] and uncovered[nr, nc] and nr * cols + nc not in claimed | occupied:
-                    step = a
-                    claimed.add(nr * cols + nc)
-                    occupied.add(nr * cols + nc)
-                    break
-            if step is not None:
-                actions[robot] = step
-                self._route[robot] = []
-                continue
-            route = self._route[robot]
-            target = int(self._target[robot])
-            on_route = bool(route) and route[0] == r * cols + c
-            if not on_route or target < 0 or not uncovered.flat[target] or target in claimed:
-                route = self._plan_route(r * cols + c, uncovered, claimed)
-                self._route[robot] = route
-                self._target[robot] = route[-1] if route else -1
-            if len(route) >= 2:
-                claimed.add(route[-1])
-                nxt = route[1]
-                if nxt in occupied:  # wait for the robot ahead rather than bump into it
-                    continue
-                occupied.add(nxt)
-                d_row, d_col = nxt // cols - r, nxt % cols - c
-                actions[robot] = 1 + [(-1, 0), (0, -1), (1, 0), (0, 1)].index((d_row, d_col))
-                self._route[robot] = route[1:]
+        if uncovered.any():
+            claimed: set[int] = set()
+            # Cells held now or already chosen as a target this step: moving there would be blocked.
+            occupied = set((positions[:, 0] * cols + positions[:, 1]).tolist())
+            for robot in range(view.n_robots):
+                r, c = (int(v) for v in positions[robot])
+                if self._stalled[robot] >= 2:
+                    actions[robot] = self._unstick(robot, r * cols + c, cols, masks[robot], occupied)
+                else:
+                    actions[robot] = self._adjacent_step(
+                        robot, r, c, cols, masks[robot], uncovered, claimed, occupied
+                    ) or self._route_step(robot, r * cols + c, cols, uncovered, claimed, occupied)
         self._remember(positions, actions)
         return actions
+
+    def _unstick(self, robot: int, cell: int, cols: int, mask: np.ndarray, occupied: set[int]) -> int:
+        """A random move into a free, unoccupied cell (0 when there is none); drops the route."""
+        deltas = [int(ACTION_DELTAS[a, 0]) * cols + int(ACTION_DELTAS[a, 1]) for a in range(5)]
+        options = [a for a in (1, 2, 3, 4) if mask[a] and cell + deltas[a] not in occupied]
+        if not options:
+            return 0
+        action = int(self.rng.choice(options))
+        occupied.add(cell + deltas[action])
+        self._route[robot] = []
+        return action
+
+    def _adjacent_step(
+        self,
+        robot: int,
+        r: int,
+        c: int,
+        cols: int,
+        mask: np.ndarray,
+        uncovered: np.ndarray,
+        claimed: set[int],
+        occupied: set[int],
+    ) -> int:
+        """A step onto an adjacent uncovered cell, the current heading first, then the UF
+        priority order (0 when there is none); claims the cell and drops the route."""
+        order = [int(self._heading[robot])] if self._heading[robot] else []
+        order += [a for a in (1, 2, 3, 4) if a not in order]
+        for a in order:
+            nr, nc = r + int(ACTION_DELTAS[a, 0]), c + int(ACTION_DELTAS[a, 1])
+            if mask[a] and uncovered[nr, nc] and nr * cols + nc not in claimed | occupied:
+                claimed.add(nr * cols + nc)
+                occupied.add(nr * cols + nc)
+                self._route[robot] = []
+                return a
+        return 0
+
+    def _route_step(
+        self, robot: int, cell: int, cols: int, uncovered: np.ndarray, claimed: set[int], occupied: set[int]
+    ) -> int:
+        """The next move of the robot's route (replanned when it is off the route or its target
+        is covered or claimed); 0 to wait for a robot ahead or when no uncovered cell is reachable."""
+        route = self._route[robot]
+        target = int(self._target[robot])
+        on_route = bool(route) and route[0] == cell
+        if not on_route or target < 0 or not uncovered.flat[target] or target in claimed:
+            route = self._plan_route(cell, uncovered, claimed)
+            self._route[robot] = route
+            self._target[robot] = route[-1] if route else -1
+        if len(route) < 2:
+            return 0
+        claimed.add(route[-1])
+        nxt = route[1]
+        if nxt in occupied:  # wait for the robot ahead rather than bump into it
+            return 0
+        occupied.add(nxt)
+        self._route[robot] = route[1:]
+        return 1 + [(-1, 0), (0, -1), (1, 0), (0, 1)].index((nxt // cols - cell // cols, nxt % cols - cell % cols))
 
     def _remember(self, positions: np.ndarray, actions: np.ndarray) -> None:
         self._last_positions = positions.copy()

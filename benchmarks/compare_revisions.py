@@ -17,7 +17,8 @@ Times are CPU seconds of the measuring process by default (``--clock wall`` for 
 table shows the medians per revision and their ratio head / base (below 1 is faster for times,
 above 1 is faster for steps/s), and the load average before and after.
 
-Usage: ``python benchmarks/compare_revisions.py BASE [HEAD] [--repeats 3] [--quick] [--json F]``
+Usage: ``python benchmarks/compare_revisions.py BASE [HEAD] [--repeats 3] [--parts all|plan|env]
+[--quick] [--json F]``
 (HEAD defaults to ``HEAD``; ``--quick`` is one small map and few steps, to check that it runs).
 """
 
@@ -105,27 +106,28 @@ def measure_gym_env(steps: int, clock: Any) -> float:
     return steps / (clock() - began)
 
 
-def measure(quick: bool, clock_name: str) -> dict[str, Any]:
+def measure(quick: bool, clock_name: str, parts: str) -> dict[str, Any]:
     """One measurement of the revision on ``PYTHONPATH`` (the ``--measure`` mode)."""
     import coverage_envs
 
     clock = _clock(clock_name)
     steps = QUICK_ENV_STEPS if quick else ENV_STEPS
-    return {
-        "imported_from": str(Path(coverage_envs.__file__).resolve().parents[1]),
-        "planning": measure_planning(QUICK_PLAN_CASES if quick else PLAN_CASES, clock),
-        "parallel_env": measure_parallel_env(steps, clock),
-        "gym_env": measure_gym_env(steps, clock),
-    }
+    out: dict[str, Any] = {"imported_from": str(Path(coverage_envs.__file__).resolve().parents[1]), "planning": {}}
+    if parts in ("all", "plan"):
+        out["planning"] = measure_planning(QUICK_PLAN_CASES if quick else PLAN_CASES, clock)
+    if parts in ("all", "env"):
+        out["parallel_env"] = measure_parallel_env(steps, clock)
+        out["gym_env"] = measure_gym_env(steps, clock)
+    return out
 
 
 def _git(repo: Path, *args: str) -> str:
     return subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True, text=True).stdout.strip()
 
 
-def _run_measurement(tree: Path, quick: bool, clock: str) -> dict[str, Any]:
+def _run_measurement(tree: Path, quick: bool, clock: str, parts: str) -> dict[str, Any]:
     """This script's ``--measure`` mode in a fresh process importing from ``tree``."""
-    command = [sys.executable, str(Path(__file__).resolve()), "--measure", "--clock", clock]
+    command = [sys.executable, str(Path(__file__).resolve()), "--measure", "--clock", clock, "--parts", parts]
     env = {**os.environ, "PYTHONPATH": str(tree)}
     result = subprocess.run(command + (["--quick"] if quick else []), env=env, capture_output=True, text=True)
     if result.returncode != 0:
@@ -136,7 +138,9 @@ def _run_measurement(tree: Path, quick: bool, clock: str) -> dict[str, Any]:
     return data
 
 
-def compare(repo: Path, revisions: dict[str, str], repeats: int, quick: bool, clock: str) -> dict[str, list[Any]]:
+def compare(
+    repo: Path, revisions: dict[str, str], repeats: int, quick: bool, clock: str, parts: str
+) -> dict[str, list[Any]]:
     """Every side's measurements, repetitions interleaved, each revision in its own worktree."""
     runs: dict[str, list[Any]] = {side: [] for side in revisions}
     with tempfile.TemporaryDirectory(prefix="compare-revisions-") as scratch:
@@ -147,7 +151,7 @@ def compare(repo: Path, revisions: dict[str, str], repeats: int, quick: bool, cl
             for repetition in range(repeats):
                 for side in revisions:
                     print(f"repetition {repetition + 1}/{repeats}: {side}", file=sys.stderr, flush=True)
-                    runs[side].append(_run_measurement(trees[side], quick, clock))
+                    runs[side].append(_run_measurement(trees[side], quick, clock, parts))
         finally:
             for tree in trees.values():
                 if tree.exists():
@@ -169,9 +173,12 @@ def table_rows(runs: dict[str, list[Any]]) -> list[dict[str, Any]]:
         values = {side: [r["planning"][case]["seconds"] for r in runs[side]] for side in runs}
         same = runs["base"][0]["planning"][case]["paths"] == runs["head"][0]["planning"][case]["paths"]
         rows.append(row(f"plan expert, {case} robots", "s", values, same))
-    totals = {side: [sum(c["seconds"] for c in r["planning"].values()) for r in runs[side]] for side in runs}
-    rows.append(row(f"plan expert, all {len(cases)} cases", "s", totals))
+    if cases:
+        totals = {side: [sum(c["seconds"] for c in r["planning"].values()) for r in runs[side]] for side in runs}
+        rows.append(row(f"plan expert, all {len(cases)} cases", "s", totals))
     for key, label in (("parallel_env", "parallel env"), ("gym_env", "Gym env")):
+        if key not in runs["base"][0]:
+            continue
         values = {side: [r[key] for r in runs[side]] for side in runs}
         rows.append(row(f"{label}, {ENV_MAP}, {ENV_ROBOTS} robots, random actions", "steps/s", values))
     return rows
@@ -204,11 +211,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="measurements per revision, interleaved (default 3)")
     parser.add_argument("--quick", action="store_true", help="one small map and few env steps (a check that it runs)")
     parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu", help="CPU time (default) or wall time")
+    parser.add_argument(
+        "--parts", choices=("all", "plan", "env"), default="all", help="measure planning, the envs or both (default)"
+    )
     parser.add_argument("--json", default=None, help="also write the table and every measurement to this file")
     parser.add_argument("--measure", action="store_true", help=argparse.SUPPRESS)  # one measurement (internal)
     args = parser.parse_args(argv)
     if args.measure:
-        print(json.dumps(measure(args.quick, args.clock)))
+        print(json.dumps(measure(args.quick, args.clock, args.parts)))
         return 0
     if args.base is None:
         parser.error("give the base revision (e.g. main~5)")
@@ -223,11 +233,11 @@ def main(argv: list[str] | None = None) -> int:
     except subprocess.CalledProcessError:
         parser.error(f"unknown revision: {args.base!r} or {args.head!r}")
     load_before = _load()
-    runs = compare(repo, revisions, args.repeats, args.quick, args.clock)
+    runs = compare(repo, revisions, args.repeats, args.quick, args.clock, args.parts)
     rows = table_rows(runs)
     header = (
-        f"`python benchmarks/compare_revisions.py {args.base} {args.head} --repeats {args.repeats}"
-        f"{' --quick' if args.quick else ''}`: medians of {args.repeats} interleaved measurements, "
+        f"`python benchmarks/compare_revisions.py {' '.join(sys.argv[1:] if argv is None else argv)}`: "
+        f"medians of {args.repeats} interleaved measurements, "
         f"{'CPU' if args.clock == 'cpu' else 'wall'} time; load average {load_before} before, {_load()} after "
         f"({os.cpu_count()} CPUs)"
     )
