@@ -22,13 +22,16 @@ def _run(*args: str, timeout: float) -> subprocess.CompletedProcess[str]:
     )
 
 
-def _worktrees() -> str:
-    return subprocess.run(["git", "-C", str(ROOT), "worktree", "list"], capture_output=True, text=True).stdout
+def _worktrees() -> list[str]:
+    """The paths of the script's own worktrees (other worktrees of the repository may come and go)."""
+    command = ["git", "-C", str(ROOT), "worktree", "list", "--porcelain"]
+    listing = subprocess.run(command, capture_output=True, text=True)
+    paths = [line.split(" ", 1)[1] for line in listing.stdout.splitlines() if line.startswith("worktree ")]
+    return [path for path in paths if "compare-revisions-" in path]
 
 
 @pytest.mark.skipif(not (ROOT / ".git").exists(), reason="needs a git checkout")
 def test_quick_comparison_of_head_with_itself(tmp_path: Path) -> None:
-    before = _worktrees()
     out = tmp_path / "compare.json"
     result = _run("HEAD", "HEAD", "--quick", "--repeats", "1", "--json", str(out), timeout=300)
     assert result.returncode == 0, result.stderr
@@ -40,7 +43,7 @@ def test_quick_comparison_of_head_with_itself(tmp_path: Path) -> None:
     assert all(row["base"] > 0 and row["head"] > 0 for row in data["rows"])
     imported = {run["imported_from"] for side in ("base", "head") for run in data["runs"][side]}
     assert len(imported) == 2 and str(ROOT) not in imported  # each side imports its own worktree
-    assert _worktrees() == before
+    assert _worktrees() == []
 
 
 def test_an_unknown_revision_is_one_usage_error() -> None:
