@@ -87,6 +87,7 @@ def run_episode(policy: Policy, env: Any, seed: int, label: str = "", map_label:
         terminated = terminated or any(terms.values())
         truncated = truncated or any(truncs.values())
     episode_seconds = time.perf_counter() - started
+    planning_seconds += float(getattr(policy, "replanning_seconds", 0.0))  # a closed-loop expert's replans
     metrics = next((info["metrics"] for info in infos.values() if "metrics" in info), None)
     if metrics is None:
         raise RuntimeError("the episode ended without info['metrics'] from the environment")

@@ -1,7 +1,8 @@
 """Policies by name: ``make_policy("expert")``, ``make_policy("ppo:runs/x/model.zip")``.
 
 Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
-:class:`~baselines.expert.ExpertPolicy`; ``greedy``; ``random``; ``boustrophedon``; the shipped
+:class:`~baselines.expert.ExpertPolicy`; ``expert-replan``, the closed-loop expert
+(``ExpertPolicy(replan=True)``: it replans on breakdowns); ``greedy``; ``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
 trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
 ``train.sb3_policy.load_policy`` / ``train.mappo_policy.load_policy``, need the ``train`` extra;
@@ -75,6 +76,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from planners import PRESETS
 
     table: dict[str, Callable[[], Policy]] = {name: functools.partial(ExpertPolicy, method=name) for name in PRESETS}
+    table["expert-replan"] = functools.partial(ExpertPolicy, method="expert", replan=True)
     table.update(greedy=GreedyPolicy, random=RandomPolicy, boustrophedon=BoustrophedonPolicy)
     return table
 

@@ -58,7 +58,7 @@ def replan(
     method: str = "expert",
     seed: int | None = None,
     territories: np.ndarray | None = None,
-    paths: Sequence[Sequence[Sequence[int]]] | None = None,
+    paths: Sequence[Sequence[Sequence[int]] | None] | None = None,
     **options: Any,
 ) -> Plan:
     """Plan the rest of a coverage from the robots' current cells.
@@ -74,8 +74,9 @@ def replan(
         method, seed, options: As for :func:`planners.plan` (``seed=None`` is seed 0).
         territories: The current division (a previous :attr:`Plan.assignment`, robot index per
             cell): replan incrementally (see the module docstring) instead of dividing anew.
-        paths: With ``territories``: each robot's remaining path from its position; a robot
-            whose territory does not change keeps it (trimmed to what is left to cover).
+        paths: With ``territories``: each robot's remaining path from its position (one that
+            covers what is left of its territory), or ``None`` for a robot to walk anew; a robot
+            whose territory gains no cell to cover keeps its path (trimmed to what is left).
 
     Returns:
         A :class:`~planners.result.Plan` with one robot per position: its metrics are those of
@@ -178,13 +179,17 @@ def _check_territories(grid_map: GridMap, territories: np.ndarray, n: int) -> np
 
 
 def _check_paths(
-    paths: Sequence[Sequence[Sequence[int]]], cells: list[Cell], working: list[int]
+    paths: Sequence[Sequence[Sequence[int]] | None], cells: list[Cell], working: list[int]
 ) -> list[list[Cell] | None]:
     if len(paths) != len(cells):
         raise ValueError(f"paths must hold one path per robot ({len(cells)}), got {len(paths)}")
     kept: list[list[Cell] | None] = []
     for i in working:
-        path = [(int(r), int(c)) for r, c in paths[i]]
+        given = paths[i]
+        if given is None:  # walked anew
+            kept.append(None)
+            continue
+        path = [(int(r), int(c)) for r, c in given]
         steps = np.abs(np.diff(np.asarray(path, dtype=np.int64).reshape(-1, 2), axis=0)).sum(axis=1)
         if not path or path[0] != cells[i] or not (steps == 1).all():
             raise ValueError(f"paths[{i}] must start at robot {i}'s position {cells[i]} and move to 4-neighbours")
@@ -238,12 +243,14 @@ def _incremental(
 def _kept_or_walked(
     context: WalkContext, labels: np.ndarray, kept_labels: np.ndarray, kept: list[list[Cell] | None], k: int
 ) -> ScoredWalk:
-    """Robot ``k``'s kept path when its territory is unchanged and a path was given, else a new walk."""
+    """Robot ``k``'s kept path when a path was given and its territory holds no other cell to cover
+    than before, else a new walk."""
     territory = labels == k
     path = kept[k]
     problem, options = context.problem, context.options
     assert problem.remaining is not None
-    if path is not None and np.array_equal(territory, kept_labels == k):
+    must = problem.remaining.must
+    if path is not None and np.array_equal(territory & must, (kept_labels == k) & must):  # no new cell to cover
         if not options.return_to_start:
             path = until_last_must(path, problem.remaining.must)
         return timed_walk(path, problem.remaining.headings[k], "kept", t_s=options.t_s, t_t=options.t_t)

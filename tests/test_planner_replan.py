@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -10,7 +12,9 @@ from test_planner_properties import maps_and_starts
 
 from coverage_envs.grid_map import GridMap
 from coverage_envs.map_io import load_map
-from planners import plan, replan
+from coverage_envs.metrics import path_timing
+from planners import Plan, plan, replan
+from planners.remaining import HEADING_OF_STEP, first_turns
 
 SETTINGS = settings(max_examples=20, deadline=None)
 
@@ -42,13 +46,16 @@ def states(draw: st.DrawFn) -> tuple[GridMap, list[tuple[int, int]], np.ndarray,
     return grid, positions, covered, broken, headings
 
 
-@SETTINGS
-@given(states(), st.sampled_from(["astar-darp-uf-stc", "expert"]))
-def test_replanned_paths_cover_what_is_left_and_never_collide(
-    state: tuple[GridMap, list[tuple[int, int]], np.ndarray, list[int], list[int]], method: str
+def _check_replanned(
+    grid: GridMap,
+    positions: list[tuple[int, int]],
+    covered: np.ndarray,
+    broken: list[int],
+    headings: list[int],
+    result: Plan,
 ) -> None:
-    grid, positions, covered, broken, headings = state
-    result = replan(grid, positions, covered, broken=broken, headings=headings, method=method)
+    """Valid 4-neighbour paths from the current cells, off obstacles and broken robots, inside
+    disjoint territories, timed with the first turn from the heading, covering what is left."""
     blocked = grid.obstacles.copy()
     for i in broken:
         blocked[positions[i]] = True
@@ -60,17 +67,61 @@ def test_replanned_paths_cover_what_is_left_and_never_collide(
         path = np.asarray(robot.path)
         assert tuple(path[0]) == position, "a path starts at the robot's current cell"
         if i in broken:
-            assert robot.path == [position] and robot.time == 0
+            assert robot.path == [position] and robot.time == 0 and not (result.assignment == i).any()
             continue
         assert (np.abs(np.diff(path, axis=0)).sum(axis=1) == 1).all(), "4-neighbour moves only"
         assert not blocked[path[:, 0], path[:, 1]].any(), "a path crosses an obstacle or a broken robot"
+        assert (result.assignment[path[:, 0], path[:, 1]] == i).all(), "a path leaves its territory"
         cells = path[:, 0] * grid.shape[1] + path[:, 1]
         assert set(np.unique(owner.ravel()[cells]).tolist()) <= {-1, i}, "two robots share a cell"
         owner.ravel()[cells] = i
         visited[path[:, 0], path[:, 1]] = True
+        timing = path_timing(robot.path, 1.0, 1.5)
+        assert robot.time == pytest.approx(timing.time + 0.5 * first_turns(robot.path, headings[i]))
     assert not (must & ~visited).any(), "a cell still to cover is left out"
     assert result.metrics["must_cover_rate"] == 1.0
+    assert result.metrics["makespan"] == max(r.time for r in result.robots)
+
+
+@SETTINGS
+@given(states(), st.sampled_from(["astar-darp-uf-stc", "expert"]))
+def test_replanned_paths_cover_what_is_left_and_never_collide(
+    state: tuple[GridMap, list[tuple[int, int]], np.ndarray, list[int], list[int]], method: str
+) -> None:
+    grid, positions, covered, broken, headings = state
+    result = replan(grid, positions, covered, broken=broken, headings=headings, method=method)
+    _check_replanned(grid, positions, covered, broken, headings, result)
     assert replan(grid, positions, covered, broken=broken, headings=headings, method=method).paths == result.paths
+
+
+@SETTINGS
+@given(maps_and_starts(), st.integers(0, 10_000), st.sampled_from(["astar-darp-uf-stc", "expert"]))
+def test_incremental_replans_after_breakdowns_mid_plan(
+    case: tuple[GridMap, list[tuple[int, int]]], seed: int, method: str
+) -> None:
+    """A plan followed for a random number of steps, random robots broken: the incremental
+    replan (kept paths, the broken robots' cells to neighbours) keeps every invariant."""
+    grid, starts = case
+    first = plan(grid, starts, method=method)
+    rng = np.random.default_rng(seed)
+    step = int(rng.integers(0, max(len(p) for p in first.paths)))
+    positions: list[tuple[int, int]] = []
+    remaining: list[list[tuple[int, int]] | None] = []
+    headings: list[int] = []
+    covered = np.zeros(grid.shape, dtype=bool)
+    for path in first.paths:
+        done = path[: step + 1]
+        covered[tuple(np.asarray(done).T)] = True
+        positions.append(done[-1])
+        remaining.append(path[min(step, len(path) - 1) :] if rng.random() < 0.8 else None)  # None: walk anew
+        moves = [(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(done) if a != b]
+        headings.append(HEADING_OF_STEP[moves[-1]] if moves else 0)
+    n = len(starts)
+    broken = sorted(rng.choice(n, size=int(rng.integers(0, n)), replace=False).tolist()) if n > 1 else []
+    kept = {"territories": first.assignment, "paths": remaining}
+    result = replan(grid, positions, covered, broken=broken, headings=headings, method=method, **kept)
+    assert result.diagnostics["replan"] == "incremental"
+    _check_replanned(grid, positions, covered, broken, headings, result)
 
 
 def test_replan_crosses_covered_cells_without_revisiting_them() -> None:
