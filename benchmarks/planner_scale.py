@@ -10,16 +10,19 @@ robot's start, move between 4-neighbours, never enter an obstacle, and together 
 reachable cell. Prints a markdown table (progress on stderr):
 
 * ``plan s``: seconds of :func:`planners.plan` (its own ``planning_time``: lower bounds included);
-* ``division s``: of those, the seconds in the division (:data:`DIVISION_FUNCTIONS` and the
-  refinement's own work, without the walks it evaluates);
+  ``plan CPU s``: the CPU seconds of the run's process (and finished worker processes) meanwhile;
+* ``division CPU s``: of those, the CPU seconds in the division (:data:`DIVISION_FUNCTIONS` and
+  the refinement's own work, without the walks it evaluates);
 * ``peak MB``: the run's peak resident memory;
 * ``gap``: makespan / :func:`coverage_envs.lower_bounds.turn_lower_bound`; ``cells gap``:
   makespan / the cell-count bound (``metrics["optimality_gap"]``);
-* ``s / cell vs 256``: planning seconds per reachable cell, relative to the ``256`` row of the
-  same robot count (1.0 = linear in the cells);
+* ``s / cell vs 256``: CPU seconds per reachable cell, relative to the ``256`` row of the same
+  robot count (1.0 = linear in the cells);
 * ``division kept``: the kind of division the plan kept (``darp``, ``growth``, ``bisection``).
 
-With ``--profile DIR`` each run also writes a cProfile dump ``DIR/plan-S-R.prof``.
+With ``--profile DIR`` each run also writes a cProfile dump ``DIR/plan-S-R.prof``. With
+``--division-only`` each run times only the division stages (no walks; the divisions are
+checked to be connected, hold their starts and cover every reachable cell).
 """
 
 from __future__ import annotations
@@ -36,6 +39,13 @@ from typing import Any
 import numpy as np
 
 OBSTACLE_RATIO = 0.10
+
+
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process and its finished children (on a shared machine
+    a fairer measure than the wall clock)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def _positive_ints(flag: str, text: str) -> list[int]:
@@ -79,23 +89,23 @@ def time_the_division(clock: dict[str, float]) -> None:
     def timed(function: Any, walks_inside: bool = False) -> Any:
         @functools.wraps(function)
         def wrapper(*args: Any, **kwargs: Any) -> Any:
-            began, walked = time.perf_counter(), clock["walks"]
+            began, walked = time.process_time(), clock["walks"]
             if walks_inside:
                 args = (*args[:3], timed_walk(args[3]), *args[4:])
             try:
                 return function(*args, **kwargs)
             finally:
-                clock["division"] += time.perf_counter() - began - (clock["walks"] - walked)
+                clock["division"] += time.process_time() - began - (clock["walks"] - walked)
 
         return wrapper
 
     def timed_walk(walk: Any) -> Any:
         def wrapper(*args: Any) -> Any:
-            began = time.perf_counter()
+            began = time.process_time()
             try:
                 return walk(*args)
             finally:
-                clock["walks"] += time.perf_counter() - began
+                clock["walks"] += time.process_time() - began
 
         return wrapper
 
@@ -120,6 +130,7 @@ def run_one(size: int, robots: int, seed: int, method: str, profile: str | None)
     print(f"  map and starts: {time.perf_counter() - began:.1f} s", file=sys.stderr, flush=True)
     clock = {"division": 0.0, "walks": 0.0}
     time_the_division(clock)
+    cpu = cpu_seconds()
     if profile:
         import cProfile
 
@@ -129,6 +140,7 @@ def run_one(size: int, robots: int, seed: int, method: str, profile: str | None)
         profiler.dump_stats(str(Path(profile) / f"plan-{size}-{robots}.prof"))
     else:
         result = plan(grid_map, starts, method=method)
+    cpu = cpu_seconds() - cpu
     free = np.asarray(grid_map.free)
     reachable = grid_map.reachable_mask(starts)
     check_plan(free, reachable, starts, [r.path for r in result.robots])
@@ -138,6 +150,7 @@ def run_one(size: int, robots: int, seed: int, method: str, profile: str | None)
         "robots": robots,
         "cells": int(np.count_nonzero(reachable)),
         "seconds": float(result.planning_time),
+        "cpu_seconds": cpu,
         "division_seconds": clock["division"],
         "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
         "makespan": float(makespan),
@@ -147,9 +160,44 @@ def run_one(size: int, robots: int, seed: int, method: str, profile: str | None)
     }
 
 
+def run_division(size: int, robots: int, seed: int) -> dict[str, Any]:
+    """Only the division stages as the expert runs them once (no walks): the steps 1-3 setup,
+    one DARP run, its territories and the bisection division, each checked to be connected
+    territories holding their starts and covering every reachable cell."""
+    from coverage_envs.map_generators import random_obstacles
+    from coverage_envs.starts import spread_starts
+    from planners.division.bisection import bisection_division
+    from planners.paper.darp import DarpOptions, darp
+    from planners.paper.regions import territories_valid
+    from planners.paper.territories import prepare_division, territories
+    from planners.pipeline import CANDIDATE_DARP_ITERATIONS
+
+    grid_map = random_obstacles(np.random.default_rng(seed), size, size, OBSTACLE_RATIO)
+    starts = spread_starts(grid_map, robots, np.random.default_rng(seed))
+    reachable = grid_map.reachable_mask(starts)
+    began, cpu = time.perf_counter(), cpu_seconds()
+    setup = prepare_division(reachable, starts)
+    options = DarpOptions(max_iter=CANDIDATE_DARP_ITERATIONS)
+    result = darp(setup.divided, setup.seeds, weights=setup.weights, rng=np.random.default_rng(seed), options=options)
+    divisions = [territories(result.assignment, setup, reachable, starts), bisection_division(reachable, starts)]
+    seconds, cpu = time.perf_counter() - began, cpu_seconds() - cpu
+    for labels in divisions:
+        assert territories_valid(labels, starts) and np.array_equal(labels >= 0, reachable), "a bad division"
+    return {
+        "size": size,
+        "robots": robots,
+        "cells": int(np.count_nonzero(reachable)),
+        "seconds": seconds,
+        "cpu_seconds": cpu,
+        "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+    }
+
+
 def run_in_subprocess(size: int, robots: int, args: argparse.Namespace) -> dict[str, Any] | None:
     command = [sys.executable, __file__, "--child", f"{size},{robots}", "--seed", str(args.seed)]
     command += ["--method", args.method]
+    if args.division_only:
+        command.append("--division-only")
     if args.profile:
         command += ["--profile", args.profile]
     print(f"planner_scale: {size} x {size}, {robots} robots ...", file=sys.stderr, flush=True)
@@ -166,24 +214,43 @@ def run_in_subprocess(size: int, robots: int, args: argparse.Namespace) -> dict[
     return figures
 
 
-def table(runs: list[tuple[int, int, dict[str, Any] | None]], timeout: float) -> str:
-    lines = [
-        "| size | robots | reachable cells | plan s | division s | peak MB | makespan | gap | cells gap "
-        "| s / cell vs 256 | division kept |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
-    ]
+#: The table's columns after size and robots: header and format of a run's figures.
+PLAN_COLUMNS = (
+    ("reachable cells", "{cells}"),
+    ("plan s", "{seconds:.1f}"),
+    ("plan CPU s", "{cpu_seconds:.1f}"),
+    ("division CPU s", "{division_seconds:.1f}"),
+    ("peak MB", "{peak_mb:.0f}"),
+    ("makespan", "{makespan:.0f}"),
+    ("gap", "{gap:.3f}"),
+    ("cells gap", "{cells_gap:.3f}"),
+    ("s / cell vs 256", "{relative}"),
+    ("division kept", "{division}"),
+)
+DIVISION_COLUMNS = (
+    ("reachable cells", "{cells}"),
+    ("division s", "{seconds:.1f}"),
+    ("division CPU s", "{cpu_seconds:.1f}"),
+    ("peak MB", "{peak_mb:.0f}"),
+    ("s / cell vs 256", "{relative}"),
+)
+
+
+def table(runs: list[tuple[int, int, dict[str, Any] | None]], timeout: float, columns: tuple) -> str:
+    """Markdown rows of ``columns``; ``relative`` is the seconds per cell over the 256 run's of the
+    same robot count; a stopped run shows its timeout."""
     reference = {r: f for s, r, f in runs if s == 256 and f is not None}
+    lines = ["| size | robots | " + " | ".join(h for h, _ in columns) + " |"]
+    lines.append("|---|---:|" + "---:|" * (len(columns) - 1) + "---|")
     for size, robots, f in runs:
         if f is None:
-            lines.append(f"| {size} x {size} | {robots} | - | > {timeout:.0f} (stopped) | - | - | - | - | - | - | - |")
-            continue
-        ref = reference.get(robots)
-        relative = f"{(f['seconds'] / f['cells']) / (ref['seconds'] / ref['cells']):.2f}" if ref else "-"
-        lines.append(
-            f"| {size} x {size} | {robots} | {f['cells']} | {f['seconds']:.1f} | {f['division_seconds']:.1f} | "
-            f"{f['peak_mb']:.0f} | {f['makespan']:.0f} | {f['gap']:.3f} | {f['cells_gap']:.3f} | {relative} | "
-            f"{f['division']} |"
-        )
+            cells = ["-", f"> {timeout:.0f} (stopped)"] + ["-"] * (len(columns) - 2)
+        else:
+            ref = reference.get(robots)
+            per_cell = f["cpu_seconds"] / f["cells"]
+            relative = f"{per_cell / (ref['cpu_seconds'] / ref['cells']):.2f}" if ref else "-"
+            cells = [fmt.format(relative=relative, **f) for _, fmt in columns]
+        lines.append(f"| {size} x {size} | {robots} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -196,11 +263,18 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the maps and the starts (default: %(default)s)")
     parser.add_argument("--timeout", type=float, default=900.0, help="seconds before a run is stopped")
     parser.add_argument("--profile", metavar="DIR", help="write a cProfile dump of each run into DIR")
+    parser.add_argument(
+        "--division-only", action="store_true", help="time only the division stages (no walks): setup, DARP, bisection"
+    )
     parser.add_argument("--child", metavar="SIZE,ROBOTS", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         size, robots = _positive_ints("--child", args.child)
-        print(json.dumps(run_one(size, robots, args.seed, args.method, args.profile)), flush=True)
+        if args.division_only:
+            figures = run_division(size, robots, args.seed)
+        else:
+            figures = run_one(size, robots, args.seed, args.method, args.profile)
+        print(json.dumps(figures), flush=True)
         return
     from planners.options import PRESETS
 
@@ -214,7 +288,7 @@ def main() -> None:
     if args.many_robots:
         jobs.append((256, args.many_robots))
     runs = [(s, r, run_in_subprocess(s, r, args)) for s, r in jobs]
-    print(table(runs, args.timeout))
+    print(table(runs, args.timeout, DIVISION_COLUMNS if args.division_only else PLAN_COLUMNS))
 
 
 if __name__ == "__main__":

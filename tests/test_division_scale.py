@@ -110,11 +110,18 @@ def test_coarse_darp_gives_connected_regions_with_their_seeds(case: tuple, coars
     assert result.shares.sum() == pytest.approx(float(reached.sum()))
 
 
-@pytest.mark.parametrize("robots", [3, 8])
-def test_plans_with_coarse_darp_are_valid_and_complete(robots: int) -> None:
+@pytest.mark.parametrize(
+    ("robots", "options"),
+    [
+        (3, DarpOptions(coarse_above=50, coarse_cells=60)),
+        (8, DarpOptions(coarse_above=50, coarse_cells=60)),
+        (8, DarpOptions(coarse_above=10**9, coarse_work=400, coarse_cells=60)),  # many robots
+    ],
+)
+def test_plans_with_coarse_darp_are_valid_and_complete(robots: int, options: DarpOptions) -> None:
     grid_map = random_obstacles(np.random.default_rng(3), 48, 40, 0.1)
     starts = spread_starts(grid_map, robots, np.random.default_rng(3))
-    result = plan(grid_map, starts, method="expert", darp_options=DarpOptions(coarse_above=50, coarse_cells=60))
+    result = plan(grid_map, starts, method="expert", darp_options=options)
     covered = np.zeros(grid_map.free.shape, dtype=bool)
     for robot in result.robots:
         path = np.asarray(robot.path)
@@ -126,8 +133,9 @@ def test_plans_with_coarse_darp_are_valid_and_complete(robots: int) -> None:
 
 
 def test_bad_coarse_options_are_refused() -> None:
-    with pytest.raises(ValueError, match="coarse_above"):
-        DarpOptions(coarse_above=0)
+    for bad in ({"coarse_above": 0}, {"coarse_work": 0}, {"coarse_cells": 0}):
+        with pytest.raises(ValueError, match="coarse_above, coarse_work and coarse_cells"):
+            DarpOptions(**bad)
 
 
 def test_the_scale_benchmark_check_catches_bad_plans() -> None:

@@ -60,6 +60,8 @@ class DarpOptions:
         coarse_above: In a component of more than this many cells DARP divides blocks of cells ("mega
             cells of mega cells", :func:`planners.paper.mega_grid.block_sums`) and the division
             is repaired on the cells (:func:`planners.paper.regions.repair`).
+        coarse_work: Likewise when the component's cells times its robots exceed this (many
+            robots: every loop iteration searches the component once per split region).
         coarse_cells: About how many blocks the coarse division has.
     """
 
@@ -71,6 +73,7 @@ class DarpOptions:
     relax_every: int = 25
     relax_factor: float = 1.25
     coarse_above: int = 25_000
+    coarse_work: int = 1_000_000
     coarse_cells: int = 6_000
 
     def __post_init__(self) -> None:
@@ -80,8 +83,8 @@ class DarpOptions:
             raise ValueError("step must be positive; connectivity, perturbation, tolerance non-negative")
         if self.relax_every < 1 or self.relax_factor < 1.0:
             raise ValueError("relax_every must be >= 1 and relax_factor >= 1")
-        if self.coarse_above < 1 or self.coarse_cells < 1:
-            raise ValueError("coarse_above and coarse_cells must be positive")
+        if self.coarse_above < 1 or self.coarse_work < 1 or self.coarse_cells < 1:
+            raise ValueError("coarse_above, coarse_work and coarse_cells must be positive")
 
 
 @dataclass(frozen=True)
@@ -245,9 +248,9 @@ class _Run:
 
 def _block_factor(seeds: Sequence[Cell], count: int, options: DarpOptions) -> int:
     """Side of the blocks DARP divides a component of ``count`` cells in: 1 (the cells
-    themselves) up to ``options.coarse_above`` cells, else about ``sqrt(count / coarse_cells)``,
-    smaller while two seeds share a block."""
-    if count <= options.coarse_above:
+    themselves) up to ``options.coarse_above`` cells and ``options.coarse_work`` cells x robots,
+    else about ``sqrt(count / coarse_cells)`` (at least 2), smaller while two seeds share a block."""
+    if count <= options.coarse_above and count * len(seeds) <= options.coarse_work:
         return 1
     factor = max(2, math.ceil(math.sqrt(count / options.coarse_cells)))
     while factor > 1 and len({(r // factor, c // factor) for r, c in seeds}) < len(seeds):
