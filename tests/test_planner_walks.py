@@ -9,7 +9,6 @@ from hypothesis import strategies as st
 from test_planner_refine import SETTINGS, check_walk, territories
 
 from coverage_envs.metrics import path_timing
-from planners.walks import walk_search
 from planners.walks.fine_walks import greedy_walk
 from planners.walks.portfolio import ScoredWalk, candidate_walk, improve_walk
 from planners.walks.segment_tour import segment_order_tour
@@ -266,21 +265,3 @@ def test_two_opt_index_kept_up_to_date_equals_a_rebuilt_one(
         index.reverse(*data.draw(st.sampled_from(pairs)))
         fresh = _WalkIndex(list(index.path))
         assert (index.flat, index.moves, index.where) == (fresh.flat, fresh.moves, fresh.where)
-
-
-@SETTINGS
-@given(territories(), st.booleans())
-def test_two_opt_charging_reversals_by_length_keeps_cells_and_moves(
-    case: tuple[np.ndarray, tuple[int, int]], keep_end: bool
-) -> None:
-    territory, start = case
-    path = greedy_walk(territory, start, "heading")
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(walk_search, "TWO_OPT_SEGMENT_CHARGE_CELLS", 0)
-        better = two_opt(path, keep_end=keep_end, budget=40 * len(path))
-    check_walk(better, territory, start)
-    if keep_end:
-        assert better[-1] == path[-1]
-    before, after = path_timing(path), path_timing(better)
-    assert after.moves == before.moves and after.turns <= before.turns
-    assert after.turns <= path_timing(two_opt(path, keep_end=keep_end, budget=40 * len(path))).turns

@@ -30,6 +30,7 @@ from planners.padded_grid import PaddedGrid
 from planners.walks.fine_walks import frontier_walk, search_leg
 
 _QUARTERS = (0, 1, 2, 1)
+_OPPOSITE = (2, 3, 0, 1)
 
 
 def lookahead_walk(
@@ -145,13 +146,6 @@ class _LookaheadRules:
         return search_leg(parent, pos, goal), arrive[goal]
 
 
-#: Walks longer than this many cells pay for each reversal by its length in :func:`two_opt`'s
-#: budget instead of by the walk's length (what rebuilding the index cost before it was kept up
-#: to date): far more reversals fit in the same budget. Far above the bundled maps' walks, whose
-#: plans stay as they were.
-TWO_OPT_SEGMENT_CHARGE_CELLS = 20_000
-
-
 def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) -> list[Cell]:
     """``path`` with sub-walks reversed wherever that saves turns (same cells, same moves).
 
@@ -160,8 +154,7 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
         keep_end: Never reverse a tail, so the walk keeps its last cell (a walk that returns to
             its start).
         budget: Candidate reversals examined at most (work units); a reversal made costs the
-            walk's length (the reversed length on walks over
-            :data:`TWO_OPT_SEGMENT_CHARGE_CELLS` cells).
+            walk's length.
 
     Returns:
         A new list; its turn count is at most that of ``path``.
@@ -172,7 +165,6 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
         return path
     index = _WalkIndex(path)
     flat, m, where, offsets = index.flat, index.moves, index.where, index.offsets
-    long_walk = n > TWO_OPT_SEGMENT_CHARGE_CELLS
     work = 0
     i = 1
     while i < n - 1 and work < budget:
@@ -208,7 +200,7 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
             i += 1
             continue
         index.reverse(i, found)
-        work += found - i + 1 if long_walk else n
+        work += n
     return index.path
 
 
@@ -238,8 +230,12 @@ class _WalkIndex:
         flat, path, step = self.flat, self.path, self.step
         flat[i : j + 1] = flat[j : i - 1 : -1]
         path[i : j + 1] = path[j : i - 1 : -1]
-        hi = min(j + 2, len(flat))
-        self.moves[i:hi] = [step[b - a] for a, b in zip(flat[i - 1 : hi - 1], flat[i:hi], strict=True)]
+        moves = self.moves
+        # Inside the reversed part every move is the opposite of its mirror; the two joins are new.
+        moves[i + 1 : j + 1] = [_OPPOSITE[h] for h in moves[j:i:-1]]
+        moves[i] = step[flat[i] - flat[i - 1]]
+        if j + 1 < len(flat):
+            moves[j + 1] = step[flat[j + 1] - flat[j]]
         mirror = i + j
         for cell in set(flat[i : j + 1]):
             spots = self.where[cell]
