@@ -52,17 +52,19 @@ class ShippedModel:
 
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
 #: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
-#: 16 x 16 recipe model (its observation does not depend on the map size) until one does.
+#: 16 x 16 model of ``benchmarks/train_recipe.py`` (its observation does not depend on the map
+#: size; the DAgger model of ``learned`` was not scored on ``validation-32``) until one does.
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
-        "maskable-ppo",
-        "docs/training/recipe/model.zip",
-        "BC of greedy + 2 DAgger rounds, random-16-16-10, 2 robots (benchmarks/train_recipe.py)",
+        "mappo",
+        "docs/training/dagger/model.zip",
+        "BC of greedy + 2 DAgger rounds with the work_distance / teammates / last_blocked channels, "
+        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py)",
     ),
     "learned-32": ShippedModel(
         "maskable-ppo",
         "docs/training/recipe/model.zip",
-        "no 32 x 32 model ships yet: the 16 x 16 recipe model of 'learned'",
+        "no 32 x 32 model ships yet: the 16 x 16 model of benchmarks/train_recipe.py",
     ),
 }
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -212,7 +213,7 @@ def test_learned_names_resolve_to_shipped_models(monkeypatch: pytest.MonkeyPatch
         pytest.importorskip("sb3_contrib")
         assert make_policy("learned").name == "learned"
     monkeypatch.setattr(registry, "REPO_ROOT", tmp_path)  # installed without docs/
-    with pytest.raises(ValueError, match=r"docs/training/recipe/model\.zip.*not here"):
+    with pytest.raises(ValueError, match=re.escape(LEARNED_MODELS["learned"].path) + ".*not here"):
         make_policy("learned")
 
 
@@ -277,7 +278,7 @@ def test_model_policies_load_once_per_file_version(tmp_path: Path) -> None:
     pytest.importorskip("sb3_contrib")
     copy = tmp_path / "model.zip"
     copy.write_bytes(shipped.read_bytes())
-    spec = f"maskable-ppo:{copy}"
+    spec = f"{LEARNED_MODELS['learned'].kind}:{copy}"
     first = evaluation._policy_for(spec)
     assert evaluation._policy_for(spec) is first
     os.utime(copy, ns=(time.time_ns(), time.time_ns() + 10**9))  # the file is rewritten
