@@ -52,8 +52,8 @@ class ShippedModel:
 
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
 #: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
-#: 16 x 16 model of ``benchmarks/train_recipe.py`` (its observation does not depend on the map
-#: size; the DAgger model of ``learned`` was not scored on ``validation-32``) until one does.
+#: 16 x 16 DAgger model of ``learned`` (its observation does not depend on the map size; on
+#: ``validation-32`` it beats the previous 16 x 16 model) until one does.
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
@@ -62,9 +62,9 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
         "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py)",
     ),
     "learned-32": ShippedModel(
-        "maskable-ppo",
-        "docs/training/recipe/model.zip",
-        "no 32 x 32 model ships yet: the 16 x 16 model of benchmarks/train_recipe.py",
+        "mappo",
+        "docs/training/dagger/model.zip",
+        "no 32 x 32 model ships yet: the 16 x 16 DAgger model of 'learned'",
     ),
 }
 
