@@ -340,6 +340,8 @@ NOT_NUMBERS = st.sampled_from(["x", "", "1", [], [1], {}, (0,), object(), b"1", 
 WRONG_VALUES = st.sampled_from(
     [-1, -(10**30), 1.5, float("nan"), float("inf"), "x", "", "1", [], [1], {}, (0,), object(), b"1", 1j]
 )
+#: :data:`WRONG_VALUES` for the step times: 1.5 is a valid ``t_s`` (= the default ``t_t``) and ``t_t``.
+WRONG_TIMES = WRONG_VALUES.filter(lambda value: not (type(value) is float and value == 1.5))
 #: For each option of ``plan``, generated values it must refuse (naming the option).
 BAD_PLAN_OPTIONS: dict[str, st.SearchStrategy[object]] = {
     "method": st.one_of(WRONG_VALUES, st.sampled_from(["nope", "EXPERT", " expert"])),
@@ -349,8 +351,8 @@ BAD_PLAN_OPTIONS: dict[str, st.SearchStrategy[object]] = {
     "seed": st.one_of(WRONG_VALUES, st.sampled_from([True, np.float64(1.0), -5])),
     "return_to_start": st.one_of(WRONG_VALUES, st.sampled_from([0, 1, "yes", None])),
     "certify": st.one_of(WRONG_VALUES, st.sampled_from([0, 1, "no"])),
-    "t_s": st.one_of(WRONG_VALUES, st.sampled_from([0, 0.0, -1.0, True, 2.0])),  # 2.0 > t_t = 1.5
-    "t_t": st.one_of(WRONG_VALUES, st.sampled_from([0, 0.5, -1.0, True])),  # 0.5 < t_s = 1
+    "t_s": st.one_of(WRONG_TIMES, st.sampled_from([0, 0.0, -1.0, True, 2.0])),  # 2.0 > t_t = 1.5
+    "t_t": st.one_of(WRONG_TIMES, st.sampled_from([0, 0.5, -1.0, True])),  # 0.5 < t_s = 1
     "capacities": st.one_of(
         WRONG_VALUES, st.sampled_from([[1.0], [1, 2, 3], [0, 1], [-1, 1], [float("nan"), 1], [[1], [1]], "ab"])
     ),
@@ -455,8 +457,8 @@ BAD_ENV_KWARGS: dict[str, st.SearchStrategy[object]] = {
     ),
     "max_cycles": st.one_of(WRONG_VALUES, st.sampled_from([0, -1, True, 2.5])),
     "render_mode": st.one_of(WRONG_VALUES, st.sampled_from(["rgb", "HUMAN", "rgb_array "])),
-    "t_s": st.one_of(WRONG_VALUES, st.sampled_from([0, -1.0, True, 2.0])),  # 2.0 > t_t = 1.5
-    "t_t": st.one_of(WRONG_VALUES, st.sampled_from([0, 0.5, True])),  # 0.5 < t_s = 1
+    "t_s": st.one_of(WRONG_TIMES, st.sampled_from([0, -1.0, True, 2.0])),  # 2.0 > t_t = 1.5
+    "t_t": st.one_of(WRONG_TIMES, st.sampled_from([0, 0.5, True])),  # 0.5 < t_s = 1
     "view_radius": st.one_of(WRONG_VALUES, st.sampled_from([0, -2, True, 2.0])),
     "global_context": st.one_of(WRONG_VALUES, st.sampled_from([0, 1, "yes"])),
     "team_reward": st.one_of(WRONG_VALUES, st.sampled_from([0, 1, "no"])),
