@@ -1,7 +1,8 @@
 """Planning time and env throughput of two git revisions, measured in the same run.
 
 Each revision is checked out into a temporary ``git worktree``; every measurement runs this
-script's ``--measure`` mode in a fresh subprocess with ``PYTHONPATH`` set to that tree (so it
+script's ``--measure`` mode in fresh subprocesses (planning and the envs in separate ones) with
+``PYTHONPATH`` set to that tree (so it
 imports that revision's ``coverage_envs`` and ``planners``), and the repetitions interleave
 (base, head, base, head, ...) so that a change of the machine's load hits both alike. One
 measurement is:
@@ -126,7 +127,11 @@ def _git(repo: Path, *args: str) -> str:
 
 
 def _run_measurement(tree: Path, quick: bool, clock: str, parts: str) -> dict[str, Any]:
-    """This script's ``--measure`` mode in a fresh process importing from ``tree``."""
+    """This script's ``--measure`` mode in fresh processes importing from ``tree``: planning and the
+    envs each in a process of their own (what the planner leaves in memory does not slow the envs)."""
+    if parts == "all":
+        planning, envs = (_run_measurement(tree, quick, clock, part) for part in ("plan", "env"))
+        return {**envs, "planning": planning["planning"]}
     command = [sys.executable, str(Path(__file__).resolve()), "--measure", "--clock", clock, "--parts", parts]
     env = {**os.environ, "PYTHONPATH": str(tree)}
     result = subprocess.run(command + (["--quick"] if quick else []), env=env, capture_output=True, text=True)
