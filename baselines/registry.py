@@ -1,7 +1,8 @@
 """Policies by name: ``make_policy("expert")``, ``make_policy("ppo:runs/x/model.zip")``.
 
 Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
-:class:`~baselines.expert.ExpertPolicy`; ``greedy``; ``random``; ``boustrophedon``; the shipped
+:class:`~baselines.expert.ExpertPolicy`; ``expert-replan``, the closed-loop expert
+(``ExpertPolicy(replan=True)``: it replans on breakdowns); ``greedy``; ``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
 trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
 ``train.sb3_policy.load_policy`` / ``train.mappo_policy.load_policy``, need the ``train`` extra;
@@ -52,17 +53,19 @@ class ShippedModel:
 
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
 #: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
-#: 16 x 16 recipe model (its observation does not depend on the map size) until one does.
+#: 16 x 16 model of ``benchmarks/train_recipe.py`` (its observation does not depend on the map
+#: size; the DAgger model of ``learned`` was not scored on ``validation-32``) until one does.
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
-        "maskable-ppo",
-        "docs/training/recipe/model.zip",
-        "BC of greedy + 2 DAgger rounds, random-16-16-10, 2 robots (benchmarks/train_recipe.py)",
+        "mappo",
+        "docs/training/dagger/model.zip",
+        "BC of greedy + 2 DAgger rounds with the work_distance / teammates / last_blocked channels, "
+        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py)",
     ),
     "learned-32": ShippedModel(
         "maskable-ppo",
         "docs/training/recipe/model.zip",
-        "no 32 x 32 model ships yet: the 16 x 16 recipe model of 'learned'",
+        "no 32 x 32 model ships yet: the 16 x 16 model of benchmarks/train_recipe.py",
     ),
 }
 
@@ -75,6 +78,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from planners import PRESETS
 
     table: dict[str, Callable[[], Policy]] = {name: functools.partial(ExpertPolicy, method=name) for name in PRESETS}
+    table["expert-replan"] = functools.partial(ExpertPolicy, method="expert", replan=True)
     table.update(greedy=GreedyPolicy, random=RandomPolicy, boustrophedon=BoustrophedonPolicy)
     return table
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from planners.padded_grid import PaddedGrid
 from planners.walks.fine_walks import frontier_walk, search_leg
 
 _QUARTERS = (0, 1, 2, 1)
+_OPPOSITE = (2, 3, 0, 1)
 
 
 def lookahead_walk(
@@ -58,15 +60,37 @@ def lookahead_walk(
         The cells of the walk; it ends at the last newly covered cell.
     """
     grid = PaddedGrid.of(territory)
-    width = grid.width
-    offsets = grid.offsets(priority)
-    inside = grid.inside
-    opposite = [offsets.index(-off) for off in offsets]
+    weights = _LookaheadWeights(turn_weight, degree_weight, orphan_weight, target_degree_weight, slack)
+    rules = _LookaheadRules(grid, grid.offsets(priority), weights)
+    return frontier_walk(grid, start, rules.offsets, rules.choose, rules.transit)
 
-    def degree(c: int, todo: list[bool]) -> int:
+
+@dataclass(frozen=True)
+class _LookaheadWeights:
+    turn: float
+    degree: float
+    orphan: float
+    target_degree: float
+    slack: int
+
+
+class _LookaheadRules:
+    """The step choice and the transit of :func:`lookahead_walk` (see the module docstring)."""
+
+    def __init__(self, grid: PaddedGrid, offsets: tuple[int, int, int, int], weights: _LookaheadWeights) -> None:
+        self.width = grid.width
+        self.inside = grid.inside
+        self.offsets = offsets
+        self.opposite = [offsets.index(-off) for off in offsets]
+        self.weights = weights
+
+    def degree(self, c: int, todo: list[bool]) -> int:
+        width = self.width
         return todo[c - width] + todo[c - 1] + todo[c + width] + todo[c + 1]
 
-    def choose(pos: int, heading: int, todo: list[bool]) -> int:
+    def choose(self, pos: int, heading: int, todo: list[bool]) -> int:
+        """The uncovered neighbour of least turn + degree + orphan cost (ties: tie-break order)."""
+        offsets, weights, degree = self.offsets, self.weights, self.degree
         best = -1
         best_key = (0.0, 0)
         for k, off in enumerate(offsets):
@@ -77,14 +101,15 @@ def lookahead_walk(
             todo[nb] = False
             orphans = sum(1 for o in offsets if pos + o != nb and todo[pos + o] and degree(pos + o, todo) == 0)
             todo[nb] = True
-            key = (turn_weight * turn + degree_weight * degree(nb, todo) + orphan_weight * orphans, k)
+            key = (weights.turn * turn + weights.degree * degree(nb, todo) + weights.orphan * orphans, k)
             if best < 0 or key < best_key:
                 best_key = key
                 best = k
         return best
 
-    def transit(pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
-        # Breadth-first search through covered cells, straight on first.
+    def transit(self, pos: int, heading: int, todo: list[bool]) -> tuple[list[int], int]:
+        """Breadth-first search through covered cells, straight on first, to the best target."""
+        offsets, opposite, inside, slack = self.offsets, self.opposite, self.inside, self.weights.slack
         parent = {pos: -1}
         dist = {pos: 0}
         arrive = {pos: heading}
@@ -112,19 +137,13 @@ def lookahead_walk(
                         queue.append(nb)
         if not targets:
             raise ValueError("the territory is not 4-connected")
-        goal = min(
-            targets, key=lambda g: (dist[g] + turn_weight * turns[g] + target_degree_weight * degree(g, todo), g)
-        )
+        weights = self.weights
+
+        def cost(g: int) -> tuple[float, int]:
+            return (dist[g] + weights.turn * turns[g] + weights.target_degree * self.degree(g, todo), g)
+
+        goal = min(targets, key=cost)
         return search_leg(parent, pos, goal), arrive[goal]
-
-    return frontier_walk(grid, start, offsets, choose, transit)
-
-
-#: Walks longer than this many cells pay for each reversal by its length in :func:`two_opt`'s
-#: budget instead of by the walk's length (what rebuilding the index cost before it was kept up
-#: to date): far more reversals fit in the same budget. Far above the bundled maps' walks, whose
-#: plans stay as they were.
-TWO_OPT_SEGMENT_CHARGE_CELLS = 20_000
 
 
 def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) -> list[Cell]:
@@ -135,8 +154,7 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
         keep_end: Never reverse a tail, so the walk keeps its last cell (a walk that returns to
             its start).
         budget: Candidate reversals examined at most (work units); a reversal made costs the
-            walk's length (the reversed length on walks over
-            :data:`TWO_OPT_SEGMENT_CHARGE_CELLS` cells).
+            walk's length.
 
     Returns:
         A new list; its turn count is at most that of ``path``.
@@ -147,7 +165,6 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
         return path
     index = _WalkIndex(path)
     flat, m, where, offsets = index.flat, index.moves, index.where, index.offsets
-    long_walk = n > TWO_OPT_SEGMENT_CHARGE_CELLS
     work = 0
     i = 1
     while i < n - 1 and work < budget:
@@ -183,7 +200,7 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
             i += 1
             continue
         index.reverse(i, found)
-        work += found - i + 1 if long_walk else n
+        work += n
     return index.path
 
 
@@ -213,8 +230,12 @@ class _WalkIndex:
         flat, path, step = self.flat, self.path, self.step
         flat[i : j + 1] = flat[j : i - 1 : -1]
         path[i : j + 1] = path[j : i - 1 : -1]
-        hi = min(j + 2, len(flat))
-        self.moves[i:hi] = [step[b - a] for a, b in zip(flat[i - 1 : hi - 1], flat[i:hi], strict=True)]
+        moves = self.moves
+        # Inside the reversed part every move is the opposite of its mirror; the two joins are new.
+        moves[i + 1 : j + 1] = [_OPPOSITE[h] for h in moves[j:i:-1]]
+        moves[i] = step[flat[i] - flat[i - 1]]
+        if j + 1 < len(flat):
+            moves[j + 1] = step[flat[j + 1] - flat[j]]
         mirror = i + j
         for cell in set(flat[i : j + 1]):
             spots = self.where[cell]
