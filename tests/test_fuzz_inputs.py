@@ -28,7 +28,7 @@ from coverage_envs.map_io import load_map
 from planners import plan
 
 #: Each generated case must finish within this (the deadline per hypothesis example).
-DEADLINE_MS = 8000  # generous: a valid evaluate example takes about 2 s at load 11 on 2 cores
+DEADLINE_MS = 20000  # generous: a valid evaluate example takes about 2 s at load 11 on 2 cores, 11 s at load 18
 CASES = settings(
     max_examples=25,
     deadline=DEADLINE_MS,
