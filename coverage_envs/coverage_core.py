@@ -53,7 +53,7 @@ from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.actions import ACTION_DELTAS
 from coverage_envs.env_config import REWARD_COMPONENTS, EnvConfig
-from coverage_envs.faults import FaultState
+from coverage_envs.faults import FaultState, ReplayedFaults
 from coverage_envs.grid_map import Cell, GridMap
 from coverage_envs.metrics import compute_metrics
 from coverage_envs.observation_features import ExtraChannels, extra_channel_names, window_view
@@ -294,6 +294,13 @@ class CoverageCore:
         self._time_list: list[float] = self._time_table.tolist()
         self._heading_table_list: list[int] = self._heading_table.tolist()
         self._faults = FaultState(config.breakdowns, config.slip, self.n_robots) if config.faults else None
+
+    def replay_faults(self) -> ReplayedFaults:
+        """From the next :meth:`reset` on, take the faults another env reports instead of drawing
+        them (for a core that mirrors that env's episode): record them in the returned
+        :class:`~coverage_envs.faults.ReplayedFaults` before each step (and before ``reset``)."""
+        self._faults = ReplayedFaults(self.n_robots)
+        return self._faults
 
     # -- episode ---------------------------------------------------------------------------
     def reset(

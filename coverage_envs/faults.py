@@ -150,3 +150,31 @@ class FaultState:
 
 
 __all__ = ["FaultState", "check_breakdowns", "check_slip", "parse_breakdowns"]
+
+
+class ReplayedFaults(FaultState):
+    """Another env's faults, replayed: a core that mirrors an episode (a policy's own copy of it,
+    with its own observation settings) steps with the slips and breakdowns the env reported
+    instead of drawing its own. :meth:`record` what the env reported after its step, then step
+    the mirror with the same actions."""
+
+    def __init__(self, n_robots: int) -> None:
+        super().__init__(None, 0.0, n_robots)
+        self.reported_slipped = np.zeros(n_robots, dtype=bool)
+        self.reported_broken = np.zeros(n_robots, dtype=bool)
+
+    def record(self, slipped: np.ndarray, broken: np.ndarray) -> None:
+        """The env's ``slipped`` of its last step and ``broken`` after it, ``(n_robots,)`` bool each."""
+        self.reported_slipped = np.array(slipped, dtype=bool)
+        self.reported_broken = np.array(broken, dtype=bool)
+
+    def effective_actions(self, acts: np.ndarray) -> np.ndarray:
+        effective = np.where(self.broken, 0, acts)
+        self.slipped = self.reported_slipped & (effective != 0)
+        effective[self.slipped] = 0
+        return effective
+
+    def break_down(self, steps: int) -> np.ndarray:
+        new = self.reported_broken & ~self.broken
+        self.broken |= new
+        return new

@@ -279,3 +279,30 @@ def test_evaluate_rejects_bad_fault_flags(
     assert code == 2
     assert re.search(message, capsys.readouterr().err)
     assert not (tmp_path / "episodes.csv").exists()
+
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(fault_cases(), st.integers(0, 1000))
+def test_a_mirror_replays_the_faults_the_env_reports(case: dict[str, Any], actions_seed: int) -> None:
+    """A core with ``replay_faults()`` (a policy's mirror of the episode, with other observation
+    settings) stepped with the env's actions and the faults the env reported stays in the env's
+    state, step by step."""
+    kwargs = dict(case)
+    seed = kwargs.pop("seed")
+    env = grid_coverage_v0.parallel_env(**kwargs)
+    env.reset(seed=seed)
+    mirror = CoverageCore(EnvConfig(n_robots=env.core.n_robots, max_cycles=10**6, view_radius=1))
+    replay = mirror.replay_faults()
+    replay.record(env.core.slipped, env.core.broken)
+    mirror.reset(env.core.grid_map, env.core.starts)
+    rng = np.random.default_rng(actions_seed)
+    while env.agents:
+        actions = rng.integers(0, 5, env.core.n_robots)
+        env.step({agent: int(a) for agent, a in zip(env.possible_agents, actions) if agent in env.agents})
+        replay.record(env.core.slipped, env.core.broken)
+        mirror.step(actions)
+        for name in ("positions", "headings", "covered", "broken", "slipped"):
+            assert np.array_equal(getattr(mirror, name), getattr(env.core, name)), name
+        assert mirror.coverable_cells == env.core.coverable_cells
+        assert np.array_equal(mirror.action_masks(), env.core.action_masks())

@@ -38,6 +38,7 @@ from torch import nn
 from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import OBSERVATION_KEYWORDS, EnvConfig
+from coverage_envs.faults import ReplayedFaults
 from train.networks import ARCHITECTURES, SmallCNN
 from train.sb3_policy import SB3Policy
 
@@ -272,25 +273,38 @@ class MAPPOPolicy(SB3Policy):
         super().__init__(_ActorModel(actor), name=name, deterministic=deterministic, use_masks=True, unstick=unstick)
         self.actor = actor
         self.observation = dict(observation)
-        self._mirrors: dict[int, CoverageCore] = {}
+        self._mirrors: dict[tuple[int, bool], CoverageCore] = {}
+        self._replays: dict[int, ReplayedFaults] = {}
+        self._replay: ReplayedFaults | None = None
+        self._pending: np.ndarray | None = None  # actions the mirror takes once the env reports their faults
         self.mirror: CoverageCore | None = None
 
-    def _mirror_for(self, n_robots: int) -> CoverageCore:
-        if n_robots not in self._mirrors:
+    def _mirror_for(self, n_robots: int, faulty: bool = False) -> CoverageCore:
+        """The core that replays the env's episode with this policy's observation settings (with
+        ``faulty``, the env's slips and breakdowns too)."""
+        key = (n_robots, faulty)
+        if key not in self._mirrors:
             config = EnvConfig(n_robots=n_robots, max_cycles=_MIRROR_MAX_CYCLES, **self.observation)
             core = CoverageCore(config)
+            if faulty:
+                self._replays[n_robots] = core.replay_faults()
             if (core.n_channels, core.window, core.window) != self.obs_shape:
                 raise ValueError(
                     f"{self.name}: its observation settings {self.observation} give observations of shape "
                     f"{(core.n_channels, core.window, core.window)}, but the actor takes {self.obs_shape}"
                 )
-            self._mirrors[n_robots] = core
-        return self._mirrors[n_robots]
+            self._mirrors[key] = core
+        return self._mirrors[key]
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Start mirroring ``env``'s episode (same map and starts) and reset the deadlock breaking."""
         view = EnvView(env)
-        self.mirror = self._mirror_for(view.n_robots)
+        faulty = bool(getattr(getattr(view.env, "config", None), "faults", False))
+        self.mirror = self._mirror_for(view.n_robots, faulty)
+        self._replay = self._replays.get(view.n_robots) if faulty else None
+        self._pending = None
+        if self._replay is not None:  # a robot broken from the start
+            self._replay.record(view.env.core.slipped, view.env.core.broken)
         self.mirror.reset(view.grid_map, view.starts)
         # The env's own observations are never used, so SB3Policy's check of their shape is moot.
         base = view.env
@@ -315,13 +329,21 @@ class MAPPOPolicy(SB3Policy):
         view, mirror = self.view, self.mirror
         if view is None or mirror is None:
             raise RuntimeError(f"{self.name}.act called before reset(env)")
+        if self._pending is not None:  # the env has stepped: replay its step, with its faults
+            if self._replay is not None:
+                self._replay.record(view.env.core.slipped, view.env.core.broken)
+            mirror.step(self._pending)
+            self._pending = None
         if not np.array_equal(mirror.positions, view.positions):
             raise RuntimeError(
                 f"{self.name}: the env's robots are not where this policy's actions put them; "
                 "was the env stepped with other actions, or reset without policy.reset(env)?"
             )
         actions = self._actions_for(view, mirror.observations(), mirror.action_masks().astype(bool))
-        mirror.step(actions)
+        if self._replay is None:
+            mirror.step(actions)
+        else:
+            self._pending = actions
         return view.format(actions)
 
 
