@@ -5,19 +5,21 @@ Recipe (``train.dagger``): the observation gains the ``work_distance``, ``teamma
 (single-cell obstacles, rectangles, rooms, corridor mazes; new maps from training seeds) and
 2, 3, 4 robots; then DAgger rounds of 96 student-driven, teacher-labelled episodes, each followed
 by 3 epochs on the aggregated data, until the ``--minutes`` budget (no round starts that would
-not fit). The teacher labels any state: ``greedy`` (nearest uncovered cell) or ``replan``
+not fit). The teacher labels any state: ``greedy`` (nearest uncovered cell), ``greedy-team`` (nearest
+uncovered cell of the robot's own Voronoi region) or ``replan``
 (the expert replanned whenever the state leaves its plan). The model is a MAPPO zip (the
 observation settings stored in it), so ``mappo:OUT/model.zip`` is a policy for
 ``coverage-envs evaluate`` and ``--init-from`` for MAPPO fine-tuning.
 
-Variants for the ablations: ``--teacher replan``, ``--no-channels`` (the default observation),
+Variants for the ablations: ``--teacher greedy-team``, ``--teacher replan``, ``--no-channels`` (the default
+observation),
 ``--dagger-rounds 0`` (BC only). Choose among them on the validation suite only::
 
     coverage-envs evaluate --suite validation-16 --policies expert,greedy,mappo:OUT/model.zip --out ...
 
 Usage::
 
-    python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--teacher greedy|replan]
+    python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--teacher greedy|greedy-team|replan]
         [--no-channels] [--dagger-rounds N] [--seed 0]
 
 Writes ``OUT/model.zip``, ``OUT/progress.csv``, ``OUT/learning_curve.png``, ``OUT/recipe.md`` and
@@ -34,13 +36,14 @@ from typing import Any
 import torch
 
 from train.dagger import CHANNELS, DaggerConfig, train_dagger
+from train.teachers import DAGGER_TEACHERS
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("runs/dagger"))
     parser.add_argument("--minutes", type=float, default=25.0, help="training budget (default: %(default)s)")
-    parser.add_argument("--teacher", choices=("greedy", "replan"), default="greedy")
+    parser.add_argument("--teacher", choices=DAGGER_TEACHERS, default="greedy")
     parser.add_argument("--no-channels", action="store_true", help="the default observation (ablation)")
     parser.add_argument("--episodes", type=int, default=240, help="teacher-driven episodes")
     parser.add_argument("--dagger-rounds", type=int, default=12, help="at most (the budget stops them first)")

@@ -6,7 +6,7 @@ channels), the teacher's action and the action mask, from episodes that cycle th
 families x robot counts of the config. Round 0 is driven by the teacher; every DAgger round
 (Ross et al. 2011) is driven by the student (its sampled actions, with *unstick*) while the
 teacher labels each state, and the actor is refitted on the aggregated data. The teacher must
-label any state: ``greedy`` or ``replan`` (:mod:`train.teachers`).
+label any state: ``greedy``, ``greedy-team`` or ``replan`` (:mod:`train.teachers`).
 
 The actor is :class:`train.mappo_policy.Actor` (the PPO network's layers) and the result is a
 MAPPO model zip (:func:`train.mappo_policy.save_model`): its observation settings are stored in
@@ -60,7 +60,7 @@ class DaggerConfig:
         out: Output directory (``model.zip``, ``progress.csv``, ``learning_curve.png``).
         families: Generator specs the episodes cycle through.
         robots: Robot counts the episodes cycle through.
-        teacher: ``"greedy"`` or ``"replan"``.
+        teacher: ``"greedy"``, ``"greedy-team"`` or ``"replan"``.
         observation: Observation keywords of the env (stored in the model).
         episodes: Teacher-driven episodes (round 0).
         dagger_rounds: Student-driven rounds at most (the budget may stop them first).

@@ -1,4 +1,9 @@
-"""Teachers that label any state, for DAgger: the greedy walker and a replanning expert.
+"""Teachers that label any state, for DAgger: the greedy walkers and a replanning expert.
+
+``greedy`` heads for the nearest uncovered cell; ``greedy-team``
+(:class:`baselines.greedy_team.GreedyTeamPolicy`) for the nearest one of the robot's own
+turn-weighted Voronoi region, which a student can see in its ``work_distance`` and
+``teammates`` channels.
 
 :class:`ReplanTeacher` labels each robot with the first move of an expert plan of the rest of
 the coverage from the current state (:func:`planners.replan.replan`: the robots' cells and
@@ -96,7 +101,7 @@ class ReplanTeacher(ScriptedPolicy):
 
 
 def make_teacher(name: str, **options: Any) -> Any:
-    """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"`` or ``"replan"``."""
+    """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"``, ``"greedy-team"`` or ``"replan"``."""
     if name == "expert":
         from baselines.expert import ExpertPolicy
 
@@ -105,13 +110,17 @@ def make_teacher(name: str, **options: Any) -> Any:
         from baselines.greedy import GreedyPolicy
 
         return GreedyPolicy()
+    if name == "greedy-team":
+        from baselines.greedy_team import GreedyTeamPolicy
+
+        return GreedyTeamPolicy()
     if name == "replan":
         return ReplanTeacher(**options)
     raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
 
 
 #: Teachers :func:`make_teacher` knows.
-TEACHERS = ("expert", "greedy", "replan")
+TEACHERS = ("expert", "greedy", "greedy-team", "replan")
 
 #: Teachers that label any state (DAgger needs one): the expert's open-loop plan cannot.
-DAGGER_TEACHERS = ("greedy", "replan")
+DAGGER_TEACHERS = ("greedy", "greedy-team", "replan")

@@ -33,7 +33,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     evaluate.add_argument(
         "--policies",
         default="expert,greedy,random",
-        help="comma list: expert, astar-darp-uf-stc, darp-stc, greedy, random, "
+        help="comma list: expert, astar-darp-uf-stc, darp-stc, greedy, greedy-team, random, "
         "boustrophedon, learned, learned-32, ppo:DIR/model.zip, ... (default: %(default)s)",
     )
     where = evaluate.add_mutually_exclusive_group(required=True)

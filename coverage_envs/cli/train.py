@@ -53,12 +53,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
 
     bc = commands.add_parser("bc", help="behaviour cloning of the expert (or greedy), then optional PPO")
     _add_common(bc)
-    bc.add_argument("--teacher", choices=("expert", "greedy"), default="expert", help="(default: %(default)s)")
+    bc.add_argument(
+        "--teacher",
+        choices=("expert", "greedy", "greedy-team", "replan"),
+        default="expert",
+        help="(default: %(default)s)",
+    )
     bc.add_argument("--episodes", type=positive_int, default=200, help="teacher episodes (default: %(default)s)")
     bc.add_argument("--epochs", type=positive_int, default=10, help="passes over the dataset (default: %(default)s)")
     bc.add_argument("--bc-lr", type=positive_float, default=1e-3, help="BC learning rate (default: %(default)s)")
     bc.add_argument("--bc-batch-size", type=positive_int, default=256, help="BC minibatch (default: %(default)s)")
-    bc.add_argument("--dagger-rounds", type=non_negative_int, default=0, help="DAgger rounds (greedy teacher only)")
+    bc.add_argument("--dagger-rounds", type=non_negative_int, default=0, help="DAgger rounds (not the expert teacher)")
     bc.add_argument("--dagger-episodes", type=positive_int, default=100, help="episodes per DAgger round")
     bc.add_argument(
         "--finetune-timesteps", type=non_negative_int, default=0, help="PPO fine-tuning timesteps (0: none)"

@@ -1,0 +1,127 @@
+"""The cooperative greedy baseline: each robot heads for the uncovered cells it is the closest robot to.
+
+:class:`GreedyTeamPolicy` is the greedy walker of :mod:`baselines.greedy` (step onto an
+adjacent uncovered cell, keeping the heading first; wait for a robot ahead; unstick after two
+stalled steps) with two changes to where a robot's route leads:
+
+- **Territories by travel time, recomputed per step.** A multi-source Dijkstra of all robots
+  over the heading-expanded graph of the free cells (a state is a cell and the heading the robot
+  arrives with; a straight move costs ``t_s``, a 90-degree turn ``t_t``, a reversal
+  ``t_s + 2 (t_t - t_s)``, as the env charges) gives every cell its closest robot (a geodesic
+  Voronoi partition). A robot routes to the nearest unclaimed uncovered cell of its own region,
+  falling back to the nearest one anywhere when its region has none left.
+- **Turn-aware routes.** Its route is the fastest in turn-weighted time from its current cell
+  and heading, so among equally short routes it takes the one with fewer turns.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import sparse
+from scipy.sparse import csgraph
+
+from baselines.greedy import GreedyPolicy
+from baselines.policy import EnvView
+from coverage_envs.actions import ACTION_DELTAS, turn_quarters
+
+#: Headings 1..4 (up, left, down, right) as state offsets 0..3.
+_HEADINGS = np.arange(1, 5)
+
+
+def heading_graph(free: np.ndarray, t_s: float, t_t: float) -> sparse.csr_matrix:
+    """Turn-weighted graph of ``(free cell, arrival heading)`` states.
+
+    State ``4 k + h - 1`` is the ``k``-th free cell (row-major) entered with heading ``h``; the
+    edge to a neighbour in direction ``d`` costs ``t_s`` (``d == h``), ``t_t`` (a quarter turn)
+    or ``t_s + 2 (t_t - t_s)`` (a reversal). Built with array operations.
+    """
+    free = np.asarray(free, dtype=bool)
+    rows, cols = free.shape
+    node = np.full(free.shape, -1, dtype=np.int64)
+    node[free] = np.arange(int(free.sum()))
+    quarters = turn_quarters(_HEADINGS[:, None], _HEADINGS[None, :])  # (from h, to d)
+    cost = np.where(quarters == 0, t_s, np.where(quarters == 1, t_t, t_s + 2 * (t_t - t_s)))
+    src_parts, dst_parts, weight_parts = [], [], []
+    r_idx, c_idx = np.nonzero(free)
+    for d in _HEADINGS:
+        nr, nc = r_idx + ACTION_DELTAS[d, 0], c_idx + ACTION_DELTAS[d, 1]
+        inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+        u = node[r_idx[inside], c_idx[inside]]
+        v = node[nr[inside], nc[inside]]
+        ok = v >= 0
+        u, v = u[ok], v[ok]
+        for h in _HEADINGS:
+            src_parts.append(4 * u + h - 1)
+            dst_parts.append(4 * v + d - 1)
+            weight_parts.append(np.full(u.size, cost[h - 1, d - 1]))
+    n = 4 * int(free.sum())
+    return sparse.csr_matrix(
+        (np.concatenate(weight_parts), (np.concatenate(src_parts), np.concatenate(dst_parts))), shape=(n, n)
+    )
+
+
+class GreedyTeamPolicy(GreedyPolicy):
+    """Greedy walker that routes each robot into its own turn-weighted Voronoi region."""
+
+    name = "greedy-team"
+
+    def on_reset(self, view: EnvView) -> None:
+        super().on_reset(view)
+        self._states = heading_graph(view.grid_map.free, view.t_s, view.t_t)
+        self._owner = np.full(self._cell_of.size, -1, dtype=np.int64)
+
+    def _robot_states(self, robot: int, cell: int) -> np.ndarray:
+        """The states a robot starts from: its cell with its heading (every heading before it moved)."""
+        node = int(self._node_of[cell])
+        heading = int(self._heading[robot])
+        return np.array([4 * node + heading - 1]) if heading else 4 * node + np.arange(4)
+
+    def robot_actions(self, view: EnvView) -> np.ndarray:
+        """As :meth:`GreedyPolicy.robot_actions`, after recomputing the robots' regions."""
+        positions = view.positions
+        moved = (positions != self._last_positions).any(axis=1)
+        headings = np.where(moved, self._last_actions, self._heading)  # the headings super() will use
+        cells = positions[:, 0] * view.grid_map.cols + positions[:, 1]
+        saved, self._heading = self._heading, headings
+        sources = [self._robot_states(robot, int(cell)) for robot, cell in enumerate(cells)]
+        self._heading = saved
+        robot_of_state = np.concatenate([np.full(s.size, robot) for robot, s in enumerate(sources)])
+        all_sources = np.concatenate(sources)
+        times, _, origin = csgraph.dijkstra(self._states, indices=all_sources, min_only=True, return_predecessors=True)
+        best_state = times.reshape(-1, 4).argmin(axis=1) + 4 * np.arange(self._cell_of.size)
+        origin_of_cell = origin[best_state]
+        lookup = dict(zip(all_sources.tolist(), robot_of_state.tolist()))
+        self._owner = np.array([lookup.get(int(o), -1) for o in origin_of_cell], dtype=np.int64)
+        self._cells_now = cells
+        return super().robot_actions(view)
+
+    def _state_times(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Turn-weighted time to every state from the nearest of ``sources``, and predecessors."""
+        times, pred, _ = csgraph.dijkstra(self._states, indices=sources, min_only=True, return_predecessors=True)
+        return times, pred
+
+    def _plan_route(self, source_cell: int, uncovered: np.ndarray, claimed: set[int]) -> list[int]:
+        """Fastest turn-weighted route (flat cells, source first) to the nearest unclaimed
+        uncovered cell of the robot's region, else of the whole map."""
+        robot = int(np.flatnonzero(self._cells_now == source_cell)[0])
+        times, pred = self._state_times(self._robot_states(robot, source_cell))
+        cell_times = times.reshape(-1, 4).min(axis=1)
+        open_cells = uncovered.ravel()[self._cell_of] & np.isfinite(cell_times)
+        if claimed:
+            claimed_nodes = self._node_of[np.fromiter(claimed, dtype=np.int64)]
+            open_cells[claimed_nodes[claimed_nodes >= 0]] = False
+        for candidates in (
+            open_cells & (self._owner == robot),
+            open_cells,
+            uncovered.ravel()[self._cell_of] & np.isfinite(cell_times),
+        ):
+            if candidates.any():
+                break
+        else:
+            return []
+        node = int(np.where(candidates, cell_times, np.inf).argmin())
+        state = 4 * node + int(times[4 * node : 4 * node + 4].argmin())
+        route = [state]
+        while pred[route[-1]] >= 0:
+            route.append(int(pred[route[-1]]))
+        return [int(self._cell_of[s // 4]) for s in reversed(route)]
