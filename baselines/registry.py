@@ -54,19 +54,20 @@ class ShippedModel:
 
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
 #: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
-#: 16 x 16 DAgger model of ``learned`` (its observation does not depend on the map size; on
-#: ``validation-32`` it beats the previous 16 x 16 model) until one does.
+#: 16 x 16 DAgger model of the greedy teacher (its observation does not depend on the map size; on
+#: ``validation-32`` it beats the previous 16 x 16 model) until one does; ``learned`` is the
+#: DAgger model of the ``greedy-team`` teacher (better on ``validation-16``; not scored on 32 x 32).
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
-        "docs/training/dagger/model.zip",
-        "BC of greedy + 2 DAgger rounds with the work_distance / teammates / last_blocked channels, "
-        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py)",
+        "docs/training/dagger-team/model.zip",
+        "BC of greedy-team + 2 DAgger rounds with the work_distance / teammates / last_blocked channels, "
+        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py --teacher greedy-team)",
     ),
     "learned-32": ShippedModel(
         "mappo",
         "docs/training/dagger/model.zip",
-        "no 32 x 32 model ships yet: the 16 x 16 DAgger model of 'learned'",
+        "no 32 x 32 model ships yet: the 16 x 16 DAgger model of the greedy teacher",
     ),
 }
 
