@@ -273,35 +273,32 @@ class MAPPOPolicy(SB3Policy):
         super().__init__(_ActorModel(actor), name=name, deterministic=deterministic, use_masks=True, unstick=unstick)
         self.actor = actor
         self.observation = dict(observation)
-        self._mirrors: dict[tuple[int, bool], CoverageCore] = {}
-        self._replays: dict[int, ReplayedFaults] = {}
+        self._mirrors: dict[tuple[int, bool], tuple[CoverageCore, ReplayedFaults | None]] = {}
         self._replay: ReplayedFaults | None = None
-        self._pending: np.ndarray | None = None  # actions the mirror takes once the env reports their faults
+        self._pending: np.ndarray | None = None  # the last actions, replayed once the env took them
         self.mirror: CoverageCore | None = None
 
-    def _mirror_for(self, n_robots: int, faulty: bool = False) -> CoverageCore:
-        """The core that replays the env's episode with this policy's observation settings (with
-        ``faulty``, the env's slips and breakdowns too)."""
+    def _mirror_for(self, n_robots: int, faulty: bool) -> tuple[CoverageCore, ReplayedFaults | None]:
+        """The core that replays the env's episode with this policy's observation settings, and
+        with ``faulty`` the record of the env's slips and breakdowns it replays."""
         key = (n_robots, faulty)
         if key not in self._mirrors:
             config = EnvConfig(n_robots=n_robots, max_cycles=_MIRROR_MAX_CYCLES, **self.observation)
             core = CoverageCore(config)
-            if faulty:
-                self._replays[n_robots] = core.replay_faults()
+            replay = core.replay_faults() if faulty else None
             if (core.n_channels, core.window, core.window) != self.obs_shape:
                 raise ValueError(
                     f"{self.name}: its observation settings {self.observation} give observations of shape "
                     f"{(core.n_channels, core.window, core.window)}, but the actor takes {self.obs_shape}"
                 )
-            self._mirrors[key] = core
+            self._mirrors[key] = (core, replay)
         return self._mirrors[key]
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Start mirroring ``env``'s episode (same map and starts) and reset the deadlock breaking."""
         view = EnvView(env)
         faulty = bool(getattr(getattr(view.env, "config", None), "faults", False))
-        self.mirror = self._mirror_for(view.n_robots, faulty)
-        self._replay = self._replays.get(view.n_robots) if faulty else None
+        self.mirror, self._replay = self._mirror_for(view.n_robots, faulty)
         self._pending = None
         if self._replay is not None:  # a robot broken from the start
             self._replay.record(view.env.core.slipped, view.env.core.broken)
@@ -329,7 +326,7 @@ class MAPPOPolicy(SB3Policy):
         view, mirror = self.view, self.mirror
         if view is None or mirror is None:
             raise RuntimeError(f"{self.name}.act called before reset(env)")
-        if self._pending is not None:  # the env has stepped: replay its step, with its faults
+        if self._pending is not None:  # the env has stepped: replay its step (with its faults)
             if self._replay is not None:
                 self._replay.record(view.env.core.slipped, view.env.core.broken)
             mirror.step(self._pending)
@@ -340,10 +337,7 @@ class MAPPOPolicy(SB3Policy):
                 "was the env stepped with other actions, or reset without policy.reset(env)?"
             )
         actions = self._actions_for(view, mirror.observations(), mirror.action_masks().astype(bool))
-        if self._replay is None:
-            mirror.step(actions)
-        else:
-            self._pending = actions
+        self._pending = actions
         return view.format(actions)
 
 
