@@ -1,4 +1,5 @@
-"""The DAgger recipe on 16 x 16 maps of the four suite families, 2-4 robots, within a wall-clock budget.
+"""The DAgger recipe on 16 x 16 maps of the four suite families, 2-4 robots (``--size 32``: 32 x 32
+maps, 4 robots), within a wall-clock budget.
 
 Recipe (``train.dagger``): the observation gains the ``work_distance``, ``teammates`` and
 ``last_blocked`` channels; 240 teacher-driven episodes cycling through the families
@@ -11,6 +12,13 @@ uncovered cell of the robot's own Voronoi region) or ``replan``
 observation settings stored in it), so ``mappo:OUT/model.zip`` is a policy for
 ``coverage-envs evaluate`` and ``--init-from`` for MAPPO fine-tuning.
 
+``--size 32`` (the 32 x 32 recipe, ``docs/training-32.md``): the six families of
+:data:`train.dagger.FAMILIES_32` (the 32 x 32 suites' generators and two like their bundled
+maps), 4 robots; the actor starts from the shipped 16 x 16 model (``--init-from``, default
+:data:`INIT_32`; ``--init-from none``: a fresh actor), so the run is the second stage of a
+curriculum 16 -> 32; 120 teacher-driven episodes (6 epochs), then DAgger rounds of 36 episodes
+(2 epochs each) within 55 minutes.
+
 Variants for the ablations: ``--teacher greedy-team``, ``--teacher replan``, ``--no-channels`` (the default
 observation),
 ``--dagger-rounds 0`` (BC only). Choose among them on the validation suite only::
@@ -21,6 +29,8 @@ Usage::
 
     python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--teacher greedy|greedy-team|replan]
         [--no-channels] [--dagger-rounds N] [--seed 0]
+    python benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team --out runs/dagger-32 [--minutes 55]
+        [--init-from PATH|none]
 
 Writes ``OUT/model.zip``, ``OUT/progress.csv``, ``OUT/learning_curve.png``, ``OUT/recipe.md`` and
 ``OUT/recipe.json`` (the arguments, the wall-clock minutes and the progress rows).
@@ -35,21 +45,45 @@ from typing import Any
 
 import torch
 
-from train.dagger import CHANNELS, DaggerConfig, train_dagger
+from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
 from train.teachers import DAGGER_TEACHERS
+
+#: The model a 32 x 32 run starts from by default: the shipped 16 x 16 student of greedy-team.
+INIT_32 = Path(__file__).resolve().parents[1] / "docs" / "training" / "dagger-team" / "model.zip"
+
+#: Per map size: the families, robot counts and the defaults of the size-dependent options.
+SIZES: dict[int, dict[str, Any]] = {
+    16: {
+        "families": FAMILIES_16,
+        "robots": (2, 3, 4),
+        "defaults": {"minutes": 25.0, "episodes": 240, "dagger_rounds": 12, "dagger_episodes": 96, "epochs": 8,
+                     "dagger_epochs": 3, "init_from": None},
+    },
+    32: {
+        "families": FAMILIES_32,
+        "robots": (4,),
+        "defaults": {"minutes": 55.0, "episodes": 120, "dagger_rounds": 30, "dagger_episodes": 36, "epochs": 6,
+                     "dagger_epochs": 2, "init_from": str(INIT_32)},
+    },
+}  # fmt: skip
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("runs/dagger"))
-    parser.add_argument("--minutes", type=float, default=25.0, help="training budget (default: %(default)s)")
+    parser.add_argument("--size", type=int, choices=sorted(SIZES), default=16, help="map side (default: %(default)s)")
+    parser.add_argument("--minutes", type=float, help="training budget (default: 25; --size 32: 55)")
     parser.add_argument("--teacher", choices=DAGGER_TEACHERS, default="greedy")
     parser.add_argument("--no-channels", action="store_true", help="the default observation (ablation)")
-    parser.add_argument("--episodes", type=int, default=240, help="teacher-driven episodes")
-    parser.add_argument("--dagger-rounds", type=int, default=12, help="at most (the budget stops them first)")
-    parser.add_argument("--dagger-episodes", type=int, default=96)
-    parser.add_argument("--epochs", type=int, default=8)
-    parser.add_argument("--dagger-epochs", type=int, default=3)
+    parser.add_argument("--episodes", type=int, help="teacher-driven episodes (default: 240; --size 32: 120)")
+    parser.add_argument("--dagger-rounds", type=int, help="at most, the budget stops them first (default: 12; 32: 30)")
+    parser.add_argument("--dagger-episodes", type=int, help="per round (default: 96; --size 32: 36)")
+    parser.add_argument("--epochs", type=int, help="on the teacher's data (default: 8; --size 32: 6)")
+    parser.add_argument("--dagger-epochs", type=int, help="after each round (default: 3; --size 32: 2)")
+    parser.add_argument(
+        "--init-from", help="a MAPPO model zip to start from, or 'none' (default: none; --size 32: the 16 x 16 model)"
+    )
+    parser.add_argument("--max-samples", type=int, default=400_000, help="robot-steps kept at most")
     parser.add_argument("--arch", choices=("cnn", "mlp"), default="cnn")
     parser.add_argument("--keep-rounds", action="store_true", help="also save OUT/round-K.zip after each round")
     parser.add_argument("--max-replans", type=int, default=20, help="replan teacher: plans per episode at most")
@@ -57,13 +91,23 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument(
         "--smoke", action="store_true", help="tiny settings on 8 x 8 / 12 x 12 maps (tests: about a minute)"
     )
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    for name, value in SIZES[args.size]["defaults"].items():
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+    if args.init_from is not None and args.init_from.lower() == "none":
+        args.init_from = None
+    if args.init_from is not None and not Path(args.init_from).is_file():
+        parser.error(f"--init-from: no model file {args.init_from!r}")
+    return args
 
 
 def recipe_config(args: argparse.Namespace) -> DaggerConfig:
     """The :class:`DaggerConfig` the arguments describe."""
     options: dict[str, Any] = {
         "out": args.out,
+        "families": SIZES[args.size]["families"],
+        "robots": SIZES[args.size]["robots"],
         "teacher": args.teacher,
         "observation": {} if args.no_channels else dict(CHANNELS),
         "episodes": args.episodes,
@@ -76,11 +120,13 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "minutes": args.minutes,
         "max_replans": args.max_replans,
         "keep_rounds": args.keep_rounds,
+        "max_samples": args.max_samples,
+        "init_from": None if args.init_from is None else Path(args.init_from),
     }
     if args.smoke:
         options.update(
             families=("random-8-8-10", "rooms-12-12-4"),
-            robots=(2, 3),
+            robots=(2, 3) if args.size == 16 else (4,),
             episodes=6,
             dagger_rounds=1,
             dagger_episodes=2,
@@ -99,10 +145,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     rows = result["rows"]
     last = rows[-1]
     lines = [
-        f"# DAgger recipe: {config.teacher} teacher, {'default observation' if args.no_channels else 'channels on'}",
+        f"# DAgger recipe ({args.size} x {args.size}): {config.teacher} teacher, "
+        f"{'default observation' if args.no_channels else 'channels on'}",
         "",
         f"- families {', '.join(config.families)}; robots {', '.join(map(str, config.robots))}; "
         f"observation keywords {config.observation or 'none (defaults)'}",
+        f"- actor initialised from {config.init_from}" if config.init_from else "- a fresh actor",
         f"- {len(rows) - 1} DAgger rounds after {config.episodes} teacher episodes; {result['samples']:,} robot-steps; "
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %",
         f"- wall-clock {result['minutes']:.1f} min (budget {config.minutes} min; data, fitting and the "

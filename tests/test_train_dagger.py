@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,8 +23,14 @@ from planners.replan import replan
 from train.dagger import DAGGER_SEED_OFFSET, DaggerConfig, collect_mixture
 from train.mappo_policy import read_model
 from train.teachers import ReplanTeacher
+from train.vec_env import MapSource
 
 ROOM = GridMap(np.array([[c == "#" for c in row] for row in ["......", ".##...", "......", "...#..", "......"]]))
+
+
+def _recipe_module(monkeypatch: pytest.MonkeyPatch) -> Any:
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    return importlib.import_module("train_dagger_recipe")
 
 
 def _env() -> object:
@@ -84,10 +91,9 @@ def test_mixture_cycles_through_families_and_robot_counts() -> None:
 
 
 def test_recipe_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    recipe = importlib.import_module("train_dagger_recipe")
+    recipe = _recipe_module(monkeypatch)
     out = tmp_path / "dagger"
-    recipe.main(["--smoke", "--out", str(out), "--minutes", "1", "--keep-rounds"])
+    recipe.main(["--smoke", "--out", str(out), "--minutes", "10", "--keep-rounds"])
     names = ("model.zip", "round-0.zip", "round-1.zip", "progress.csv", "learning_curve.png", "recipe.md")
     for name in (*names, "recipe.json"):
         assert (out / name).is_file(), name
@@ -101,9 +107,79 @@ def test_recipe_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path, mon
     assert again[0]["makespan"] == rows[0]["makespan"]
 
 
+def test_recipe_32_smoke_run_starts_from_the_16_model_and_trains_on_4_robots(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import torch
+
+    recipe = _recipe_module(monkeypatch)
+    out = tmp_path / "dagger-32"
+    result = recipe.main(["--size", "32", "--smoke", "--teacher", "greedy-team", "--out", str(out), "--minutes", "10"])
+    assert len(result["rows"]) == 2  # BC, then one DAgger round
+    meta, actor, _ = read_model(out / "model.zip")
+    start, start_actor, _ = read_model(recipe.INIT_32)
+    assert meta["observation"] == start["observation"]
+    assert meta["info"]["config"]["init_from"] == str(recipe.INIT_32)
+    assert meta["info"]["config"]["robots"] == "(4,)"
+    moved = [not torch.equal(a, b) for a, b in zip(actor.state_dict().values(), start_actor.state_dict().values())]
+    assert any(moved)  # trained from the start model, not saved unchanged
+    assert "initialised from" in (out / "recipe.md").read_text()
+    rows = evaluate([f"mappo:{out / 'model.zip'}"], ["gen:rooms-12-12-4"], [4], [10_600_000], {"max_cycles": 40})
+    assert 0 < rows[0]["coverage_rate"] <= 1
+
+
+def test_recipe_size_sets_the_families_robots_and_start_model(monkeypatch: pytest.MonkeyPatch) -> None:
+    from train.dagger import FAMILIES_16, FAMILIES_32
+
+    recipe = _recipe_module(monkeypatch)
+    config = recipe.recipe_config(recipe.parse_args(["--size", "32", "--teacher", "greedy-team"]))
+    assert config.families == FAMILIES_32 and config.robots == (4,) and config.init_from == recipe.INIT_32
+    assert all(family.split("-")[1:3] == ["32", "32"] for family in config.families)
+    assert recipe.recipe_config(recipe.parse_args(["--size", "32", "--init-from", "none"])).init_from is None
+    sixteen = recipe.recipe_config(recipe.parse_args([]))
+    assert sixteen.families == FAMILIES_16 and sixteen.robots == (2, 3, 4) and sixteen.init_from is None
+    assert (sixteen.episodes, sixteen.dagger_episodes, sixteen.minutes) == (240, 96, 25.0)
+    with pytest.raises(SystemExit):
+        recipe.parse_args(["--size", "32", "--init-from", "no/such/model.zip"])
+
+
+def test_init_from_a_model_of_other_observation_settings_fails_before_any_episode(tmp_path: Path) -> None:
+    from coverage_envs.coverage_core import CoverageCore
+    from coverage_envs.env_config import EnvConfig
+    from train.mappo_policy import Actor, observation_settings, save_model
+
+    plain = EnvConfig(generator="random-8-8-10", n_robots=2)
+    core = CoverageCore(plain)
+    path = save_model(tmp_path / "plain.zip", Actor((core.n_channels, core.window, core.window), "cnn"),
+                      observation_settings(plain))  # fmt: skip
+    with pytest.raises(ValueError, match=r"init_from .* was trained with the observation"):
+        DaggerConfig(out=tmp_path / "unused", init_from=path)  # the default observation has the channels
+    assert DaggerConfig(out=tmp_path / "unused", init_from=path, observation={}).initial_actor().obs_shape[0] == 11
+    with pytest.raises(FileNotFoundError, match="no model file"):
+        DaggerConfig(out=tmp_path / "unused", init_from=tmp_path / "missing.zip")
+
+
+def test_dagger_driver_acts_as_the_mirroring_policy_on_the_env_observations() -> None:
+    from train.bc import collect
+    from train.dagger import CHANNELS, EnvObservationStudent
+    from train.mappo_policy import MAPPOPolicy
+
+    meta, actor, _ = read_model(Path(__file__).resolve().parents[1] / "docs/training/dagger-team/model.zip")
+    runs = []
+    for kind in (MAPPOPolicy, EnvObservationStudent):
+        student = kind(actor, meta["observation"], deterministic=False)
+        runs.append(collect("greedy-team", MapSource("generator", "rooms-12-12-4"), 3, [DAGGER_SEED_OFFSET],
+                            dict(CHANNELS), student=student))  # fmt: skip
+    assert len(runs[0]) == len(runs[1]) > 0
+    assert np.array_equal(runs[0].actions, runs[1].actions)
+    assert np.array_equal(runs[0].observations, runs[1].observations)
+    with pytest.raises(ValueError, match="observation settings"):
+        collect("greedy", MapSource("generator", "random-8-8-10"), 2, [DAGGER_SEED_OFFSET], {},
+                student=EnvObservationStudent(actor, meta["observation"]))  # fmt: skip
+
+
 def test_replan_teacher_with_a_bound_ends_a_student_episode_early() -> None:
     from train.bc import collect
-    from train.vec_env import MapSource
 
     class Wanderer:
         """Always the last allowed move: leaves any plan at once."""
@@ -121,26 +197,33 @@ def test_replan_teacher_with_a_bound_ends_a_student_episode_early() -> None:
     assert data.episodes == 1 and 0 < len(data) <= 2 * 3 and data.coverage < 1.0
 
 
-def test_recipe_training_seeds_are_disjoint_from_the_suites() -> None:
-    from baselines.suites import HELDOUT_SEEDS, VALIDATION_SEEDS
+def test_recipe_training_seeds_are_disjoint_from_the_suites(monkeypatch: pytest.MonkeyPatch) -> None:
+    from baselines.suites import HELDOUT_SEEDS, SUITES, VALIDATION_SEEDS
     from train.dagger import CURVE_SEEDS
 
-    config = DaggerConfig(out=Path("unused"))
-    last = DAGGER_SEED_OFFSET + 10_000 * config.seed + config.episodes + config.dagger_rounds * config.dagger_episodes
-    training = range(DAGGER_SEED_OFFSET, last)
-    for reserved in (HELDOUT_SEEDS, VALIDATION_SEEDS):
-        assert training.stop <= reserved.start or training.start >= reserved.stop
-    assert config.episodes + 12 * config.dagger_episodes < 10_000  # the recipe's most rounds stay in its seed's block
+    recipe = _recipe_module(monkeypatch)
+    configs = {
+        "DaggerConfig": DaggerConfig(out=Path("unused")),
+        **{f"recipe --size {n}": recipe.recipe_config(recipe.parse_args(["--size", str(n)])) for n in recipe.SIZES},
+    }
+    suite_seeds = {seed for suite in SUITES.values() for *_, seed in suite.episodes()}
+    for label, config in configs.items():
+        first = DAGGER_SEED_OFFSET + 10_000 * config.seed
+        episodes = config.episode_list(config.episodes + config.dagger_rounds * config.dagger_episodes, first)
+        training = {seed for *_, seed in episodes}
+        for reserved in (HELDOUT_SEEDS, VALIDATION_SEEDS):
+            assert max(training) < reserved.start or min(training) >= reserved.stop, label
+        assert not training & suite_seeds, label
+        # every round the recipe may run stays in its seed's block of 10,000
+        assert max(training) < first + 10_000, label
+    assert configs["recipe --size 32"].dagger_rounds >= 12  # 32 x 32: more rounds than 16 x 16 may fit
     # The learning-curve episodes are validation seeds, past those of the validation suites.
-    from baselines.suites import SUITES
-
-    suite_seeds = {seed for name in ("validation-16", "validation-32") for *_, seed in SUITES[name].episodes()}
-    assert CURVE_SEEDS in VALIDATION_SEEDS and CURVE_SEEDS > max(suite_seeds)
+    validation = {seed for name in ("validation-16", "validation-32") for *_, seed in SUITES[name].episodes()}
+    assert CURVE_SEEDS in VALIDATION_SEEDS and CURVE_SEEDS > max(validation)
 
 
 def test_mappo_recipe_fine_tunes_a_dagger_model(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-    dagger = importlib.import_module("train_dagger_recipe")
+    dagger = _recipe_module(monkeypatch)
     mappo = importlib.import_module("train_mappo_recipe")
     dagger.main(["--smoke", "--out", str(tmp_path / "dagger")])
     out = tmp_path / "ft"

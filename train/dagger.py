@@ -16,6 +16,12 @@ it, ``mappo:PATH`` loads it as a policy that acts from its observations alone, a
 After each round the student is scored (most likely actions) on a few episodes per family and
 robot count from validation seeds outside the validation suites (:data:`CURVE_SEEDS`), beside
 greedy: ``progress.csv`` and ``learning_curve.png``.
+
+A run can start from a trained actor (:attr:`DaggerConfig.init_from`, a MAPPO zip with the same
+observation settings): the 32 x 32 recipe starts from the 16 x 16 model (a curriculum 16 -> 32;
+the observation's shape does not depend on the map size). While it drives a DAgger round, the
+student acts on the env's own observations (:class:`EnvObservationStudent`: the run's settings,
+so the same ones its mirror core would build, at half the cost on 32 x 32 maps).
 """
 
 from __future__ import annotations
@@ -30,10 +36,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from train.bc import Dataset, collect
-from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, save_model
+from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, read_model, save_model
+from train.sb3_policy import SB3Policy
 from train.teachers import DAGGER_TEACHERS
 from train.vec_env import MapSource
 
@@ -42,6 +50,17 @@ CHANNELS: dict[str, Any] = {"work_distance": True, "teammates": True, "last_bloc
 
 #: The map families of the 16 x 16 suites (new maps from training seeds).
 FAMILIES_16: tuple[str, ...] = ("random-16-16-10", "blobs-16-16-12", "rooms-16-16-5", "maze-16-16-2")
+
+#: The map families of the 32 x 32 recipe: the generator families of the 32 x 32 suites, then
+#: generators like two of their bundled maps (20 % single-cell obstacles; rooms of side 4).
+FAMILIES_32: tuple[str, ...] = (
+    "random-32-32-10",
+    "blobs-32-32-12",
+    "rooms-32-32-7",
+    "maze-32-32-2",
+    "random-32-32-20",
+    "rooms-32-32-4",
+)
 
 #: Training episodes use seeds from here on (``+ 10_000 * seed``): disjoint from the suites'
 #: reserved ranges (10M-11M, 20M-21M) and from the other trainers' defaults.
@@ -77,6 +96,8 @@ class DaggerConfig:
             episode ends when it would need more; ``None``: no bound).
         curve_episodes: Learning-curve episodes per family x robot count after each round (0: none).
         keep_rounds: Also save the actor after each round (``OUT/round-K.zip``, for ablations).
+        init_from: A MAPPO model zip whose actor the run starts from (its observation settings
+            must be the run's; ``None``: a fresh actor of ``arch``).
         env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
     """
 
@@ -99,6 +120,7 @@ class DaggerConfig:
     max_replans: int | None = 20
     curve_episodes: int = 1
     keep_rounds: bool = False
+    init_from: Path | None = None
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -109,11 +131,51 @@ class DaggerConfig:
         for spec in self.families:
             MapSource("generator", spec)  # a bad spec fails here
         EnvConfig(**self.observation)  # bad observation keywords fail here
+        if self.init_from is not None:
+            self.initial_actor()  # a missing or mismatched model fails here, before any episode
+
+    def observation_settings(self) -> dict[str, Any]:
+        """Every observation keyword of the run's env (as stored in its model)."""
+        return observation_settings(EnvConfig(**self.observation))
+
+    def initial_actor(self) -> Actor:
+        """The actor the run starts from: :attr:`init_from`'s, or a fresh one of :attr:`arch`."""
+        if self.init_from is None:
+            core = CoverageCore(EnvConfig(generator=self.families[0], n_robots=self.robots[0], **self.observation))
+            return Actor((core.n_channels, core.window, core.window), self.arch)
+        meta, actor, _ = read_model(self.init_from)
+        if meta["observation"] != self.observation_settings():
+            raise ValueError(
+                f"init_from {str(self.init_from)!r} was trained with the observation {meta['observation']}, "
+                f"not this run's {self.observation_settings()}"
+            )
+        return actor
 
     def episode_list(self, count: int, first: int) -> list[tuple[str, int, int]]:
         """``count`` ``(family, robots, seed)`` episodes cycling through the mixture, seeds from ``first``."""
         combos = [(family, n) for family in self.families for n in self.robots]
         return [(*combos[i % len(combos)], first + i) for i in range(count)]
+
+
+class EnvObservationStudent(MAPPOPolicy):
+    """A DAgger round's student: the actor on the env's own observations, which
+    :func:`collect_mixture` builds with the run's observation settings (a :class:`MAPPOPolicy`
+    would build the same ones again in its mirror core); the same actions otherwise."""
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        config = getattr(EnvView(env).env, "config", None)
+        settings = None if config is None else observation_settings(config)
+        if settings != self.observation:
+            raise ValueError(f"{self.name}: the env's observation settings {settings} are not the student's")
+        SB3Policy.reset(self, env, seed)
+
+    def act(self, observations: Any, infos: Any) -> Any:
+        view = self.view
+        if view is None or view.agents is None:
+            raise RuntimeError(f"{self.name}.act called before reset(env) on a PettingZoo env")
+        batch = np.stack([observations[agent] for agent in view.agents])
+        masks = np.stack([np.asarray(infos[agent]["action_mask"], dtype=bool) for agent in view.agents])
+        return view.format(self._actions_for(view, batch, masks))
 
 
 def collect_mixture(
@@ -209,8 +271,13 @@ class _Run:
     def minutes(self) -> float:
         return (time.perf_counter() - self.started) / 60
 
-    def policy(self, deterministic: bool = True) -> MAPPOPolicy:
-        return MAPPOPolicy(self.actor, self.observation, name="student", deterministic=deterministic)
+    def policy(self) -> MAPPOPolicy:
+        """The student as it is scored: most likely actions, its own observations."""
+        return MAPPOPolicy(self.actor, self.observation, name="student")
+
+    def driver(self) -> EnvObservationStudent:
+        """The student as it drives a DAgger round: sampled actions, the env's observations."""
+        return EnvObservationStudent(self.actor, self.observation, name="student", deterministic=False)
 
     def round(self, index: int, student: MAPPOPolicy | None, count: int, epochs: int) -> None:
         """Collect ``count`` episodes, aggregate, refit, record a progress row."""
@@ -288,10 +355,8 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
     """
     torch.manual_seed(config.seed)
     config.out.mkdir(parents=True, exist_ok=True)
-    env_config = EnvConfig(generator=config.families[0], n_robots=config.robots[0], **config.observation)
-    core = CoverageCore(env_config)
-    actor = Actor((core.n_channels, core.window, core.window), config.arch)
-    run = _Run(config, actor, observation_settings(env_config))
+    actor = config.initial_actor()
+    run = _Run(config, actor, config.observation_settings())
     run.next_seed = DAGGER_SEED_OFFSET + 10_000 * config.seed
     run.round(0, None, config.episodes, config.epochs)
     budget = None if config.minutes is None else config.minutes * 60
@@ -300,7 +365,7 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
         if budget is not None and (run.minutes() + last) * 60 > budget:
             print(f"budget: stopping before DAgger round {index} ({run.minutes():.1f} min used)")
             break
-        run.round(index, run.policy(deterministic=False), config.dagger_episodes, config.dagger_epochs)
+        run.round(index, run.driver(), config.dagger_episodes, config.dagger_epochs)
     info = {"recipe": "dagger", "config": {k: str(v) for k, v in asdict(config).items()}, "progress": run.rows}
     model = save_model(config.out / "model.zip", actor, run.observation, info=info)
     _write_progress(run.rows, config.out)
