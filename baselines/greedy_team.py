@@ -17,47 +17,13 @@ stalled steps) with two changes to where a robot's route leads:
 from __future__ import annotations
 
 import numpy as np
-from scipy import sparse
 from scipy.sparse import csgraph
 
 from baselines.greedy import GreedyPolicy
 from baselines.policy import EnvView
-from coverage_envs.actions import ACTION_DELTAS, turn_quarters
+from coverage_envs.work_regions import heading_graph, start_states
 
-#: Headings 1..4 (up, left, down, right) as state offsets 0..3.
-_HEADINGS = np.arange(1, 5)
-
-
-def heading_graph(free: np.ndarray, t_s: float, t_t: float) -> sparse.csr_matrix:
-    """Turn-weighted graph of ``(free cell, arrival heading)`` states.
-
-    State ``4 k + h - 1`` is the ``k``-th free cell (row-major) entered with heading ``h``; the
-    edge to a neighbour in direction ``d`` costs ``t_s`` (``d == h``), ``t_t`` (a quarter turn)
-    or ``t_s + 2 (t_t - t_s)`` (a reversal). Built with array operations.
-    """
-    free = np.asarray(free, dtype=bool)
-    rows, cols = free.shape
-    node = np.full(free.shape, -1, dtype=np.int64)
-    node[free] = np.arange(int(free.sum()))
-    quarters = turn_quarters(_HEADINGS[:, None], _HEADINGS[None, :])  # (from h, to d)
-    cost = np.where(quarters == 0, t_s, np.where(quarters == 1, t_t, t_s + 2 * (t_t - t_s)))
-    src_parts, dst_parts, weight_parts = [], [], []
-    r_idx, c_idx = np.nonzero(free)
-    for d in _HEADINGS:
-        nr, nc = r_idx + ACTION_DELTAS[d, 0], c_idx + ACTION_DELTAS[d, 1]
-        inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
-        u = node[r_idx[inside], c_idx[inside]]
-        v = node[nr[inside], nc[inside]]
-        ok = v >= 0
-        u, v = u[ok], v[ok]
-        for h in _HEADINGS:
-            src_parts.append(4 * u + h - 1)
-            dst_parts.append(4 * v + d - 1)
-            weight_parts.append(np.full(u.size, cost[h - 1, d - 1]))
-    n = 4 * int(free.sum())
-    return sparse.csr_matrix(
-        (np.concatenate(weight_parts), (np.concatenate(src_parts), np.concatenate(dst_parts))), shape=(n, n)
-    )
+__all__ = ["GreedyTeamPolicy", "heading_graph"]
 
 
 class GreedyTeamPolicy(GreedyPolicy):
@@ -72,9 +38,7 @@ class GreedyTeamPolicy(GreedyPolicy):
 
     def _robot_states(self, robot: int, cell: int) -> np.ndarray:
         """The states a robot starts from: its cell with its heading (every heading before it moved)."""
-        node = int(self._node_of[cell])
-        heading = int(self._heading[robot])
-        return np.array([4 * node + heading - 1]) if heading else 4 * node + np.arange(4)
+        return start_states(int(self._node_of[cell]), int(self._heading[robot]))
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """As :meth:`GreedyPolicy.robot_actions`, after recomputing the robots' regions."""

@@ -3,7 +3,8 @@
 Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
 :class:`~baselines.expert.ExpertPolicy`; ``expert-replan``, the closed-loop expert
 (``ExpertPolicy(replan=True)``: it replans on breakdowns); ``greedy``;
-``greedy-team`` (each robot in its own Voronoi region); ``random``; ``boustrophedon``; the shipped
+``greedy-team`` (each robot in its own Voronoi region); ``greedy-sweep`` (balanced regions,
+hole-avoiding sweeps); ``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
 trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
 ``train.sb3_policy.load_policy`` / ``train.mappo_policy.load_policy``, need the ``train`` extra;
@@ -76,6 +77,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from baselines.boustrophedon import BoustrophedonPolicy
     from baselines.expert import ExpertPolicy
     from baselines.greedy import GreedyPolicy
+    from baselines.greedy_sweep import GreedySweepPolicy
     from baselines.greedy_team import GreedyTeamPolicy
     from baselines.random_policy import RandomPolicy
     from planners import PRESETS
@@ -84,6 +86,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     table["expert-replan"] = functools.partial(ExpertPolicy, method="expert", replan=True)
     table.update(greedy=GreedyPolicy, random=RandomPolicy, boustrophedon=BoustrophedonPolicy)
     table["greedy-team"] = GreedyTeamPolicy
+    table["greedy-sweep"] = GreedySweepPolicy
     return table
 
 

@@ -36,7 +36,7 @@ from typing import Any
 import torch
 
 from train.dagger import CHANNELS, DaggerConfig, train_dagger
-from train.teachers import DAGGER_TEACHERS
+from train.teachers import DAGGER_TEACHERS, teacher_channels
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -65,7 +65,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
     options: dict[str, Any] = {
         "out": args.out,
         "teacher": args.teacher,
-        "observation": {} if args.no_channels else dict(CHANNELS),
+        "observation": {} if args.no_channels else {**CHANNELS, **teacher_channels(args.teacher)},
         "episodes": args.episodes,
         "dagger_rounds": args.dagger_rounds,
         "dagger_episodes": args.dagger_episodes,

@@ -30,7 +30,13 @@ ObsLayout = Literal["channels_first", "channels_last", "flat"]
 OBS_LAYOUTS: tuple[str, ...] = ("channels_first", "channels_last", "flat")
 
 #: The on/off keywords of the extra observation channels and formats (all off by default).
-BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = ("work_distance", "teammates", "last_blocked", "action_mask_in_obs")
+BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = (
+    "work_distance",
+    "region_distance",
+    "teammates",
+    "last_blocked",
+    "action_mask_in_obs",
+)
 
 #: Every keyword that shapes what a policy sees: a model trained with some values needs the same
 #: ones back (:meth:`EnvConfig.observation_kwargs`).
@@ -38,6 +44,7 @@ OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "view_radius",
     "global_context",
     "work_distance",
+    "region_distance",
     "pooled_scales",
     "teammates",
     "last_blocked",
@@ -144,6 +151,11 @@ class EnvConfig:
             (4-connected, over free cells, through the whole map) to the nearest reachable
             uncovered cell, as ``min(d, rows + cols) / (rows + cols)``; 1 on obstacles, outside
             the map and where no uncovered cell can be reached.
+        region_distance: Add the ``region_distance`` channel (after ``work_distance``): as
+            ``work_distance``, to the nearest uncovered cell of this robot's balanced work region
+            (:func:`coverage_envs.work_regions.balanced_owner`, recomputed every step from the
+            robots' cells and headings and the covered set; the regions the ``greedy-sweep``
+            teacher routes in), or to the nearest uncovered cell anywhere when its region has none.
         pooled_scales: Odd block sizes ``s >= 3`` (at most 4, distinct, each at most
             ``max(rows, cols)`` of the map, or 9): per scale three channels ``pooled{s}_obstacle``,
             ``pooled{s}_uncovered``, ``pooled{s}_robots``, the window's ``w x w`` pixels each
@@ -193,6 +205,7 @@ class EnvConfig:
     completion_reward: float = 10.0
     render_tile_size: int = field(default=16)
     work_distance: bool = False
+    region_distance: bool = False
     pooled_scales: tuple[int, ...] = ()
     teammates: bool = False
     last_blocked: bool = False

@@ -9,6 +9,11 @@ channels after the core's own ones, in this order:
   obstacles, outside the map and where no uncovered cell is reachable. One multi-source BFS for
   all robots of the core over the padded flat grid, on bitsets (:func:`bit_distances`), rerun only
   when the coverage changed since the last observation.
+* ``region_distance`` (``region_distance=True``): as ``work_distance``, to the nearest uncovered
+  cell of the robot's own balanced work region (:func:`coverage_envs.work_regions.balanced_owner`
+  of the robots' cells, headings and the covered set: the regions the ``greedy-sweep`` teacher
+  routes in), or of the whole map when its region holds none. One BFS per robot, rerun when a
+  robot moved or turned or the coverage changed.
 * per scale ``s`` of ``pooled_scales``: ``pooled{s}_obstacle``, ``pooled{s}_uncovered``,
   ``pooled{s}_robots``: pixel ``(i, j)`` is the ``s x s`` block centred on
   ``(row + s (i - r), col + s (j - r))``, holding its share of obstacle/outside cells, of
@@ -32,6 +37,7 @@ from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.grid_map import Cell, GridMap
+from coverage_envs.work_regions import balanced_owner, heading_graph
 
 
 class CoreState(Protocol):
@@ -55,6 +61,7 @@ class CoreState(Protocol):
 
     def last_blocked(self) -> np.ndarray: ...
 
+
 TEAMMATE_CHANNELS: tuple[str, ...] = (
     "teammates",
     "teammate_heading_up",
@@ -74,6 +81,8 @@ def extra_channel_names(config: EnvConfig) -> tuple[str, ...]:
     names: list[str] = []
     if config.work_distance:
         names.append("work_distance")
+    if config.region_distance:
+        names.append("region_distance")
     for scale in config.pooled_scales:
         names.extend(pooled_channels(scale))
     if config.teammates:
@@ -214,6 +223,42 @@ class ExtraChannels:
         self._open_bits = as_bits(~core._wall)
         self._me, self._other = np.nonzero(~np.eye(core.n_robots, dtype=bool))  # ordered pairs of robots
         self._update_work(core)
+        if self.config.region_distance:
+            self._reset_regions(core, reachable)
+
+    def _reset_regions(self, core: CoreState, reachable: np.ndarray) -> None:
+        grid_map = core.grid_map
+        r = core.radius
+        self._region_graph = heading_graph(grid_map.free, self.config.t_s, self.config.t_t)
+        free_rows, free_cols = np.nonzero(grid_map.free)
+        self._free_padded = (free_rows + r) * self._padded_cols + free_cols + r
+        self._node_of_padded = np.full(self._reachable.size, -1, dtype=np.int64)
+        self._node_of_padded[self._free_padded] = np.arange(free_rows.size)
+        self._free_reachable = reachable[free_rows, free_cols]
+        self._region = np.ones((core.n_robots, self._reachable.size), dtype=np.float32)
+        self._region_windows = window_view(self._region, self._padded_cols, core.window)
+        self._region_key: tuple[int, bytes, bytes] | None = None
+
+    def _update_regions(self, core: CoreState) -> None:
+        """The ``region_distance`` layers of every robot, for the core's cells, headings and coverage."""
+        headings = core._heading5 // 5
+        key = (core.n_covered, core._pos.tobytes(), headings.tobytes())
+        if key == self._region_key:
+            return
+        self._region_key = key
+        covered = core._covered.astype(bool)
+        uncovered = self._free_reachable & ~covered[self._free_padded]
+        owner = balanced_owner(self._region_graph, self._node_of_padded[core._pos], headings, uncovered)
+        size = self._reachable.size
+        for robot in range(core.n_robots):
+            mine = uncovered & (owner == robot)
+            targets = self._free_padded[mine if mine.any() else uncovered]
+            source_mask = np.zeros(size, dtype=bool)
+            source_mask[targets] = True
+            dist = bit_distances(self._open_bits, as_bits(source_mask), size, self._deltas)
+            layer = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
+            layer[dist < 0] = 1.0
+            self._region[robot] = layer
 
     def _update_work(self, core: CoreState) -> None:
         if self.config.work_distance:
@@ -243,6 +288,10 @@ class ExtraChannels:
         if self.config.work_distance:
             out[:, 0] = self._work_windows[pos - core._corner, 0]
             k = 1
+        if self.config.region_distance:
+            self._update_regions(core)
+            out[:, k] = self._region_windows[pos - core._corner, np.arange(core.n_robots)]
+            k += 1
         if self._scales or self.config.teammates:
             self._fill_robots(core, out[:, k:])
         if self.config.last_blocked:

@@ -3,7 +3,9 @@
 ``greedy`` heads for the nearest uncovered cell; ``greedy-team``
 (:class:`baselines.greedy_team.GreedyTeamPolicy`) for the nearest one of the robot's own
 turn-weighted Voronoi region, which a student can see in its ``work_distance`` and
-``teammates`` channels.
+``teammates`` channels; ``greedy-sweep`` (:class:`baselines.greedy_sweep.GreedySweepPolicy`) works
+balanced regions with hole-avoiding sweeps, and its student needs the ``region_distance``
+channel (:data:`TEACHER_CHANNELS`) to see its regions.
 
 :class:`ReplanTeacher` labels each robot with the first move of an expert plan of the rest of
 the coverage from the current state (:func:`planners.replan.replan`: the robots' cells and
@@ -101,7 +103,8 @@ class ReplanTeacher(ScriptedPolicy):
 
 
 def make_teacher(name: str, **options: Any) -> Any:
-    """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"``, ``"greedy-team"`` or ``"replan"``."""
+    """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"``, ``"greedy-team"``,
+    ``"greedy-sweep"`` or ``"replan"``."""
     if name == "expert":
         from baselines.expert import ExpertPolicy
 
@@ -114,13 +117,26 @@ def make_teacher(name: str, **options: Any) -> Any:
         from baselines.greedy_team import GreedyTeamPolicy
 
         return GreedyTeamPolicy()
+    if name == "greedy-sweep":
+        from baselines.greedy_sweep import GreedySweepPolicy
+
+        return GreedySweepPolicy(**options)
     if name == "replan":
         return ReplanTeacher(**options)
     raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
 
 
 #: Teachers :func:`make_teacher` knows.
-TEACHERS = ("expert", "greedy", "greedy-team", "replan")
+TEACHERS = ("expert", "greedy", "greedy-team", "greedy-sweep", "replan")
 
 #: Teachers that label any state (DAgger needs one): the expert's open-loop plan cannot.
-DAGGER_TEACHERS = ("greedy", "greedy-team", "replan")
+DAGGER_TEACHERS = ("greedy", "greedy-team", "greedy-sweep", "replan")
+
+#: Observation keywords a teacher's student needs besides the recipes' channels: what the
+#: teacher's decisions depend on that the other channels do not show.
+TEACHER_CHANNELS: dict[str, dict[str, Any]] = {"greedy-sweep": {"region_distance": True}}
+
+
+def teacher_channels(name: str) -> dict[str, Any]:
+    """The extra observation keywords of :data:`TEACHER_CHANNELS` for teacher ``name`` (``{}``: none)."""
+    return dict(TEACHER_CHANNELS.get(name, {}))
