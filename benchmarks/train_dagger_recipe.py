@@ -46,7 +46,7 @@ from typing import Any
 import torch
 
 from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
-from train.teachers import DAGGER_TEACHERS
+from train.teachers import DAGGER_TEACHERS, teacher_channels
 
 #: The model a 32 x 32 run starts from by default: the shipped 16 x 16 student of greedy-team.
 INIT_32 = Path(__file__).resolve().parents[1] / "docs" / "training" / "dagger-team" / "model.zip"
@@ -109,7 +109,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "families": SIZES[args.size]["families"],
         "robots": SIZES[args.size]["robots"],
         "teacher": args.teacher,
-        "observation": {} if args.no_channels else dict(CHANNELS),
+        "observation": {} if args.no_channels else {**CHANNELS, **teacher_channels(args.teacher)},
         "episodes": args.episodes,
         "dagger_rounds": args.dagger_rounds,
         "dagger_episodes": args.dagger_episodes,
