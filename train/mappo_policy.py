@@ -272,7 +272,8 @@ class MAPPOPolicy(SB3Policy):
     ) -> None:
         super().__init__(_ActorModel(actor), name=name, deterministic=deterministic, use_masks=True, unstick=unstick)
         self.actor = actor
-        self.observation = dict(observation)
+        # every observation keyword, those added after the model was saved at their defaults
+        self.observation = observation_settings(EnvConfig(**observation))
         self._mirrors: dict[tuple[int, bool], tuple[CoverageCore, ReplayedFaults | None]] = {}
         self._replay: ReplayedFaults | None = None
         self._pending: np.ndarray | None = None  # the last actions, replayed once the env took them
