@@ -53,10 +53,10 @@ class ShippedModel:
 
 
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
-#: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
-#: 16 x 16 DAgger model of the greedy teacher (its observation does not depend on the map size; on
-#: ``validation-32`` it beats the previous 16 x 16 model) until one does; ``learned`` is the
-#: DAgger model of the ``greedy-team`` teacher (better on ``validation-16``; not scored on 32 x 32).
+#: baseline without knowing its path or kind. ``learned-32`` is the 32 x 32 DAgger model (the
+#: 16 x 16 ``greedy-team`` student, trained on with DAgger on 32 x 32 maps, 4 robots; better on
+#: ``validation-32`` than the 16 x 16 models); ``learned`` is the 16 x 16 DAgger model of the
+#: ``greedy-team`` teacher (better on ``validation-16``).
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
@@ -66,8 +66,9 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
     ),
     "learned-32": ShippedModel(
         "mappo",
-        "docs/training/dagger/model.zip",
-        "no 32 x 32 model ships yet: the 16 x 16 DAgger model of the greedy teacher",
+        "docs/training/dagger-32/model.zip",
+        "the 16 x 16 greedy-team student + BC and 3 DAgger rounds of greedy-team on six 32 x 32 families, 4 robots "
+        "(benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team)",
     ),
 }
 
