@@ -22,6 +22,12 @@ CHANNEL_SETS: dict[str, dict[str, Any]] = {
     "none": {},
     "work_distance": {"work_distance": True},
     "work_distance + teammates + last_blocked": {"work_distance": True, "teammates": True, "last_blocked": True},
+    "the same + work_shaping (a reward keyword)": {
+        "work_distance": True,
+        "teammates": True,
+        "last_blocked": True,
+        "work_shaping": 0.5,
+    },
     "all, pooled_scales (3, 9)": {
         "work_distance": True,
         "pooled_scales": (3, 9),

@@ -1,4 +1,4 @@
-"""MAPPO recipes on 16 x 16 generated maps with 10 % obstacles (random-16-16-10) and 2 robots.
+"""MAPPO recipes on 16 x 16 generated maps (random-16-16-10 and 2 robots; or the suites' four families, 2-4 robots).
 
 Variants (``--variant``), each within ``--minutes`` of wall-clock time, everything counted
 (teacher episodes, BC, DAgger, MAPPO and its periodic validations) but the final scoring of the
@@ -14,6 +14,16 @@ model and the references (as in ``train_recipe.py``):
 * ``scratch``: MAPPO without any teacher, MLP actor (in an unscripted check on this machine
   about ten times cheaper per sample than the CNN, so it sees more experience in the budget), with
   ``--curriculum`` (default: 8 x 8, then 12 x 12, then 16 x 16 maps).
+* ``scratch-channels``: MAPPO without any teacher (no cloned weights) for the suites' task: maps
+  from a mixture of the four 16 x 16 training families (``random``, ``blobs``, ``rooms``,
+  ``maze``; new maps from the env copies' own seeded streams), env copies with 2, 3 and 4 robots
+  (``--robot-counts``), the observation channels ``work_distance``, ``teammates`` and
+  ``last_blocked`` (``--no-channels`` leaves them out), the potential-based shaping reward on the
+  distance to work (``--shaping`` weight, ``work_shaping`` of the env; 0 turns it off; its
+  discount is ``--gamma``), the MLP actor (``benchmarks/train_actor_cost.py``: the CNN costs
+  about ten times more per learning sample on 18 x 11 x 11 observations), and a curriculum over
+  the same four families at 8 x 8, then 12 x 12, then 16 x 16. Validation plays every family x
+  robot count on the MAPPO validation seeds.
 
 Hyper-parameters were chosen on validation seeds only (``2,000,000-2,000,999``, the seeds of
 :data:`train.mappo.VALIDATION_SEED_OFFSET`); training maps come from the env copies' own seeded
@@ -22,6 +32,7 @@ streams. The held-out suites are never used here.
 Usage::
 
     python benchmarks/train_mappo_recipe.py [--variant bc-mappo|scratch] [--minutes 30] [--out DIR]
+    python benchmarks/train_mappo_recipe.py --variant scratch-channels [--shaping 0.5] [--no-channels] [--out DIR]
     python benchmarks/train_mappo_recipe.py --variant finetune --init-from runs/dagger/model.zip [--robots 3]
 
 Writes ``OUT/recipe.md``, ``OUT/recipe.json``, ``OUT/recipe.png`` and the MAPPO run's files
@@ -40,6 +51,7 @@ from typing import Any
 import torch
 from train_recipe import summary_figure
 
+from train.dagger import CHANNELS
 from train.mappo import MAPPOConfig, plot_progress, train_mappo
 from train.ppo import parse_curriculum, score_table
 from train.vec_env import MapSource
@@ -82,8 +94,21 @@ def clone_greedy(args: argparse.Namespace) -> tuple[object, float, list[str]]:
     return actor, result["seconds"] / 60, lines
 
 
+def families(size: int) -> str:
+    """The mixture of the suites' four map families at ``size`` x ``size`` (a ``+``-joined spec)."""
+    kinds = (("random", 10), ("blobs", 12), ("rooms", 5), ("maze", 2))
+    return "+".join(f"{kind}-{size}-{size}-{p}" for kind, p in kinds)
+
+
 def _env_kwargs(args: argparse.Namespace) -> dict[str, object]:
-    return {"max_cycles": args.max_cycles} if args.max_cycles else {}
+    kwargs: dict[str, object] = {"max_cycles": args.max_cycles} if args.max_cycles else {}
+    if args.variant == "scratch-channels":
+        if not args.no_channels:
+            kwargs.update(CHANNELS)
+        shaping = float(_chosen(args, "shaping"))
+        if shaping > 0:
+            kwargs.update(work_shaping=shaping, work_shaping_gamma=args.gamma)
+    return kwargs
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -99,21 +124,31 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--epochs", type=int, default=10, help="BC epochs (bc-mappo)")
     parser.add_argument("--init-from", type=Path, default=None, help="the MAPPO zip to fine-tune (finetune)")
     parser.add_argument("--robots", type=int, default=2, help="robots per episode (default: %(default)s)")
+    parser.add_argument(
+        "--robot-counts", default=None, help="team sizes of the env copies, e.g. 2,3,4 (default: per variant)"
+    )
+    parser.add_argument("--shaping", type=float, default=None, help="work_shaping weight (scratch-channels)")
+    parser.add_argument("--gamma", type=float, default=0.99, help="discount of MAPPO and of the shaping term")
+    parser.add_argument("--no-channels", action="store_true", help="default observation (scratch-channels)")
     parser.add_argument("--lr", type=float, default=None, help="actor learning rate (default: per variant)")
     parser.add_argument("--ent-coef", type=float, default=None, help="entropy bonus (default: per variant)")
     parser.add_argument("--critic-warmup", type=int, default=None, help="critic-only iterations (default: per variant)")
     parser.add_argument(
-        "--curriculum",
-        default="random-8-8-10:250000,random-12-12-10:600000,random-16-16-10",
-        help="map stages of the scratch variant ('none': 16 x 16 only)",
+        "--curriculum", default=None, help="map stages of the scratch variants ('none': no stages; default per variant)"
     )
     parser.add_argument("--eval-freq", type=int, default=None, help="timesteps between validations")
-    parser.add_argument("--generator", default="random-16-16-10", help="training and validation maps")
-    parser.add_argument("--eval-episodes", type=int, default=20, help="validation episodes per periodic evaluation")
-    parser.add_argument("--final-episodes", type=int, default=50, help="validation episodes of the final scores")
-    parser.add_argument("--references", default="expert,greedy,random", help="policies scored beside the model")
-    parser.add_argument("--n-envs", type=int, default=16, help="env copies of MAPPO")
+    parser.add_argument("--generator", default=None, help="training and validation maps (default: per variant)")
+    parser.add_argument(
+        "--eval-episodes", type=int, default=None, help="validation seeds per periodic check (default: per variant)"
+    )
+    parser.add_argument(
+        "--final-episodes", type=int, default=None, help="validation seeds of the final scores (default: per variant)"
+    )
+    parser.add_argument("--references", default=None, help="policies scored beside the model (default: per variant)")
+    parser.add_argument("--n-envs", type=int, default=None, help="env copies of MAPPO (default: per variant)")
     parser.add_argument("--n-steps", type=int, default=128, help="MAPPO rollout length per copy")
+    parser.add_argument("--n-minibatches", type=int, default=2, help="MAPPO minibatches per epoch")
+    parser.add_argument("--n-epochs", type=int, default=4, help="MAPPO epochs per rollout")
     parser.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
     parser.add_argument(
         "--replot", action="store_true", help="only redraw OUT/recipe.png and OUT/training_curve.png from OUT/"
@@ -121,17 +156,57 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if (args.variant == "finetune") != (args.init_from is not None):
         parser.error("--init-from PATH goes with --variant finetune (and only with it)")
+    if args.variant != "scratch-channels" and (args.no_channels or args.shaping is not None):
+        parser.error("--no-channels and --shaping go with --variant scratch-channels")
+    if args.shaping is not None and args.shaping < 0:
+        parser.error(f"--shaping must be at least 0, got {args.shaping}")
+    if not 0 < args.gamma <= 1:
+        parser.error(f"--gamma must be in (0, 1], got {args.gamma}")
+    for name in ("generator", "curriculum", "n_envs", "robot_counts", "eval_episodes", "final_episodes", "references"):
+        if getattr(args, name) is None:
+            setattr(args, name, DEFAULTS[args.variant][name])
+    try:
+        args.robot_counts = tuple(int(n) for n in str(args.robot_counts).split(",")) if args.robot_counts else ()
+    except ValueError:
+        parser.error(f"--robot-counts needs integers joined by commas, got {args.robot_counts!r}")
     return args
 
 
 #: The recipe variants (``--variant``).
-VARIANTS = ("bc-mappo", "scratch", "finetune")
+VARIANTS = ("bc-mappo", "scratch", "finetune", "scratch-channels")
 
-#: Per variant: actor learning rate, entropy bonus, critic warm-up, actor, validation interval.
+_ONE_FAMILY = {
+    "generator": "random-16-16-10",
+    "curriculum": "random-8-8-10:250000,random-12-12-10:600000,random-16-16-10",
+    "n_envs": 16,
+    "robot_counts": "",
+    "shaping": 0.0,
+    "eval_episodes": 20,
+    "final_episodes": 50,
+    "references": "expert,greedy,random",
+}
+#: Per variant: actor learning rate, entropy bonus, critic warm-up, actor, validation interval,
+#: maps, curriculum, env copies, team sizes, shaping weight and the validation episodes.
 DEFAULTS: dict[str, dict[str, Any]] = {
-    "bc-mappo": {"lr": 1e-4, "ent_coef": 0.001, "critic_warmup": 10, "arch": "cnn", "eval_freq": 50_000},
-    "scratch": {"lr": 5e-4, "ent_coef": 0.01, "critic_warmup": 0, "arch": "mlp", "eval_freq": 300_000},
-    "finetune": {"lr": 1e-4, "ent_coef": 0.001, "critic_warmup": 10, "arch": "cnn", "eval_freq": 50_000},
+    "bc-mappo": {"lr": 1e-4, "ent_coef": 0.001, "critic_warmup": 10, "arch": "cnn", "eval_freq": 50_000, **_ONE_FAMILY},
+    "scratch": {"lr": 5e-4, "ent_coef": 0.01, "critic_warmup": 0, "arch": "mlp", "eval_freq": 300_000, **_ONE_FAMILY},
+    "finetune": {"lr": 1e-4, "ent_coef": 0.001, "critic_warmup": 10, "arch": "cnn", "eval_freq": 50_000, **_ONE_FAMILY},
+    "scratch-channels": {
+        "lr": 5e-4,
+        "ent_coef": 0.01,
+        "critic_warmup": 0,
+        "arch": "mlp",
+        "eval_freq": 400_000,
+        "generator": families(16),
+        "curriculum": f"{families(8)}:300000,{families(12)}:800000,{families(16)}",
+        "n_envs": 18,
+        "robot_counts": "2,3,4",
+        "shaping": 0.5,
+        # seeds per family x team size: 4 x 3 x 2 = 24 episodes per validation, 48 at the end
+        "eval_episodes": 2,
+        "final_episodes": 4,
+        "references": "greedy",
+    },
 }
 
 
@@ -151,11 +226,13 @@ def mappo_config(args: argparse.Namespace, elapsed: float) -> MAPPOConfig:
         env_kwargs = {**env_kwargs, **meta["observation"]}  # the actor's own observation settings
         arch = actor.arch
     curriculum = None
-    if args.variant == "scratch" and args.curriculum != "none":
+    if args.variant in ("scratch", "scratch-channels") and args.curriculum != "none":
         curriculum = parse_curriculum(args.curriculum)
     return MAPPOConfig(
         source=MapSource("generator", args.generator),
         n_robots=args.robots,
+        robot_counts=args.robot_counts,
+        gamma=args.gamma,
         timesteps=args.timesteps,
         out=args.out,
         seed=args.seed,
@@ -168,6 +245,8 @@ def mappo_config(args: argparse.Namespace, elapsed: float) -> MAPPOConfig:
         env_kwargs=env_kwargs,
         n_envs=args.n_envs,
         n_steps=args.n_steps,
+        n_minibatches=args.n_minibatches,
+        n_epochs=args.n_epochs,
         eval_episodes=args.eval_episodes,
         final_eval_episodes=args.final_episodes,
         references=tuple(name for name in args.references.split(",") if name),
@@ -179,7 +258,8 @@ def mappo_config(args: argparse.Namespace, elapsed: float) -> MAPPOConfig:
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
-    title = f"{args.generator}, {args.robots} robots, {args.final_episodes} validation seeds"
+    teams = "/".join(map(str, args.robot_counts or (args.robots,)))
+    title = f"{args.generator}, {teams} robots, {args.final_episodes} validation seeds"
     if args.replot:
         record = json.loads((args.out / "recipe.json").read_text())
         summary_figure(record["scores"], args.out / "recipe.png", title)
@@ -218,16 +298,19 @@ def write_outputs(
         f"critic warm-up {config.critic_warmup} iterations"
         + (f", curriculum {args.curriculum}" if config.curriculum else "")
         + (f", from `{args.init_from}`" if args.init_from else ""),
+        f"- env keywords of training: `{json.dumps(config.train_env_kwargs())}`; robots per copy "
+        f"{'/'.join(map(str, config.teams))}, {config.n_envs} copies, gamma {config.gamma:g}",
     ]
     scores = dict(result["final"])
     label = {
         "bc-mappo": "BC greedy + DAgger + MAPPO",
         "scratch": "MAPPO from scratch",
+        "scratch-channels": "MAPPO from scratch, channels",
         "finetune": "MAPPO fine-tuning",
     }[args.variant]
     scores = {f"{label} ({config.arch})": scores.pop("trained"), **scores}
     history = result["history"]
-    if args.variant != "scratch":
+    if args.variant in ("bc-mappo", "finetune"):
         lines.append(
             f"- the initial actor before MAPPO, on the first {config.eval_episodes} validation seeds: complete "
             f"{100 * history[0]['complete']:.0f} %, makespan {history[0]['makespan']:.1f}"

@@ -57,6 +57,7 @@ from coverage_envs.faults import FaultState, ReplayedFaults
 from coverage_envs.grid_map import Cell, GridMap
 from coverage_envs.metrics import compute_metrics
 from coverage_envs.observation_features import ExtraChannels, extra_channel_names, window_view
+from coverage_envs.reward_shaping import WorkShaping
 from coverage_envs.step_rules import blocked_moves, robot_rewards, sole_claimants, step_tables, team_reward
 
 #: Channels of an observation window, in order (see :meth:`CoverageCore.observations`).
@@ -294,6 +295,11 @@ class CoverageCore:
         self._time_list: list[float] = self._time_table.tolist()
         self._heading_table_list: list[int] = self._heading_table.tolist()
         self._faults = FaultState(config.breakdowns, config.slip, self.n_robots) if config.faults else None
+        self._shaping = (
+            WorkShaping(config.work_shaping, config.work_shaping_gamma, config.team_reward)
+            if config.work_shaping
+            else None
+        )
 
     def replay_faults(self) -> ReplayedFaults:
         """From the next :meth:`reset` on, take the faults another env reports instead of drawing
@@ -328,6 +334,8 @@ class CoverageCore:
         self.starts: list[Cell] = cells
         if self._extras is not None:
             self._extras.reset(self)
+        if self._shaping is not None:
+            self._shaping.reset(self)
         if self._faults is not None:
             self._faults.reset(rng if rng is not None else np.random.default_rng(), self.n_reachable, self.n_covered)
             self._broken_cell = np.zeros(layout.wall.size, dtype=bool)  # (Hp * Wp,) cells of broken robots
@@ -427,13 +435,18 @@ class CoverageCore:
             if faults is not None and broken.any():  # a broken robot's clock has stopped
                 time_list = [0.0 if b else t for t, b in zip(time_list, broken.tolist())]
             newly_list = self._mark_scalar(new_list)
-            return self._finish_scalar(acts, actions_list, moved_list, newly_list, time_list)
-        moved, new_pos = self._move(acts)
-        step_time = self._turn(acts, moved)
-        if faults is not None and broken.any():
-            step_time[broken] = 0.0
-        newly = self._mark(new_pos)
-        return self._finish(acts, moved, newly, step_time)
+            result = self._finish_scalar(acts, actions_list, moved_list, newly_list, time_list)
+        else:
+            moved, new_pos = self._move(acts)
+            step_time = self._turn(acts, moved)
+            if faults is not None and broken.any():
+                step_time[broken] = 0.0
+            newly = self._mark(new_pos)
+            result = self._finish(acts, moved, newly, step_time)
+        if self._shaping is not None:  # work_shaping: the potential-based term on top
+            terms = self._shaping.terms(self, result.newly_covered.tolist())
+            result._rewards = result.rewards + np.asarray(terms)
+        return result
 
     def _break_down(self) -> None:
         """Break the robots due to break now; recount the coverable cells if any did."""

@@ -170,6 +170,14 @@ class EnvConfig:
             cell is an obstacle to the others.
         slip: Probability in [0, 1] (default 0) that a robot's move does not happen (it stays,
             the step costs ``t_s``, its heading is unchanged).
+        work_shaping: Weight ``w >= 0`` of a potential-based shaping term
+            (:mod:`coverage_envs.reward_shaping`; 0, the default, turns it off): each step adds
+            ``w (d_i(s) - work_shaping_gamma * d_i(s'))`` to robot ``i``'s reward (the team's sum
+            with ``team_reward``), ``d_i`` the BFS distance from the robot to the nearest uncovered
+            cell it can reach (0 when none is left). It leaves the optimal policies unchanged
+            (Ng et al. 1999) and is not one of ``REWARD_COMPONENTS``.
+        work_shaping_gamma: The discount ``gamma`` in [0, 1] of the shaping term (default 1; set it
+            to the learner's discount for exact policy invariance).
 
     Each reward weight is a finite number in ``[-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]`` (1e6).
     """
@@ -200,6 +208,8 @@ class EnvConfig:
     action_mask_in_obs: bool = False
     breakdowns: Sequence[Sequence[int]] | float | None = None
     slip: float = 0.0
+    work_shaping: float = 0.0
+    work_shaping_gamma: float = 1.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -260,6 +270,8 @@ class EnvConfig:
             set_(self, name, check_number(name, getattr(self, name), -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT))
         set_(self, "breakdowns", check_breakdowns(self.breakdowns, n_robots))
         set_(self, "slip", check_slip(self.slip))
+        set_(self, "work_shaping", check_number("work_shaping", self.work_shaping, 0.0, MAX_REWARD_WEIGHT))
+        set_(self, "work_shaping_gamma", check_number("work_shaping_gamma", self.work_shaping_gamma, 0.0, 1.0))
 
     # -- derived values --------------------------------------------------------------------
     @property

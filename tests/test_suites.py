@@ -144,7 +144,35 @@ def _training_seed_ranges(monkeypatch: pytest.MonkeyPatch) -> dict[str, range]:
     streams("train_recipe.py", recipe_config.seed, recipe_config.n_envs, recipe_config.n_robots)
     evaluation("train_recipe.py", recipe_config.eval_episodes, recipe_config.final_eval_episodes)
     bc_data("train_recipe.py", recipe.seed, recipe.episodes, recipe.dagger_rounds, recipe.dagger_episodes)
+    _mappo_seed_ranges(ranges)
     return ranges
+
+
+def _mappo_seed_ranges(ranges: dict[str, range]) -> None:
+    """MAPPO (``train.mappo``) and every variant of ``benchmarks/train_mappo_recipe.py``: the
+    validation seeds they play; their training episodes come from ``SeedSequence(seed)`` spawned
+    streams (children with a spawn key), never from an integer episode seed."""
+    import sys
+
+    from train.mappo import VALIDATION_SEED_OFFSET, CoreCopies, MAPPOConfig
+    from train.vec_env import MapSource
+
+    def validation(label: str, *counts: int) -> None:
+        ranges[f"{label}: MAPPO validation"] = range(VALIDATION_SEED_OFFSET, VALIDATION_SEED_OFFSET + max(counts))
+
+    mappo = MAPPOConfig(source=MapSource("generator", "random-8-8-10"), robot_counts=(2, 3), n_envs=2)
+    validation("MAPPOConfig", mappo.eval_episodes, mappo.final_eval_episodes)
+    copies = CoreCopies(mappo, mappo.source)
+    assert all(rng.bit_generator.seed_seq.spawn_key for rng in copies.rngs)  # type: ignore[attr-defined]
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        recipe = importlib.import_module("train_mappo_recipe")
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    for variant in recipe.VARIANTS:
+        extra = ["--init-from", str(ROOT / "pyproject.toml")] if variant == "finetune" else []
+        args = recipe.parse_args(["--variant", variant, *extra])
+        validation(f"train_mappo_recipe.py --variant {variant}", args.eval_episodes, args.final_episodes)
 
 
 def test_training_defaults_never_draw_a_suite_seed(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -3,6 +3,7 @@ save / reload, fine-tuning from an SB3 (BC) zip, and a smoke run that trains, sa
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -99,8 +100,9 @@ def test_rollout_actions_respect_the_masks_and_the_critic_sees_the_state(tmp_pat
     taken = batch["masks"][np.arange(40)[:, None], np.arange(9)[None, :], batch["actions"]]
     assert taken.all()
     # The critic's input at step 0 of copy 1 is that copy's state(), each robot's own cell, the time.
-    inputs = critic_inputs(batch["states"][0], batch["positions"][0], batch["elapsed"][0])
-    assert inputs.shape == (3, 3, CRITIC_CHANNELS, 8, 8)
+    inputs = critic_inputs(batch["states"][0], batch["positions"][0], batch["elapsed"][0], trainer.copies.owner)
+    assert inputs.shape == (9, CRITIC_CHANNELS, 8, 8)
+    inputs = inputs.reshape(3, 3, CRITIC_CHANNELS, 8, 8)
     for robot in range(3):
         planes = inputs[1, robot]
         np.testing.assert_array_equal(planes[:3], expected_state)
@@ -114,6 +116,52 @@ def test_rollout_actions_respect_the_masks_and_the_critic_sees_the_state(tmp_pat
     changed[:, 1] = 1.0 - changed[:, 1]
     with torch.no_grad():
         assert not torch.allclose(critic(torch.as_tensor(inputs[1])), critic(torch.as_tensor(changed)))
+
+
+def test_mixture_of_families_and_team_sizes(tmp_path: Path) -> None:
+    """Copies with 1, 2 and 3 robots on maps of two families: one agent per robot, the masks
+    kept, each agent's critic input its copy's state and own cell, the shaped reward reaches the
+    rollout, and validation plays every family x team size."""
+    source = MapSource("generator", "random-8-8-10+maze-8-8-2")
+    env = {**FAST_ENV, "work_distance": True, "teammates": True, "last_blocked": True, "work_shaping": 0.5}
+    config = _config(tmp_path, source=source, robot_counts=(1, 2, 3), n_envs=3, n_steps=40, env_kwargs=env)
+    trainer = Trainer(config)
+    copies = trainer.copies
+    assert [core.n_robots for core in copies.cores] == [1, 2, 3] and copies.n_agents == 6
+    assert copies.obs_shape == (18, 11, 11)
+    np.testing.assert_array_equal(copies.owner, [0, 1, 1, 2, 2, 2])
+    expected = [(core.state(), core.positions.copy(), core.steps / core.max_cycles) for core in copies.cores]
+    batch = trainer.rollout()
+    assert batch["obs"].shape == (40, 6, 18, 11, 11) and batch["rewards"].shape == (40, 6)
+    taken = batch["masks"][np.arange(40)[:, None], np.arange(6)[None, :], batch["actions"]]
+    assert taken.all()
+    inputs = critic_inputs(batch["states"][0], batch["positions"][0], batch["elapsed"][0], copies.owner)
+    for agent, k in enumerate(copies.owner):
+        state, positions, share = expected[k]
+        np.testing.assert_array_equal(inputs[agent, :3], state)
+        robot = agent - int(np.flatnonzero(copies.owner == k)[0])
+        assert inputs[agent, 3].sum() == 1 and inputs[agent, 3][tuple(positions[robot])] == 1
+        assert (inputs[agent, 4] == np.float32(share)).all()
+    # Team reward: the robots of one copy share it; the episode ends of a copy are its agents'.
+    for k in range(3):
+        block = copies.owner == k
+        assert (batch["rewards"][:, block] == batch["rewards"][:, block][:, :1]).all()
+        assert (batch["ended"][:, block] == batch["ended"][:, block][:, :1]).all()
+    stats = trainer.update(batch)
+    assert all(np.isfinite(v) for v in stats.values())
+    # Both families are drawn.
+    mazes = set()  # a maze-8-8-2 map has 42 obstacle cells, a random-8-8-10 map 6
+    for _ in range(10):
+        copies.set_source(source)
+        mazes |= {bool(core.grid_map.obstacles.sum() > 20) for core in copies.cores}
+    assert mazes == {False, True}
+    run = _config(tmp_path / "run", source=source, robot_counts=(1, 2), env_kwargs=env, references=("greedy",))
+    result = train_mappo(run)
+    assert {(r["map"], r["robots"]) for r in result["rows"]} == {
+        (m, n) for m in source.eval_maps for n in (1, 2)
+    }
+    with pytest.raises(ValueError, match="one shape"):
+        MapSource("generator", "random-8-8-10+maze-9-9-2")
 
 
 @settings(max_examples=30, deadline=None)
@@ -283,7 +331,7 @@ def test_cli_train_mappo_and_evaluate(tmp_path: Path) -> None:
     assert main([*base, "--init-from", str(tmp_path / "missing.zip")]) == 2
 
 
-@pytest.mark.parametrize("variant", ["bc-mappo", "scratch"])
+@pytest.mark.parametrize("variant", ["bc-mappo", "scratch", "scratch-channels"])
 def test_recipe_smoke_run_trains_saves_and_evaluates(
     tmp_path: Path, variant: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -300,6 +348,9 @@ def test_recipe_smoke_run_trains_saves_and_evaluates(
         "--episodes", "2", "--dagger-rounds", "1", "--dagger-episodes", "1", "--epochs", "1",
         "--curriculum", "random-6-6-10:64,random-8-8-10",
     ]  # fmt: skip
+    if variant == "scratch-channels":  # two families, two team sizes, the channels and the shaping
+        mixture = ["--generator", "random-8-8-10+maze-8-8-2", "--robot-counts", "1,2", "--shaping", "0.5"]
+        argv += [*mixture, "--curriculum", "random-6-6-10+maze-6-6-2:64,random-8-8-10+maze-8-8-2"]
     monkeypatch.setattr(sys, "argv", argv)
     recipe.main()
     for name in ("model.zip", "best_model.zip", "recipe.md", "recipe.json", "recipe.png", "report.md"):
@@ -307,3 +358,8 @@ def test_recipe_smoke_run_trains_saves_and_evaluates(
     assert "| greedy |" in (out / "recipe.md").read_text()
     rows = evaluate([f"mappo:{out / 'model.zip'}"], ["gen:random-8-8-10"], [2], [VALIDATION_SEED_OFFSET], FAST_ENV)
     assert 0 < rows[0]["coverage_rate"] <= 1
+    meta, _, _ = read_model(out / "model.zip")
+    assert meta["observation"]["work_distance"] == (variant == "scratch-channels")
+    if variant == "scratch-channels":
+        record = json.loads((out / "recipe.json").read_text())
+        assert record["scores"][next(iter(record["scores"]))]["episodes"] == 2 * 2 * 2  # families x teams x seeds

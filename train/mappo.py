@@ -80,8 +80,12 @@ class MAPPOConfig:
     """Options of :func:`train_mappo` (the ``coverage-envs train mappo`` flags).
 
     Attributes:
-        source: Map source of training and evaluation.
-        n_robots: Robots per episode.
+        source: Map source of training and evaluation (a map, a generator spec, or a mixture of
+            specs joined by ``+``: each training map from one of them, validation on each).
+        n_robots: Robots per episode (unless ``robot_counts`` is given).
+        robot_counts: Several team sizes: env copy ``k`` has ``robot_counts[k % len]`` robots
+            (so keep ``n_envs`` a multiple of its length), validation plays each; ``()``: only
+            ``n_robots``.
         timesteps: Total robot-steps (one per robot per env step).
         out: Output directory.
         seed: Seed of the networks, the sampling and the training episodes.
@@ -145,17 +149,33 @@ class MAPPOConfig:
     init_from: Path | None = None
     progress: bool = True
     references: tuple[str, ...] = ("expert", "greedy", "random")
+    robot_counts: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("n_robots", "timesteps", "n_envs", "n_steps", "n_minibatches", "n_epochs"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        self.robot_counts = tuple(int(n) for n in self.robot_counts)
+        if any(n < 1 for n in self.robot_counts):
+            raise ValueError(f"robot_counts must be at least 1 each, got {self.robot_counts}")
+        if self.robot_counts and self.n_envs < len(self.robot_counts):
+            raise ValueError(f"n_envs={self.n_envs} is fewer than the robot_counts {self.robot_counts}")
         if self.n_envs * self.n_robots * self.n_steps < self.n_minibatches:
             raise ValueError(f"n_minibatches={self.n_minibatches} exceeds the batch of robot-steps")
         validation_seeds(self.eval_episodes)
         validation_seeds(self.final_eval_episodes)
         if self.init_from is not None and not Path(self.init_from).is_file():
             raise FileNotFoundError(f"--init-from: no model file {str(self.init_from)!r}")
+
+    @property
+    def teams(self) -> tuple[int, ...]:
+        """The team sizes of training and validation (``robot_counts``, else ``(n_robots,)``)."""
+        return self.robot_counts or (self.n_robots,)
+
+    def copy_robots(self) -> list[int]:
+        """Robots of each env copy."""
+        teams = self.teams
+        return [teams[k % len(teams)] for k in range(self.n_envs)]
 
     def train_env_kwargs(self) -> dict[str, Any]:
         """The env options of training episodes (the team reward unless overridden)."""
@@ -242,21 +262,20 @@ class CentralCritic(nn.Module):
         return {"hidden": self.hidden, "grid": self.grid}
 
 
-def critic_inputs(states: np.ndarray, positions: np.ndarray, elapsed: np.ndarray) -> np.ndarray:
-    """``(B, n, CRITIC_CHANNELS, rows, cols)`` critic inputs for every robot of ``B`` env states.
+def critic_inputs(states: np.ndarray, positions: np.ndarray, elapsed: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """``(N, CRITIC_CHANNELS, rows, cols)`` critic inputs of ``N`` robots of ``B`` env states.
 
     Args:
         states: ``(B, 3, rows, cols)`` ``CoverageCore.state()`` planes.
-        positions: ``(B, n, 2)`` robot cells.
+        positions: ``(N, 2)`` robot cells.
         elapsed: ``(B,)`` steps taken over the episode's step limit.
+        owner: ``(N,)`` index of each robot's env state.
     """
-    batch, _, rows, cols = states.shape
-    n = positions.shape[1]
-    out = np.zeros((batch, n, CRITIC_CHANNELS, rows, cols), dtype=np.float32)
-    out[:, :, :3] = states[:, None]
-    b, i = np.meshgrid(np.arange(batch), np.arange(n), indexing="ij")
-    out[b, i, 3, positions[..., 0], positions[..., 1]] = 1.0
-    out[:, :, 4] = elapsed[:, None, None, None]
+    rows, cols = states.shape[-2:]
+    out = np.zeros((len(owner), CRITIC_CHANNELS, rows, cols), dtype=np.float32)
+    out[:, :3] = states[owner]
+    out[np.arange(len(owner)), 3, positions[:, 0], positions[:, 1]] = 1.0
+    out[:, 4] = elapsed[owner, None, None]
     return out
 
 
@@ -272,15 +291,22 @@ def masked_entropy(logits: torch.Tensor) -> torch.Tensor:
 class CoreCopies:
     """``n_envs`` coverage episodes run side by side, with what the actor and the critic see.
 
-    Copy ``k`` draws its maps and starts from its own generator (``SeedSequence(seed)`` spawned).
+    Copy ``k`` has ``config.copy_robots()[k]`` robots and draws its maps and starts from its own
+    generator (``SeedSequence(seed)`` spawned). The robots of all copies are the rollout's
+    *agents*, copy by copy: agent ``a`` is a robot of copy :attr:`owner` ``[a]``.
     """
 
     def __init__(self, config: MAPPOConfig, source: MapSource) -> None:
-        self.env_config = EnvConfig.from_kwargs(
-            **source.env_kwargs(), n_robots=config.n_robots, **config.train_env_kwargs()
-        )
-        self.n_envs, self.n_robots = config.n_envs, config.n_robots
-        self.cores = [CoverageCore(self.env_config) for _ in range(config.n_envs)]
+        self.robots = config.copy_robots()
+        self.configs = {
+            n: EnvConfig.from_kwargs(**source.env_kwargs(), n_robots=n, **config.train_env_kwargs())
+            for n in dict.fromkeys(self.robots)
+        }
+        self.env_config = self.configs[self.robots[0]]
+        self.n_envs = config.n_envs
+        self.n_agents = sum(self.robots)
+        self.owner = np.repeat(np.arange(self.n_envs), self.robots)
+        self.cores = [CoverageCore(self.configs[n]) for n in self.robots]
         self.rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(config.seed).spawn(config.n_envs)]
         self.set_source(source)
         core = self.cores[0]
@@ -289,45 +315,48 @@ class CoreCopies:
 
     def set_source(self, source: MapSource) -> None:
         """Draw maps from ``source`` and start a new episode in every copy."""
-        config = EnvConfig.from_kwargs(
-            **{**_without_map(self.env_config), **source.env_kwargs(), "n_robots": self.n_robots}
-        )
-        self.episodes = EpisodeSource(config)
-        for k in range(self.n_envs):
-            self.cores[k].reset(*self.episodes.draw(self.rngs[k]))
+        self.episodes = {
+            n: EpisodeSource(EnvConfig.from_kwargs(**{**_without_map(c), **source.env_kwargs(), "n_robots": n}))
+            for n, c in self.configs.items()
+        }
+        for k, n in enumerate(self.robots):
+            self.cores[k].reset(*self.episodes[n].draw(self.rngs[k]))
 
     def observations(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(E * n, C, W, W)`` observations and ``(E * n, 5)`` bool masks."""
+        """``(A, C, W, W)`` observations and ``(A, 5)`` bool masks of the ``A`` agents."""
         obs = np.concatenate([core.observations() for core in self.cores])
         masks = np.concatenate([core.action_masks() for core in self.cores]).astype(bool)
         return obs, masks
 
     def critic_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(E, 3, rows, cols)`` states, ``(E, n, 2)`` positions, ``(E,)`` elapsed time shares."""
+        """``(E, 3, rows, cols)`` states, ``(A, 2)`` positions, ``(E,)`` elapsed time shares."""
         states = np.stack([core.state() for core in self.cores])
-        positions = np.stack([core.positions for core in self.cores])
+        positions = np.concatenate([core.positions for core in self.cores])
         elapsed = np.array([core.steps / core.max_cycles for core in self.cores], dtype=np.float32)
         return states, positions, elapsed
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Step every copy (``(E * n,)`` actions); ``(E, n)`` rewards and ``(E,)`` episode ends.
+        """Step every copy (``(A,)`` actions); ``(A,)`` rewards and ``(A,)`` episode ends (of each
+        agent's copy).
 
         Ended copies start a new episode; their metrics are appended to :attr:`finished`.
         """
-        acts = actions.reshape(self.n_envs, self.n_robots)
-        rewards = np.zeros((self.n_envs, self.n_robots), dtype=np.float32)
+        rewards = np.zeros(self.n_agents, dtype=np.float32)
         ended = np.zeros(self.n_envs, dtype=bool)
+        first = 0
         for k, core in enumerate(self.cores):
-            result = core.step(acts[k])
-            rewards[k] = result.rewards
+            n = self.robots[k]
+            result = core.step(actions[first : first + n])
+            rewards[first : first + n] = result.rewards
+            first += n
             if result.terminated or result.truncated:
                 ended[k] = True
                 metrics = core.metrics()
                 self.finished.append(
                     {"coverage": float(metrics["coverage_rate"]), "makespan": float(metrics["makespan"])}  # type: ignore[arg-type]
                 )
-                core.reset(*self.episodes.draw(self.rngs[k]))
-        return rewards, ended
+                core.reset(*self.episodes[self.robots[k]].draw(self.rngs[k]))
+        return rewards, ended[self.owner]
 
 
 def _without_map(config: EnvConfig) -> dict[str, Any]:
@@ -342,23 +371,25 @@ def gae(
     """Generalised advantage estimates of a rollout.
 
     Args:
-        rewards: ``(T, E, n)`` rewards.
-        values: ``(T, E, n)`` value estimates of the states the actions were taken in.
-        ended: ``(T, E)``: the episode ended with that step (terminated or timed out; the
-            critic sees the elapsed time, so neither is bootstrapped).
-        next_values: ``(E, n)`` values of the states after the last step (the rollout's cut).
+        rewards: ``(T, ...)`` rewards (``(T, A)`` per agent, or ``(T, E, n)``).
+        values: Value estimates of the states the actions were taken in, shaped as ``rewards``.
+        ended: ``(T, ...)``: the episode ended with that step (terminated or timed out; the
+            critic sees the elapsed time, so neither is bootstrapped); shaped as ``rewards`` or
+            without its trailing axes (``(T, E)`` for ``(T, E, n)`` rewards).
+        next_values: ``rewards.shape[1:]`` values of the states after the last step (the rollout's cut).
         gamma: Discount.
         lam: GAE lambda.
 
     Returns:
-        ``(T, E, n)`` advantages (returns are ``advantages + values``).
+        Advantages shaped as ``rewards`` (returns are ``advantages + values``).
     """
     steps = rewards.shape[0]
     advantages = np.zeros_like(rewards)
     last = np.zeros_like(next_values)
+    trailing = (1,) * (rewards.ndim - ended.ndim)
     for t in range(steps - 1, -1, -1):
         following = next_values if t == steps - 1 else values[t + 1]
-        alive = 1.0 - ended[t][:, None].astype(np.float32)
+        alive = 1.0 - ended[t].reshape(ended.shape[1:] + trailing).astype(np.float32)
         delta = rewards[t] + gamma * following * alive - values[t]
         last = delta + gamma * lam * alive * last
         advantages[t] = last
@@ -413,13 +444,13 @@ class Trainer:
     def rollout(self) -> dict[str, np.ndarray]:
         """``n_steps`` steps of every copy with the current actor."""
         cfg, copies = self.config, self.copies
-        steps, envs, n = cfg.n_steps, cfg.n_envs, cfg.n_robots
-        obs_buf = np.zeros((steps, envs * n, *copies.obs_shape), dtype=np.float32)
-        mask_buf = np.zeros((steps, envs * n, 5), dtype=bool)
-        act_buf = np.zeros((steps, envs * n), dtype=np.int64)
-        logp_buf = np.zeros((steps, envs * n), dtype=np.float32)
-        rew_buf = np.zeros((steps, envs, n), dtype=np.float32)
-        end_buf = np.zeros((steps, envs), dtype=bool)
+        steps, agents = cfg.n_steps, copies.n_agents
+        obs_buf = np.zeros((steps, agents, *copies.obs_shape), dtype=np.float32)
+        mask_buf = np.zeros((steps, agents, 5), dtype=bool)
+        act_buf = np.zeros((steps, agents), dtype=np.int64)
+        logp_buf = np.zeros((steps, agents), dtype=np.float32)
+        rew_buf = np.zeros((steps, agents), dtype=np.float32)
+        end_buf = np.zeros((steps, agents), dtype=bool)
         states, positions, elapsed = [], [], []
         self.actor.eval()
         for t in range(steps):
@@ -440,7 +471,7 @@ class Trainer:
         states.append(state)
         positions.append(pos)
         elapsed.append(share)
-        self.timesteps += steps * envs * n
+        self.timesteps += steps * agents
         return {
             "obs": obs_buf,
             "masks": mask_buf,
@@ -449,7 +480,7 @@ class Trainer:
             "rewards": rew_buf,
             "ended": end_buf,
             "states": np.stack(states),  # (T + 1, E, 3, rows, cols)
-            "positions": np.stack(positions),  # (T + 1, E, n, 2)
+            "positions": np.stack(positions),  # (T + 1, A, 2)
             "elapsed": np.stack(elapsed),  # (T + 1, E)
         }
 
@@ -494,19 +525,22 @@ class Trainer:
         """The rollout's flat tensors with GAE advantages (normalised) and value targets
         (normalised; the value normaliser is updated here), plus the raw returns and values."""
         cfg = self.config
-        steps, envs, n = batch["rewards"].shape
+        steps, agents = batch["rewards"].shape
+        envs = self.copies.n_envs
         rows, cols = batch["states"].shape[-2:]
+        owner = (np.arange(steps + 1)[:, None] * envs + self.copies.owner[None, :]).reshape(-1)
         inputs = critic_inputs(
             batch["states"].reshape(-1, 3, rows, cols),
-            batch["positions"].reshape(-1, n, 2),
+            batch["positions"].reshape(-1, 2),
             batch["elapsed"].reshape(-1),
-        ).reshape((steps + 1) * envs * n, CRITIC_CHANNELS, rows, cols)
+            owner,
+        )
         self.critic.eval()
-        all_values = self.values(inputs).reshape(steps + 1, envs, n)
+        all_values = self.values(inputs).reshape(steps + 1, agents)
         values = all_values[:steps]
         advantages = gae(batch["rewards"], values, batch["ended"], all_values[steps], cfg.gamma, cfg.gae_lambda)
         returns = advantages + values
-        size = steps * envs * n
+        size = steps * agents
         adv = torch.from_numpy(advantages.reshape(size))
         ret = torch.from_numpy(returns.reshape(size).astype(np.float32))
         old_values = torch.from_numpy(values.reshape(size).astype(np.float32))
@@ -592,7 +626,7 @@ def _validate(trainer: Trainer, seeds: list[int], started: float) -> dict[str, f
     from baselines.evaluation import evaluate
 
     cfg = trainer.config
-    rows = evaluate([trainer.policy()], [cfg.source.eval_spec], [cfg.n_robots], seeds, cfg.env_kwargs)
+    rows = evaluate([trainer.policy()], cfg.source.eval_maps, list(cfg.teams), seeds, cfg.env_kwargs)
     result = score(rows)
     result["timesteps"] = float(trainer.timesteps)
     result["minutes"] = (time.perf_counter() - started) / 60
@@ -653,7 +687,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     trainer = Trainer(config, init_actor)
     seeds = validation_seeds(config.eval_episodes)
     references = evaluate_with_references(
-        None, config.source, config.n_robots, seeds, config.env_kwargs, config.references
+        None, config.source, config.teams, seeds, config.env_kwargs, config.references
     )
     validations = _Validations(trainer, seeds, started)
     train_seconds = _training_loop(trainer, validations, started)
@@ -664,7 +698,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     final = evaluate_with_references(
         trainer.policy("trained"),
         config.source,
-        config.n_robots,
+        config.teams,
         validation_seeds(config.final_eval_episodes),
         config.env_kwargs,
         config.references,
@@ -673,7 +707,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     bullets = _report_bullets(trainer, init_actor is not None, train_seconds, minutes, fps)
     report = write_training_report(
         out,
-        title=f"# Training report: MAPPO on {config.source.label}, {config.n_robots} robots",
+        title=f"# Training report: MAPPO on {config.source.label}, {'/'.join(map(str, config.teams))} robots",
         bullets=bullets,
         final=final,
         history=history,
@@ -781,7 +815,8 @@ def _report_bullets(trainer: Trainer, given_actor: bool, train_seconds: float, m
     progress_figure = plot_progress(out / "progress.csv", out / "training_curve.png")
     bullets = [
         f"- {trainer.timesteps:,} robot-steps ({trainer.iteration} iterations of {config.n_steps} x "
-        f"{config.n_envs} copies x {config.n_robots} robots) in {train_seconds / 60:.1f} min of training, "
+        f"{config.n_envs} copies x {'/'.join(map(str, config.teams))} robots) in {train_seconds / 60:.1f} min "
+        "of training, "
         f"{fps:,.0f} fps; {minutes:.1f} min with the periodic validations",
         f"- actor: {config.arch}, masked, shared by all robots"
         + (f", started from `{config.init_from}`" if config.init_from else "")

@@ -401,12 +401,13 @@ def final_evaluation(model: Any, config: PPOConfig, name: str = "trained") -> di
 def evaluate_with_references(
     policy: Any | None,
     source: MapSource,
-    n_robots: int,
+    n_robots: int | Sequence[int],
     seeds: Sequence[int],
     env_kwargs: dict[str, Any],
     references: Sequence[str],
 ) -> dict[str, Any]:
-    """``policy`` (if given) and the usable ``references`` on the same episodes.
+    """``policy`` (if given) and the usable ``references`` on the same episodes: every map of
+    ``source`` (each member of a mixture) x robot count (``n_robots``, one or several) x seed.
 
     Returns:
         ``rows`` (the episodes of :func:`baselines.evaluate`) and ``scores`` (:func:`score` per
@@ -414,10 +415,11 @@ def evaluate_with_references(
     """
     from baselines.evaluation import evaluate
 
-    rows = evaluate([policy], [source.eval_spec], [n_robots], seeds, env_kwargs) if policy is not None else []
+    counts = [n_robots] if isinstance(n_robots, int) else list(n_robots)
+    rows = evaluate([policy], source.eval_maps, counts, seeds, env_kwargs) if policy is not None else []
     names = available_references(references)
     if names:
-        rows += evaluate(names, [source.eval_spec], [n_robots], seeds, env_kwargs)
+        rows += evaluate(names, source.eval_maps, counts, seeds, env_kwargs)
     scores: dict[str, dict[str, float]] = {}
     for label in dict.fromkeys(r["policy"] for r in rows):
         scores[label] = score([r for r in rows if r["policy"] == label])

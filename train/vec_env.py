@@ -36,18 +36,44 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.episode_source import EpisodeSource
+from coverage_envs.grid_map import GridMap
 from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.observation_format import format_views, view_shape
+
+#: Joins the generator specs of a mixture (``"random-16-16-10+maze-16-16-2"``).
+MIXTURE_SEPARATOR = "+"
+
+
+class MixtureGenerator:
+    """A map generator drawing each map from one of several generator specs, chosen uniformly
+    from the same RNG (so an episode stream stays a pure function of its seed).
+
+    Args:
+        specs: Generator specs whose maps all have one shape (the state space depends on it).
+    """
+
+    def __init__(self, specs: Sequence[str]) -> None:
+        self.specs = tuple(specs)
+        self.generators = [generator_from_spec(spec) for spec in self.specs]
+        shapes = {spec: g(np.random.default_rng(0)).shape for spec, g in zip(self.specs, self.generators)}
+        if len(set(shapes.values())) > 1:
+            raise ValueError(
+                f"the maps of a mixture must have one shape, got {', '.join(f'{k}: {v}' for k, v in shapes.items())}"
+            )
+
+    def __call__(self, rng: np.random.Generator) -> GridMap:
+        return self.generators[int(rng.integers(len(self.generators)))](rng)
 
 
 @dataclass(frozen=True)
 class MapSource:
-    """Where the maps of training episodes come from: a fixed map or a generator spec.
+    """Where the maps of training episodes come from: a fixed map, a generator spec or a mixture.
 
     Attributes:
         kind: ``"map"`` (a bundled name or a file path) or ``"generator"`` (a spec for
-            :func:`~coverage_envs.map_generators.generator_from_spec`).
-        value: The map name/path or the generator spec.
+            :func:`~coverage_envs.map_generators.generator_from_spec`, or several joined by
+            ``+``: a mixture, each map from one of them, :class:`MixtureGenerator`).
+        value: The map name/path or the generator spec(s).
     """
 
     kind: Literal["map", "generator"]
@@ -57,7 +83,15 @@ class MapSource:
         if self.kind not in ("map", "generator"):
             raise ValueError(f"map source kind must be 'map' or 'generator', got {self.kind!r}")
         if self.kind == "generator":
-            generator_from_spec(self.value)  # raises ValueError on a bad spec
+            for spec in self.specs:
+                generator_from_spec(spec)  # raises ValueError on a bad spec
+            if len(self.specs) > 1:
+                MixtureGenerator(self.specs)  # one map shape
+
+    @property
+    def specs(self) -> tuple[str, ...]:
+        """The generator specs (one, or the members of a mixture); ``()`` for a fixed map."""
+        return tuple(self.value.split(MIXTURE_SEPARATOR)) if self.kind == "generator" else ()
 
     @classmethod
     def parse(cls, text: str) -> MapSource:
@@ -75,12 +109,22 @@ class MapSource:
 
     @property
     def eval_spec(self) -> str:
-        """The map entry for :func:`baselines.evaluate` (``"gen:SPEC"`` for a generator)."""
+        """The map entry for :func:`baselines.evaluate` (``"gen:SPEC"`` for a generator; a
+        mixture has one per member: :attr:`eval_maps`)."""
         return f"gen:{self.value}" if self.kind == "generator" else self.value
 
+    @property
+    def eval_maps(self) -> list[str]:
+        """The map entries for :func:`baselines.evaluate`: one per member of a mixture."""
+        return [f"gen:{spec}" for spec in self.specs] if self.kind == "generator" else [self.value]
+
     def env_kwargs(self) -> dict[str, Any]:
-        """``{"map": ...}`` or ``{"generator": ...}`` for the env constructors."""
-        return {"map": self.value} if self.kind == "map" else {"generator": self.value}
+        """``{"map": ...}`` or ``{"generator": ...}`` for the env constructors (a mixture's
+        generator is a :class:`MixtureGenerator`)."""
+        if self.kind == "map":
+            return {"map": self.value}
+        specs = self.specs
+        return {"generator": MixtureGenerator(specs) if len(specs) > 1 else self.value}
 
 
 class CoverageVecEnv(VecEnv):
