@@ -74,8 +74,15 @@ logger = logging.getLogger("planners")
 
 __all__ = ["DEFAULT_METHOD", "PRESETS", "Plan", "RobotPlan", "plan"]
 
-#: Refinement budgets stop growing with the map beyond this many cells (planning-time target).
+#: Refinement budgets stop growing with the map beyond this many cells (planning-time target)...
 REFINE_CELLS_CAP = 12_000
+#: ... unless the robots' territories are so large that this share of one (its mean size)
+#: exceeds the cap: the budget then grows with the territories, so that the refinement can try
+#: about as many moves on maps of any size (at 1,024 x 1,024 with 16 robots the cap allowed
+#: about one; at 512 x 512 about six, as now at every size).
+REFINE_TERRITORY_SHARE = 0.8
+#: Territories from this size report each walk the refinement judges them by (progress lines).
+PROGRESS_CELLS = 50_000
 #: Territories up to this size get the whole portfolio in the final polish.
 POLISH_CELLS = 4_000
 #: DARP's iteration cap when other candidate divisions are tried too (and ``darp_options`` is
@@ -91,6 +98,12 @@ THOROUGH_CELLS = 2_500
 CANDIDATE_SLACK = 1.15
 #: The fine-grid growth division is tried when DARP divides less than this share of the cells.
 GROWTH_BELOW = 0.5
+#: On maps of this many reachable cells and more (beyond the thorough search), DARP's re-runs
+#: are skipped when its first division's walks are already over :data:`CANDIDATE_SLACK` times
+#: slower than the bisection division's (the re-runs only re-balance it by a damped step, and
+#: such a candidate is not refined): the bisection division is walked after DARP's first pass,
+#: from a copy of the random generator's state, and kept only then.
+RERUN_CHECK_CELLS = 20_000
 #: Times closer than this count as equal (the earlier candidate wins).
 EPS = 1e-9
 
@@ -132,11 +145,15 @@ class Candidate:
 
 @dataclass(frozen=True)
 class DarpStage:
-    """Stage 3's outcome: DARP's best division, its last run and the number of runs."""
+    """Stage 3's outcome: DARP's best division, its last run and the number of runs; on large
+    maps perhaps the bisection candidate too, when it stopped DARP's re-runs
+    (:data:`RERUN_CHECK_CELLS`)."""
 
     candidate: Candidate
     result: DarpResult
     passes: int
+    bisection: Candidate | None = None
+    bisection_cut: np.ndarray | None = None
 
 
 def plan(
@@ -217,26 +234,21 @@ def run_stages(
         raise ValueError(f"certify must be True or False, got {certify!r}")
     if darp_options is not None and not isinstance(darp_options, DarpOptions):
         raise ValueError(f"darp_options must be a planners.DarpOptions (or None), got {type(darp_options).__name__}")
-    context = WalkContext(problem, np.random.default_rng(options.seed), options)
+    context = WalkContext(problem, np.random.default_rng(options.seed), options, began=began)
     reachable = np.count_nonzero(problem.reachable)
-    _progress(began, "%d reachable cells, %d robots, %s", reachable, problem.n, options.method)
+    context.progress("%d reachable cells, %d robots, %s", reachable, problem.n, options.method)
     weight = None if problem.remaining is None else problem.remaining.cell_weight(problem.reachable)
     setup = prepare_division(problem.reachable, problem.cells, weight)
+    context.progress("division set up: %d mega cells", int(np.count_nonzero(setup.divided)))
     stage = darp_division(context, setup, darp_options)
-    _progress(began, "DARP division done")
-    candidates = candidate_divisions(context, setup, stage.candidate)
-    _progress(began, "%d candidate division(s) walked", len(candidates))
+    context.progress("DARP division done")
+    candidates = candidate_divisions(context, setup, stage)
+    context.progress("%d candidate division(s) walked", len(candidates))
     chosen, moves_kept = refine_divisions(context, candidates)
-    _progress(began, "refinement done")
+    context.progress("refinement done: makespan %.0f (%s, %d moves)", chosen.makespan, chosen.kind, moves_kept)
     chosen, moves_kept = polish(context, chosen, moves_kept)
-    _progress(began, "polish done; scoring")
+    context.progress("polish done: makespan %.0f; scoring", chosen.makespan)
     return score(context, setup, stage, chosen, moves_kept, began=began, certify=bool(certify))
-
-
-def _progress(began: float, what: str, *args: Any) -> None:
-    """One INFO line of :data:`logger`: the seconds since :func:`plan` began and the stage reached
-    (``what % args``, formatted only when someone listens: not by default)."""
-    logger.info("plan %.1f s: " + what, time.perf_counter() - began, *args)
 
 
 def reachable_space(grid_map: GridMap, starts: Sequence[Sequence[int]], capacities: Sequence[float] | None) -> Problem:
@@ -287,6 +299,7 @@ def darp_division(context: WalkContext, setup: DivisionSetup, darp_options: Darp
     passes = 0
     targets_scale = problem.caps.copy()
     correction: np.ndarray | None = None
+    cut: np.ndarray | None = None  # the bisection division, when it was made for the check
     for _ in range(runs):
         passes += 1
         result = darp(
@@ -298,37 +311,84 @@ def darp_division(context: WalkContext, setup: DivisionSetup, darp_options: Darp
             rng=context.rng,
             options=darp_options,
             initial_correction=correction,
+            progress=context.progress,
         )
         correction = result.correction
         if not result.converged:
             # Later passes only re-balance: a short DARP run, then its connected fallback.
             base = darp_options or DarpOptions()
             darp_options = replace(base, max_iter=min(base.max_iter, RERUN_DARP_ITERATIONS))
+        context.progress("DARP pass %d: %d iterations%s", passes, result.iterations, _fallback_note(result))
         labels = territories(result.assignment, setup, problem.reachable, problem.cells)
+        context.progress("DARP pass %d: fine territories made; walking", passes)
         candidate = Candidate("darp", labels, context.walks(labels))
+        context.progress("DARP pass %d walked: makespan %.0f", passes, candidate.makespan)
         if best is None or candidate.makespan < best[0].makespan - EPS:
             best = (candidate, result)
         times = np.array([max(w.time, 1.0) for w in candidate.walks])
         if times.max() - times.min() <= options.t_t:
             break
+        if passes == 1 and runs > 1 and _checks_rerun(context):
+            rival, cut = _hopeless_darp(context, setup, candidate)
+            if rival is not None:
+                return DarpStage(candidate, result, passes, bisection=rival, bisection_cut=cut)
         # Shrink slow robots' fair shares, grow fast ones' (a damped proportional step).
         targets_scale = targets_scale * (times.mean() / times) ** 0.7
     assert best is not None
-    return DarpStage(candidate=best[0], result=best[1], passes=passes)
+    return DarpStage(candidate=best[0], result=best[1], passes=passes, bisection_cut=cut)
 
 
-def candidate_divisions(context: WalkContext, setup: DivisionSetup, darp_candidate: Candidate) -> list[Candidate]:
-    """Stage 4: DARP's division, the growth and bisection divisions; those worth refining."""
+def _checks_rerun(context: WalkContext) -> bool:
+    """Whether DARP's re-runs wait for the bisection candidate (:data:`RERUN_CHECK_CELLS`)."""
     problem = context.problem
-    candidates = [darp_candidate]
+    large = int(np.count_nonzero(problem.reachable)) >= RERUN_CHECK_CELLS
+    return large and not problem.thorough and _tries_bisection(context)
+
+
+def _hopeless_darp(context: WalkContext, setup: DivisionSetup, first: Candidate) -> tuple[Candidate | None, np.ndarray]:
+    """``(bisection candidate, its division)`` when DARP's first division ``first`` starts over
+    :data:`CANDIDATE_SLACK` times slower than it (DARP's re-runs are then skipped); else
+    ``(None, the division)``, with the random generator back where it was (the plan goes on as
+    without the check; the deterministic walks stay cached)."""
+    state = context.rng.bit_generator.state
+    rival = _bisection_candidate(context, setup)
+    if first.makespan > CANDIDATE_SLACK * rival.makespan:
+        context.progress("DARP's re-runs skipped: its first division is over %.2f x slower", CANDIDATE_SLACK)
+        return rival, rival.labels
+    context.rng.bit_generator.state = state
+    return None, rival.labels
+
+
+def _bisection_candidate(context: WalkContext, setup: DivisionSetup, cut: np.ndarray | None = None) -> Candidate:
+    """The bisection division (:func:`planners.division.bisection.bisection_division`, unless
+    ``cut`` is it already) and its walks."""
+    problem = context.problem
+    if cut is None:
+        cost = None if problem.remaining is None else setup.cell_cost(problem.reachable.shape)
+        cut = bisection_division(problem.reachable, problem.cells, problem.caps, cost)
+    context.progress("bisection division: walking")
+    candidate = Candidate("bisection", cut, context.walks(cut))
+    context.progress("bisection division walked: makespan %.0f", candidate.makespan)
+    return candidate
+
+
+def _fallback_note(result: DarpResult) -> str:
+    """`` (fallback: kinds)`` when DARP's loop did not converge, else nothing."""
+    return f" (fallback: {', '.join(result.fallback)})" if result.fallback else ""
+
+
+def candidate_divisions(context: WalkContext, setup: DivisionSetup, stage: DarpStage) -> list[Candidate]:
+    """Stage 4: DARP's division (of ``stage``), the growth and bisection divisions; those worth refining."""
+    problem = context.problem
+    candidates = [stage.candidate]
     if _tries_growth(context, setup):
         grown = growth_division(problem.reachable, problem.cells, setup.cell_cost(problem.reachable.shape))
         if grown is not None:
+            context.progress("growth division: walking")
             candidates.append(Candidate("growth", grown, context.walks(grown)))
+            context.progress("growth division walked: makespan %.0f", candidates[-1].makespan)
     if _tries_bisection(context):
-        cost = None if problem.remaining is None else setup.cell_cost(problem.reachable.shape)
-        cut = bisection_division(problem.reachable, problem.cells, problem.caps, cost)
-        candidates.append(Candidate("bisection", cut, context.walks(cut)))
+        candidates.append(stage.bisection or _bisection_candidate(context, setup, stage.bisection_cut))
     if not problem.thorough:
         # On large maps a candidate whose walks start far slower than the best one's is not
         # refined: the refinement rarely closes such a gap (docs/planner.md), so small maps
@@ -361,7 +421,7 @@ def polish(context: WalkContext, chosen: Candidate, moves_kept: int) -> tuple[Ca
         return chosen, moves_kept
     labels = chosen.labels
     if context.problem.remaining is None:
-        walks = improve_walks(chosen.walks, context.walk_settings)
+        walks = improve_walks(chosen.walks, context.walk_settings, context.progress)
     else:
         walks = [context.improve(w, i) for i, w in enumerate(chosen.walks)]
     walks = context.polish_slowest(labels, walks, polish_kinds)
@@ -452,6 +512,13 @@ def _diagnostics(
     }
 
 
+def refine_cells(cells: int, robots: int) -> int:
+    """The refinement's budget per unit of ``refine`` on a map of ``cells`` reachable cells: the
+    cells, at most :data:`REFINE_CELLS_CAP`, or :data:`REFINE_TERRITORY_SHARE` of the mean
+    territory when that is more."""
+    return max(min(cells, REFINE_CELLS_CAP), math.ceil(REFINE_TERRITORY_SHARE * cells / max(robots, 1)))
+
+
 @dataclass
 class WalkContext:
     """What every walk of one plan depends on (the problem, the one random generator, the
@@ -461,6 +528,13 @@ class WalkContext:
     rng: np.random.Generator
     options: PlannerOptions
     cache: dict[tuple[object, ...], tuple[list[Cell], float, int, int]] = field(default_factory=dict)
+    #: When planning began (:func:`time.perf_counter`), for the progress lines.
+    began: float = field(default_factory=time.perf_counter)
+
+    def progress(self, what: str, *args: Any) -> None:
+        """One INFO line of :data:`logger`: the seconds since planning began and the stage reached
+        (``what % args``, formatted only when someone listens: not by default)."""
+        logger.info("plan %.1f s: " + what, time.perf_counter() - self.began, *args)
 
     def walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...] | None = None) -> ScoredWalk:
         """Robot ``robot``'s walk inside ``territory``: with the portfolio the fastest of ``kinds``
@@ -521,13 +595,14 @@ class WalkContext:
         kind = "stc-uf" if options.compensation else "stc"
         return ScoredWalk(path, timing.time, timing.moves, timing.turns, kind)
 
-    def walks(self, labels: np.ndarray) -> list[ScoredWalk]:
-        """Every robot's walk of its territory in ``labels`` (with the portfolio: on large maps in
-        worker processes, :func:`planners.walks.territory_pool.walk_territories`)."""
+    def walks(self, labels: np.ndarray, robots: Sequence[int] | None = None) -> list[ScoredWalk]:
+        """Every robot's (or each of ``robots``') walk of its territory in ``labels`` (with the
+        portfolio: on large maps in worker processes, :func:`planners.walks.territory_pool.walk_territories`)."""
+        robots = range(self.problem.n) if robots is None else robots
         if self.options.polishes and self.problem.remaining is None:
             context = (self.problem.cells, self.rng, self.walk_settings, self.cache)
-            return walk_territories(labels, *context, fast=self.options.fast)
-        return [self.walk(labels == i, i) for i in range(self.problem.n)]
+            return walk_territories(labels, *context, fast=self.options.fast, progress=self.progress, robots=robots)
+        return [self.walk(labels == i, i) for i in robots]
 
     @property
     def walk_settings(self) -> WalkSettings:
@@ -559,22 +634,25 @@ class WalkContext:
 
         def quick_walk(territory: np.ndarray, start: Cell, robot: int) -> ScoredWalk:
             # Candidate moves are judged by the robot's current kind of walk only (cheaper).
-            return self.walk(territory, robot, kinds=(kinds[robot],))
+            walk = self.walk(territory, robot, kinds=(kinds[robot],))
+            cells = int(np.count_nonzero(territory))
+            if cells >= PROGRESS_CELLS:
+                self.progress("refinement: robot %d's %s walk of %d cells: %.0f", robot, walk.kind, cells, walk.time)
+            return walk
 
         labels, walks, moves_kept = rebalance_territories(
             labels,
             problem.cells,
             walks,
             quick_walk,
-            budget=int(self.options.refine) * min(int(problem.reachable.sum()), REFINE_CELLS_CAP),
+            budget=int(self.options.refine) * refine_cells(int(problem.reachable.sum()), problem.n),
             t_t=self.options.t_t,
             capacities=problem.caps,
         )
-        for i in range(problem.n):
-            if not np.array_equal(labels == i, before == i):
-                full = self.walk(labels == i, i)
-                if full.time < walks[i].time - EPS:
-                    walks[i] = full
+        changed = [i for i in range(problem.n) if not np.array_equal(labels == i, before == i)]
+        for i, full in zip(changed, self.walks(labels, changed), strict=True):
+            if full.time < walks[i].time - EPS:
+                walks[i] = full
         return labels, walks, moves_kept
 
     def polish_slowest(

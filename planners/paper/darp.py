@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 import reprlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +38,11 @@ from coverage_envs.grid_map import FOUR_CONNECTED, Cell, as_cell
 from planners.paper.distances import cell_graph, distance_to_set, euclidean_distance_maps, geodesic_distance_maps
 from planners.paper.mega_grid import block_sums, from_blocks
 from planners.paper.regions import repair
+
+#: Components of this many cells (or blocks) and more report DARP's progress (``progress``).
+PROGRESS_CELLS = 20_000
+#: Iterations between two progress lines.
+PROGRESS_EVERY = 20
 
 DIVISIONS = ("geodesic", "euclidean")
 #: Weight of the Euclidean tie-break added to geodesic distances.
@@ -193,6 +198,7 @@ def darp(
     rng: np.random.Generator,
     options: DarpOptions | None = None,
     initial_correction: np.ndarray | None = None,
+    progress: Callable[..., None] | None = None,
 ) -> DarpResult:
     """Divide the True cells of ``free`` among robots seeded at ``seeds``.
 
@@ -206,6 +212,8 @@ def darp(
         rng: Random generator for the perturbation.
         options: Loop tuning (:class:`DarpOptions`).
         initial_correction: Warm start ``m_i`` per robot.
+        progress: Called as ``progress(format, *args)`` every :data:`PROGRESS_EVERY` iterations
+            of a component of :data:`PROGRESS_CELLS` cells or more, and at its fallback.
 
     Returns:
         A :class:`DarpResult`.
@@ -218,7 +226,7 @@ def darp(
     options = options or DarpOptions()
     free, weights, caps, correction = _checked_inputs(free, seeds, weights, capacities, division, initial_correction)
     assignment, targets, converged, iterations, fallback = _divide_components(
-        free, seeds, weights, caps, correction, division, rng, options
+        free, seeds, weights, caps, correction, _Run(division, rng, options, progress)
     )
     return DarpResult(
         assignment=assignment,
@@ -244,6 +252,12 @@ class _Run:
     division: str
     rng: np.random.Generator
     options: DarpOptions
+    progress: Callable[..., None] | None = None
+
+    def tell(self, problem: _Component, what: str, *args: object) -> None:
+        """A progress line about ``problem`` when it is large (:data:`PROGRESS_CELLS`)."""
+        if self.progress is not None and problem.inside.size >= PROGRESS_CELLS:
+            self.progress("DARP on %d cells: " + what, problem.inside.size, *args)
 
 
 def _block_factor(seeds: Sequence[Cell], count: int, options: DarpOptions) -> int:
@@ -280,6 +294,7 @@ def _divide_blocks(
     for robot, seed in enumerate(seeds):
         local[seed] = robot
     problem = _component_problem(comp, seeds, weights, run.division)
+    run.tell(problem, "blocks of %d x %d divided; the repair and the balanced split", factor, factor)
     box = problem.window
     repaired = repair(local[box], problem.box, problem.seeds, cost=weights[box])
     repaired[~problem.box] = -1
@@ -287,6 +302,7 @@ def _divide_blocks(
     discrepancy = float(np.max(np.abs(shares - targets)))
     chosen, fallback = _fallback_division(problem, targets, run.options, (discrepancy, repaired))
     kept_blocks = fallback == "best-connected"
+    run.tell(problem, "kept the %s division", "repaired blocks'" if kept_blocks else "balanced split's")
     return problem.placed(chosen), ok and kept_blocks, its, (how if kept_blocks else fallback), m
 
 
@@ -315,13 +331,10 @@ def _divide_components(
     weights: np.ndarray,
     caps: np.ndarray,
     correction: np.ndarray,
-    division: str,
-    rng: np.random.Generator,
-    options: DarpOptions,
+    run: _Run,
 ) -> tuple[np.ndarray, np.ndarray, bool, int, list[str]]:
     """Each component of ``free`` divided among the robots seeded in it (``correction`` updated
     in place): ``(assignment, targets, converged, iterations, fallback kinds)``."""
-    run = _Run(division, rng, options)
     assignment = np.full(free.shape, -1, dtype=np.int64)
     targets = _component_targets(free, seeds, weights, caps)
     converged = True
@@ -441,14 +454,11 @@ def _update_connectivity(problem: _Component, grid2: np.ndarray, conn: np.ndarra
 
 
 def _darp_loop(
-    problem: _Component,
-    targets: np.ndarray,
-    rng: np.random.Generator,
-    options: DarpOptions,
-    correction: np.ndarray,
+    problem: _Component, targets: np.ndarray, run: _Run, correction: np.ndarray
 ) -> tuple[np.ndarray | None, int, tuple[float, np.ndarray] | None, np.ndarray]:
     """The DARP iterations (eqs. 2-12): ``(converged box labels or None, iterations, best
     connected (discrepancy, labels) seen, final m)``."""
+    rng, options = run.rng, run.options
     n, inside, w = len(problem.seeds), problem.inside, problem.w
     m = np.array(correction, dtype=float)
     conn = np.ones((n, inside.size))
@@ -468,6 +478,8 @@ def _darp_loop(
         grid2 = grid.reshape(problem.box.shape)
         all_connected = _update_connectivity(problem, grid2, conn, options.connectivity)
         discrepancy = float(np.max(np.abs(shares - targets)))
+        if it % PROGRESS_EVERY == 0:
+            run.tell(problem, "iteration %d of %d, share discrepancy %.0f", it, options.max_iter, discrepancy)
         if all_connected:
             if discrepancy <= tolerance:
                 return grid2, it, best, m
@@ -509,9 +521,10 @@ def _divide_component(
     """DARP on one connected component: ``(local labels 0..n-1 on comp, -1 elsewhere;
     converged, iterations, fallback kind or "", final m)``."""
     problem = _component_problem(comp, seeds, weights, run.division)
-    converged, iterations, best, m = _darp_loop(problem, targets, run.rng, run.options, correction)
+    converged, iterations, best, m = _darp_loop(problem, targets, run, correction)
     if converged is not None:
         return problem.placed(converged), True, iterations, "", m
+    run.tell(problem, "no convergence in %d iterations; the fallback division", iterations)
     chosen, how = _fallback_division(problem, targets, run.options, best)
     return problem.placed(chosen), False, iterations, how, m
 

@@ -74,6 +74,8 @@ def _pool(workers: int) -> Iterator[Executor | None]:
         yield pool
 
 
+#: A progress hook: ``progress(format, *args)`` (:meth:`planners.pipeline.WalkContext.progress`).
+Progress = Callable[..., None]
 #: A bit generator's state (:attr:`numpy.random.BitGenerator.state`).
 RngState = dict[str, Any]
 
@@ -140,22 +142,30 @@ def walk_territories(
     *,
     kinds_for: Callable[[np.ndarray], tuple[str, ...]] | None = None,
     fast: bool = False,
+    progress: Progress | None = None,
+    robots: Sequence[int] | None = None,
 ) -> list[ScoredWalk]:
     """Robot ``i``'s fastest walk of its territory ``labels == i`` for every robot, of the walks
     ``kinds_for(territory)`` (default :func:`planners.walks.portfolio.base_kinds` with ``fast``):
     the same as :func:`planners.walks.portfolio.best_walk` robot by robot with ``rng`` and
-    ``cache``, in worker processes on large maps (see the module docstring)."""
-    territories = [labels == i for i in range(len(starts))]
+    ``cache``, in worker processes on large maps (see the module docstring). With ``robots``,
+    only those robots' walks, in that order. With ``progress``, on large maps (from
+    :data:`POOL_MIN_CELLS` cells) ``progress(format, *args)`` is called as each robot's walks
+    are done."""
+    robots = range(len(starts)) if robots is None else list(robots)
+    territories = [labels == i for i in robots]
     kinds = [kinds_for(t) if kinds_for else base_kinds(t, fast) for t in territories]
-    cropped = [CroppedTerritory.of(t, s) for t, s in zip(territories, starts, strict=True)]
-    hits: list[dict[str, Hit]] = [{} for _ in starts]
+    cropped = [CroppedTerritory.of(t, starts[i]) for t, i in zip(territories, robots, strict=True)]
+    hits: list[dict[str, Hit]] = [{} for _ in robots]
     for i, crop in enumerate(cropped):
         for kind in kinds[i]:
             hit = cache.get(settings.cache_key(kind, crop)) if kind not in RANDOM_WALKS else None
             if hit is not None:
                 hits[i][kind] = hit
     todo = [tuple(k for k in ks if k not in h) for ks, h in zip(kinds, hits, strict=True)]
-    with _pool(pool_workers(sum(int(np.count_nonzero(c.local)) for c in cropped))) as pool:
+    cells = sum(int(np.count_nonzero(c.local)) for c in cropped)
+    tell = progress if progress is not None and cells >= POOL_MIN_CELLS else None
+    with _pool(pool_workers(cells)) as pool:
         states = _speculative_states(rng, cropped, kinds, settings.tree) if pool is not None else None
         jobs = []
         if pool is not None:
@@ -176,16 +186,26 @@ def walk_territories(
                     cache[settings.cache_key(kind, crop)] = hits[i][kind]
             if exact:
                 rng.bit_generator.state = states[i + 1]  # type: ignore[index]
+            if tell is not None:
+                tell("walks of robot %d (%d of %d) done (%s)", robots[i], i + 1, len(cropped), ", ".join(kinds[i]))
     return [fastest(crop, k, [h[kind] for kind in k]) for crop, k, h in zip(cropped, kinds, hits, strict=True)]
 
 
-def improve_walks(walks: Sequence[ScoredWalk], settings: WalkSettings) -> list[ScoredWalk]:
+def improve_walks(
+    walks: Sequence[ScoredWalk], settings: WalkSettings, progress: Progress | None = None
+) -> list[ScoredWalk]:
     """:func:`planners.walks.portfolio.improve_walk` of each of ``walks`` with ``settings``' times,
-    in worker processes on large maps (the same result)."""
+    in worker processes on large maps (the same result); ``progress`` as in :func:`walk_territories`."""
     improve = functools.partial(
         improve_walk, return_to_start=settings.return_to_start, t_s=settings.t_s, t_t=settings.t_t
     )
-    with _pool(pool_workers(sum(len(w.path) for w in walks))) as pool:
-        if pool is None:
-            return [improve(w) for w in walks]
-        return list(pool.map(improve, walks))
+    cells = sum(len(w.path) for w in walks)
+    tell = progress if progress is not None and cells >= POOL_MIN_CELLS else None
+    with _pool(pool_workers(cells)) as pool:
+        better = pool.map(improve, walks) if pool is not None else map(improve, walks)
+        improved = []
+        for i, walk in enumerate(better):
+            improved.append(walk)
+            if tell is not None:
+                tell("walk of robot %d of %d improved: time %.0f", i + 1, len(walks), walk.time)
+        return improved
