@@ -3,7 +3,8 @@
 Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, ``darp-stc``) as
 :class:`~baselines.expert.ExpertPolicy`; ``expert-replan``, the closed-loop expert
 (``ExpertPolicy(replan=True)``: it replans on breakdowns); ``greedy``;
-``greedy-team`` (each robot in its own Voronoi region); ``random``; ``boustrophedon``; the shipped
+``greedy-team`` (each robot in its own Voronoi region); ``greedy-sweep`` (balanced regions,
+hole-avoiding sweeps); ``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
 trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
 ``train.sb3_policy.load_policy`` / ``train.mappo_policy.load_policy``, need the ``train`` extra;
@@ -53,10 +54,10 @@ class ShippedModel:
 
 
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
-#: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
-#: 16 x 16 DAgger model of the greedy teacher (its observation does not depend on the map size; on
-#: ``validation-32`` it beats the previous 16 x 16 model) until one does; ``learned`` is the
-#: DAgger model of the ``greedy-team`` teacher (better on ``validation-16``; not scored on 32 x 32).
+#: baseline without knowing its path or kind. ``learned-32`` is the 32 x 32 DAgger model (the
+#: 16 x 16 ``greedy-team`` student, trained on with DAgger on 32 x 32 maps, 4 robots; better on
+#: ``validation-32`` than the 16 x 16 models); ``learned`` is the 16 x 16 DAgger model of the
+#: ``greedy-team`` teacher (better on ``validation-16``).
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
@@ -66,8 +67,9 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
     ),
     "learned-32": ShippedModel(
         "mappo",
-        "docs/training/dagger/model.zip",
-        "no 32 x 32 model ships yet: the 16 x 16 DAgger model of the greedy teacher",
+        "docs/training/dagger-32/model.zip",
+        "the 16 x 16 greedy-team student + BC and 3 DAgger rounds of greedy-team on six 32 x 32 families, 4 robots "
+        "(benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team)",
     ),
 }
 
@@ -76,6 +78,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from baselines.boustrophedon import BoustrophedonPolicy
     from baselines.expert import ExpertPolicy
     from baselines.greedy import GreedyPolicy
+    from baselines.greedy_sweep import GreedySweepPolicy
     from baselines.greedy_team import GreedyTeamPolicy
     from baselines.random_policy import RandomPolicy
     from planners import PRESETS
@@ -84,6 +87,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     table["expert-replan"] = functools.partial(ExpertPolicy, method="expert", replan=True)
     table.update(greedy=GreedyPolicy, random=RandomPolicy, boustrophedon=BoustrophedonPolicy)
     table["greedy-team"] = GreedyTeamPolicy
+    table["greedy-sweep"] = GreedySweepPolicy
     return table
 
 

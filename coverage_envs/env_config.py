@@ -30,7 +30,13 @@ ObsLayout = Literal["channels_first", "channels_last", "flat"]
 OBS_LAYOUTS: tuple[str, ...] = ("channels_first", "channels_last", "flat")
 
 #: The on/off keywords of the extra observation channels and formats (all off by default).
-BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = ("work_distance", "teammates", "last_blocked", "action_mask_in_obs")
+BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = (
+    "work_distance",
+    "region_distance",
+    "teammates",
+    "last_blocked",
+    "action_mask_in_obs",
+)
 
 #: Every keyword that shapes what a policy sees: a model trained with some values needs the same
 #: ones back (:meth:`EnvConfig.observation_kwargs`).
@@ -38,6 +44,7 @@ OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "view_radius",
     "global_context",
     "work_distance",
+    "region_distance",
     "pooled_scales",
     "teammates",
     "last_blocked",
@@ -144,6 +151,11 @@ class EnvConfig:
             (4-connected, over free cells, through the whole map) to the nearest reachable
             uncovered cell, as ``min(d, rows + cols) / (rows + cols)``; 1 on obstacles, outside
             the map and where no uncovered cell can be reached.
+        region_distance: Add the ``region_distance`` channel (after ``work_distance``): as
+            ``work_distance``, to the nearest uncovered cell of this robot's balanced work region
+            (:func:`coverage_envs.work_regions.balanced_owner`, recomputed every step from the
+            robots' cells and headings and the covered set; the regions the ``greedy-sweep``
+            teacher routes in), or to the nearest uncovered cell anywhere when its region has none.
         pooled_scales: Odd block sizes ``s >= 3`` (at most 4, distinct, each at most
             ``max(rows, cols)`` of the map, or 9): per scale three channels ``pooled{s}_obstacle``,
             ``pooled{s}_uncovered``, ``pooled{s}_robots``, the window's ``w x w`` pixels each
@@ -170,6 +182,14 @@ class EnvConfig:
             cell is an obstacle to the others.
         slip: Probability in [0, 1] (default 0) that a robot's move does not happen (it stays,
             the step costs ``t_s``, its heading is unchanged).
+        work_shaping: Weight ``w >= 0`` of a potential-based shaping term
+            (:mod:`coverage_envs.reward_shaping`; 0, the default, turns it off): each step adds
+            ``w (d_i(s) - work_shaping_gamma * d_i(s'))`` to robot ``i``'s reward (the team's sum
+            with ``team_reward``), ``d_i`` the BFS distance from the robot to the nearest uncovered
+            cell it can reach (0 when none is left). It leaves the optimal policies unchanged
+            (Ng et al. 1999) and is not one of ``REWARD_COMPONENTS``.
+        work_shaping_gamma: The discount ``gamma`` in [0, 1] of the shaping term (default 1; set it
+            to the learner's discount for exact policy invariance).
 
     Each reward weight is a finite number in ``[-MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT]`` (1e6).
     """
@@ -193,6 +213,7 @@ class EnvConfig:
     completion_reward: float = 10.0
     render_tile_size: int = field(default=16)
     work_distance: bool = False
+    region_distance: bool = False
     pooled_scales: tuple[int, ...] = ()
     teammates: bool = False
     last_blocked: bool = False
@@ -200,6 +221,8 @@ class EnvConfig:
     action_mask_in_obs: bool = False
     breakdowns: Sequence[Sequence[int]] | float | None = None
     slip: float = 0.0
+    work_shaping: float = 0.0
+    work_shaping_gamma: float = 1.0
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -260,6 +283,8 @@ class EnvConfig:
             set_(self, name, check_number(name, getattr(self, name), -MAX_REWARD_WEIGHT, MAX_REWARD_WEIGHT))
         set_(self, "breakdowns", check_breakdowns(self.breakdowns, n_robots))
         set_(self, "slip", check_slip(self.slip))
+        set_(self, "work_shaping", check_number("work_shaping", self.work_shaping, 0.0, MAX_REWARD_WEIGHT))
+        set_(self, "work_shaping_gamma", check_number("work_shaping_gamma", self.work_shaping_gamma, 0.0, 1.0))
 
     # -- derived values --------------------------------------------------------------------
     @property
