@@ -57,13 +57,14 @@ class ShippedModel:
 #: baseline without knowing its path or kind. No 32 x 32 model ships yet: ``learned-32`` is the
 #: 16 x 16 DAgger model of the greedy teacher (its observation does not depend on the map size; on
 #: ``validation-32`` it beats the previous 16 x 16 model) until one does; ``learned`` is the
-#: DAgger model of the ``greedy-team`` teacher (better on ``validation-16``; not scored on 32 x 32).
+#: student of the ``greedy-sweep`` teacher (better on ``validation-16`` than the ``greedy-team``
+#: student, ``docs/training/dagger-team/``, it replaced; not scored on 32 x 32).
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
-        "docs/training/dagger-team/model.zip",
-        "BC of greedy-team + 2 DAgger rounds with the work_distance / teammates / last_blocked channels, "
-        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py --teacher greedy-team)",
+        "docs/training/dagger-sweep/model.zip",
+        "BC of greedy-sweep with the work_distance / region_distance / teammates / last_blocked channels, "
+        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py --teacher greedy-sweep)",
     ),
     "learned-32": ShippedModel(
         "mappo",
