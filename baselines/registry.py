@@ -56,14 +56,15 @@ class ShippedModel:
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
 #: baseline without knowing its path or kind. ``learned-32`` is the 32 x 32 DAgger model (the
 #: 16 x 16 ``greedy-team`` student, trained on with DAgger on 32 x 32 maps, 4 robots; better on
-#: ``validation-32`` than the 16 x 16 models); ``learned`` is the 16 x 16 DAgger model of the
-#: ``greedy-team`` teacher (better on ``validation-16``).
+#: ``validation-32`` than the 16 x 16 models); ``learned`` is the student of the ``greedy-sweep``
+#: teacher (better on ``validation-16`` than the ``greedy-team`` student it replaced,
+#: ``docs/training/dagger-team/``).
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
-        "docs/training/dagger-team/model.zip",
-        "BC of greedy-team + 2 DAgger rounds with the work_distance / teammates / last_blocked channels, "
-        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py --teacher greedy-team)",
+        "docs/training/dagger-sweep/model.zip",
+        "BC of greedy-sweep with the work_distance / region_distance / teammates / last_blocked channels, "
+        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py --teacher greedy-sweep)",
     ),
     "learned-32": ShippedModel(
         "mappo",
