@@ -69,6 +69,12 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
         "docs/training/dagger/model.zip",
         "no 32 x 32 model ships yet: the 16 x 16 DAgger model of the greedy teacher",
     ),
+    "learned-rl": ShippedModel(
+        "mappo",
+        "docs/training/scratch-channels/model.zip",
+        "MAPPO from scratch, no teacher: work_distance / teammates / last_blocked channels, four 16 x 16 "
+        "families, 2-4 robots, 30 minutes (benchmarks/train_mappo_recipe.py --variant scratch-channels)",
+    ),
 }
 
 

@@ -20,10 +20,11 @@ model and the references (as in ``train_recipe.py``):
   (``--robot-counts``), the observation channels ``work_distance``, ``teammates`` and
   ``last_blocked`` (``--no-channels`` leaves them out), the potential-based shaping reward on the
   distance to work (``--shaping`` weight, ``work_shaping`` of the env; 0 turns it off; its
-  discount is ``--gamma``), the MLP actor (``benchmarks/train_actor_cost.py``: the CNN costs
-  about ten times more per learning sample on 18 x 11 x 11 observations), and a curriculum over
-  the same four families at 8 x 8, then 12 x 12, then 16 x 16. Validation plays every family x
-  robot count on the MAPPO validation seeds.
+  discount is ``--gamma``; off by default: it did not help on validation), the MLP actor
+  (``benchmarks/train_actor_cost.py``: the CNN costs about ten times more per learning sample on
+  18 x 11 x 11 observations), and a curriculum over the same four families at 8 x 8, then
+  12 x 12, then 16 x 16 (``--curriculum``; ``--n-minibatches`` sets the updates per epoch).
+  Validation plays every family x robot count on the MAPPO validation seeds.
 
 Hyper-parameters were chosen on validation seeds only (``2,000,000-2,000,999``, the seeds of
 :data:`train.mappo.VALIDATION_SEED_OFFSET`); training maps come from the env copies' own seeded
@@ -147,7 +148,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--references", default=None, help="policies scored beside the model (default: per variant)")
     parser.add_argument("--n-envs", type=int, default=None, help="env copies of MAPPO (default: per variant)")
     parser.add_argument("--n-steps", type=int, default=128, help="MAPPO rollout length per copy")
-    parser.add_argument("--n-minibatches", type=int, default=2, help="MAPPO minibatches per epoch")
+    parser.add_argument("--n-minibatches", type=int, default=None, help="minibatches per epoch (default: per variant)")
     parser.add_argument("--n-epochs", type=int, default=4, help="MAPPO epochs per rollout")
     parser.add_argument("--max-cycles", type=int, default=None, help="episode step limit (env default)")
     parser.add_argument(
@@ -162,7 +163,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(f"--shaping must be at least 0, got {args.shaping}")
     if not 0 < args.gamma <= 1:
         parser.error(f"--gamma must be in (0, 1], got {args.gamma}")
-    for name in ("generator", "curriculum", "n_envs", "robot_counts", "eval_episodes", "final_episodes", "references"):
+    per_variant = ("generator", "curriculum", "n_envs", "robot_counts", "eval_episodes", "final_episodes", "references")
+    for name in (*per_variant, "n_minibatches"):
         if getattr(args, name) is None:
             setattr(args, name, DEFAULTS[args.variant][name])
     try:
@@ -184,9 +186,11 @@ _ONE_FAMILY = {
     "eval_episodes": 20,
     "final_episodes": 50,
     "references": "expert,greedy,random",
+    "n_minibatches": 2,
 }
 #: Per variant: actor learning rate, entropy bonus, critic warm-up, actor, validation interval,
-#: maps, curriculum, env copies, team sizes, shaping weight and the validation episodes.
+#: maps, curriculum, env copies, team sizes, shaping weight, the validation episodes and the
+#: minibatches per epoch (scratch-channels: chosen on validation, docs/training-rl.md).
 DEFAULTS: dict[str, dict[str, Any]] = {
     "bc-mappo": {"lr": 1e-4, "ent_coef": 0.001, "critic_warmup": 10, "arch": "cnn", "eval_freq": 50_000, **_ONE_FAMILY},
     "scratch": {"lr": 5e-4, "ent_coef": 0.01, "critic_warmup": 0, "arch": "mlp", "eval_freq": 300_000, **_ONE_FAMILY},
@@ -201,7 +205,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "curriculum": f"{families(8)}:300000,{families(12)}:800000,{families(16)}",
         "n_envs": 18,
         "robot_counts": "2,3,4",
-        "shaping": 0.5,
+        "shaping": 0.0,
+        "n_minibatches": 2,
         # seeds per family x team size: 4 x 3 x 2 = 24 episodes per validation, 48 at the end
         "eval_episodes": 2,
         "final_episodes": 4,
