@@ -72,6 +72,12 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
         "the 16 x 16 greedy-team student + BC and 3 DAgger rounds of greedy-team on six 32 x 32 families, 4 robots "
         "(benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team)",
     ),
+    "learned-rl": ShippedModel(
+        "mappo",
+        "docs/training/scratch-channels/model.zip",
+        "MAPPO from scratch, no teacher: work_distance / teammates / last_blocked channels, four 16 x 16 "
+        "families, 2-4 robots, 30 minutes (benchmarks/train_mappo_recipe.py --variant scratch-channels)",
+    ),
 }
 
 
