@@ -3,7 +3,8 @@
 Layers, lowest first: ``coverage_envs`` < ``planners`` < ``baselines`` < ``train`` < the CLI
 (``coverage_envs.cli*`` modules, which sit on top of everything although they live in
 ``coverage_envs``). Inside ``planners`` the sub-packages are layered too: the shared
-``padded_grid`` < ``paper`` < ``walks`` < ``division`` < the pipeline modules at the top level.
+``padded_grid`` and the compiled ``kernels`` < ``paper`` < ``walks`` < ``division`` < the
+pipeline modules at the top level.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("coverage_envs", "planners", "baselines", "train")
 LAYERS = {"coverage_envs": 0, "planners": 1, "baselines": 2, "train": 3, "cli": 4}
-PLANNER_LAYERS = {"padded_grid": 0, "paper": 1, "walks": 2, "division": 3}
+PLANNER_LAYERS = {"padded_grid": 0, "kernels": 0, "paper": 1, "walks": 2, "division": 3}
 #: Upward imports allowed, each ``(importer, imported)``: none. The test fails on any upward
 #: import and on an entry here that is gone.
 KNOWN_UPWARD: frozenset[tuple[str, str]] = frozenset()

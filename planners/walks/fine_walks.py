@@ -23,6 +23,8 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from planners.kernels import jit
+from planners.kernels.frontier_walk import HEADING, WARNSDORFF, frontier_walk_kernel
 from planners.padded_grid import PaddedGrid
 
 GREEDY_RULES = ("warnsdorff", "heading")
@@ -91,8 +93,22 @@ def greedy_walk(
     grid = PaddedGrid.of(territory)
     width = grid.width
     offsets = grid.offsets(priority)
-    inside = grid.inside
     warnsdorff = rule == "warnsdorff"
+    if jit.enabled():
+        todo_mask = grid.padded if covered is None else np.pad(np.asarray(territory, dtype=bool) & ~covered, 1)
+        start_index = grid.start_index(start)
+        flat = frontier_walk_kernel(
+            grid.padded.view(np.uint8).ravel(),
+            todo_mask.astype(np.uint8).ravel(),
+            start_index,
+            np.array(offsets, dtype=np.int64),
+            width,
+            WARNSDORFF if warnsdorff else HEADING,
+            np.zeros(4),
+            0,
+        )
+        return flat_cells(grid, flat)
+    inside = grid.inside
 
     def choose(pos: int, heading: int, todo: list[bool]) -> int:
         best = -1
@@ -132,6 +148,12 @@ def greedy_walk(
 
     todo = None if covered is None else PaddedGrid.of(np.asarray(territory, dtype=bool) & ~covered).inside
     return frontier_walk(grid, start, offsets, choose, transit, todo)
+
+
+def flat_cells(grid: PaddedGrid, flat: np.ndarray) -> list[Cell]:
+    """The ``(row, col)`` cells of the flat padded indices ``flat`` (an int array)."""
+    rows, cols = np.divmod(flat, grid.width)
+    return list(zip((rows - 1).tolist(), (cols - 1).tolist()))
 
 
 def search_leg(parent: dict[int, int], pos: int, goal: int) -> list[int]:

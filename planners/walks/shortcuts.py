@@ -22,6 +22,8 @@ import numpy as np
 
 from coverage_envs.actions import turn_quarters
 from coverage_envs.grid_map import Cell
+from planners.kernels import jit
+from planners.kernels.leg_search import shortened_walk
 from planners.padded_grid import PaddedGrid
 
 #: Cost slack below which a leg does not count as faster.
@@ -55,15 +57,20 @@ def shorten_returns(
     first[visited] = at
     if covered is not None:
         first[PaddedGrid.of(np.asarray(territory, dtype=bool) & covered).padded.ravel()] = 0
-    news = np.flatnonzero(first[flat] == np.arange(n)).tolist()
-    elapsed: list[float] = []
+    news_array = np.flatnonzero(first[flat] == np.arange(n))
+    elapsed_array = np.zeros(0)
     if turns:
         # Time up to each cell, turns counted as the shared metric counts them (a reversal is two).
         step = np.diff(flat)
         heading = np.select([step == -width, step == -1, step == width], [1, 2, 3], 4)
         move_cost = np.full(n - 1, float(t_s))
         move_cost[1:] += (t_t - t_s) * turn_quarters(heading[:-1], heading[1:])
-        elapsed = np.concatenate([[0.0], np.cumsum(move_cost)]).tolist()
+        elapsed_array = np.concatenate([[0.0], np.cumsum(move_cost)])
+    if jit.enabled():
+        shortened = shortened_walk(flat, first, news_array, elapsed_array, turns, width, float(t_s), float(t_t))
+        rows_of, cols_of = np.divmod(shortened, width)
+        return list(zip((rows_of - 1).tolist(), (cols_of - 1).tolist()))
+    news, elapsed = news_array.tolist(), elapsed_array.tolist()
     search = _Search(first.tolist(), width, float(t_s), float(t_t))
     flat_list = flat.tolist()
     out: list[Cell] = [path[0]]

@@ -26,8 +26,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from planners.kernels import jit
+from planners.kernels.frontier_walk import LOOKAHEAD, frontier_walk_kernel
+from planners.kernels.reversals import two_opt_kernel
 from planners.padded_grid import PaddedGrid
-from planners.walks.fine_walks import frontier_walk, search_leg
+from planners.walks.fine_walks import flat_cells, frontier_walk, search_leg
 
 _QUARTERS = (0, 1, 2, 1)
 _OPPOSITE = (2, 3, 0, 1)
@@ -60,6 +63,15 @@ def lookahead_walk(
         The cells of the walk; it ends at the last newly covered cell.
     """
     grid = PaddedGrid.of(territory)
+    if jit.enabled():
+        padded = grid.padded.view(np.uint8).ravel()
+        weights_array = np.array([turn_weight, degree_weight, orphan_weight, target_degree_weight], dtype=np.float64)
+        offsets = np.array(grid.offsets(priority), dtype=np.int64)
+        start_index = grid.start_index(start)
+        flat = frontier_walk_kernel(
+            padded, padded.copy(), start_index, offsets, grid.width, LOOKAHEAD, weights_array, slack
+        )
+        return flat_cells(grid, flat)
     weights = _LookaheadWeights(turn_weight, degree_weight, orphan_weight, target_degree_weight, slack)
     rules = _LookaheadRules(grid, grid.offsets(priority), weights)
     return frontier_walk(grid, start, rules.offsets, rules.choose, rules.transit)
@@ -163,6 +175,14 @@ def two_opt(path: list[Cell], *, keep_end: bool = False, budget: int = 200_000) 
     n = len(path)
     if n < 4:
         return path
+    if jit.enabled():
+        cells = np.array(path, dtype=np.int64)
+        width = int(cells[:, 1].max()) + 3
+        reversed_flat = two_opt_kernel(
+            (cells[:, 0] + 1) * width + cells[:, 1] + 1, width, (int(cells[:, 0].max()) + 3) * width, keep_end, budget
+        )
+        rows, cols = np.divmod(reversed_flat, width)
+        return list(zip((rows - 1).tolist(), (cols - 1).tolist()))
     index = _WalkIndex(path)
     flat, m, where, offsets = index.flat, index.moves, index.where, index.offsets
     work = 0
