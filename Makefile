@@ -15,7 +15,7 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml constraints.txt
 	$(BIN)/pip install -q -c constraints.txt torch==2.13.0
-	$(BIN)/pip install -q -c constraints.txt -e ".[train,render,dev,bench]"
+	$(BIN)/pip install -q -c constraints.txt -e ".[train,render,dev,bench,fast]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -41,8 +41,12 @@ lint: $(STAMP)
 	$(BIN)/ruff check coverage_envs planners baselines train tests benchmarks
 	$(BIN)/mypy
 
+# The tests run with the compiled walk kernels (the `fast` extra); the planner's tests run again
+# on the pure-Python reference path, which must give the same plans.
 test: lint
 	$(BIN)/python -m pytest
+	COVERAGE_ENVS_NUMBA=0 $(BIN)/python -m pytest -q tests/test_plan_hashes.py tests/test_planner_walks.py \
+		tests/test_planner_shortcuts.py tests/test_planner_refine.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/env_throughput.py
