@@ -40,7 +40,8 @@ class PlannerOptions:
             (:mod:`planners.walks.portfolio`; only with ``compensation="uf"``).
         refine: Cell-moving rebalancing (:mod:`planners.division.rebalance`) after the passes,
             with a budget of ``refine`` x reachable cells (at most
-            :data:`planners.pipeline.REFINE_CELLS_CAP`) walked per division; 0 = off.
+            :data:`planners.pipeline.REFINE_CELLS_CAP`, raised on large territories by
+            ``planners.pipeline.refine_cells``) walked per division; 0 = off.
         growth: On maps where DARP divides less than half the cells, also try a division grown
             straight on the fine grid (load-balanced growth from the starts) and keep whichever
             division ends with the lower makespan.

@@ -200,7 +200,10 @@ def test_plan_says_when_a_map_is_large(
     code, _, err = _run(["plan", "--map", "paper-d", "--robots", "2", "--no-figure", "--out", str(tmp_path)], capsys)
     assert code == 0 and "planning a map of 883 cells; expect about" in err
     assert "DARP division done" in err and "polish done" in err  # the planner's progress, stage by stage
-    assert plan_cli.estimated_plan_seconds(4 * 144_000) == pytest.approx(8 * plan_cli.REFERENCE_PLAN[1])
+    assert plan_cli.estimated_plan_seconds(2 * 500_000) == pytest.approx(2 * plan_cli.estimated_plan_seconds(500_000))
+    monkeypatch.setenv("COVERAGE_ENVS_NUMBA", "0")  # the pure-Python walks' reference
+    cells, seconds = plan_cli.REFERENCE_PLAN_PYTHON
+    assert plan_cli.estimated_plan_seconds(cells) == pytest.approx(seconds)
 
 
 def test_evaluate_says_when_the_planner_meets_a_large_map(

@@ -14,10 +14,13 @@ if TYPE_CHECKING:
 
 #: ``plan`` says on stderr how long it expects to take on maps of more reachable cells than this.
 LARGE_MAP_CELLS = 100_000
-#: The planning time that estimate scales from: a 400 x 400 map with 10 % single-cell obstacles
-#: (144,000 cells), 4 robots, the default preset, measured at 292 s on the 2-core development
-#: machine under load (December 2026), scaled as ``cells ** 1.5``.
-REFERENCE_PLAN = (144_000, 292.0)
+#: The planning time that estimate scales from: a 1024 x 1024 map with 10 % single-cell obstacles
+#: (943,718 cells), 16 robots, the expert preset, 66.3 s with the compiled walk kernels on the
+#: 2-core development machine (``benchmarks/planner_scale.py``, December 2026), scaled linearly
+#: (the measured growth from 512 x 512 up).
+REFERENCE_PLAN = (943_718, 66.3)
+#: The same plan without the kernels (pure-Python walks, ``COVERAGE_ENVS_NUMBA=0`` or no numba).
+REFERENCE_PLAN_PYTHON = (943_718, 141.0)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
@@ -67,8 +70,10 @@ def parse_starts(text: str) -> list[tuple[int, int]]:
 
 def estimated_plan_seconds(cells: int) -> float:
     """A rough planning time for a map of ``cells`` reachable cells (see :data:`REFERENCE_PLAN`)."""
-    reference_cells, reference_seconds = REFERENCE_PLAN
-    return reference_seconds * (cells / reference_cells) ** 1.5
+    from planners.kernels import jit
+
+    reference_cells, reference_seconds = REFERENCE_PLAN if jit.enabled() else REFERENCE_PLAN_PYTHON
+    return reference_seconds * cells / reference_cells
 
 
 def reachable_cells(grid: GridMap, starts: list[tuple[int, int]]) -> int:
