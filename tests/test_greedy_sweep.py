@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_greedy_team import play
 
 from baselines import evaluate
 from baselines.greedy_sweep import GreedySweepPolicy
@@ -21,20 +22,6 @@ from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.work_regions import BALANCE_ITERATIONS, BALANCE_STEP, balanced_owner, heading_graph, travel_times
 
 MOVES = ((-1, 0), (0, -1), (1, 0), (0, 1))  # actions 1..4: up, left, down, right
-
-
-def play(policy, env, seed: int):
-    """One episode; every action is allowed by the action mask. Returns the metrics and actions."""
-    observations, infos = env.reset(seed=seed)
-    policy.reset(env, seed=seed)
-    seen = []
-    while env.agents:
-        actions = policy.act(observations, infos)
-        for agent, action in actions.items():
-            assert infos[agent]["action_mask"][action] == 1, (agent, action)
-        seen.append(dict(actions))
-        observations, _, _, _, infos = env.step(actions)
-    return next(info["metrics"] for info in infos.values() if "metrics" in info), seen
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
