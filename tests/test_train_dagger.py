@@ -18,11 +18,10 @@ from baselines.evaluation import evaluate
 from baselines.registry import make_policy
 from coverage_envs import GridMap
 from coverage_envs.actions import ACTION_DELTAS
-from coverage_envs.env_config import EnvConfig
 from coverage_envs.grid_coverage_v0 import parallel_env
 from planners.replan import replan
 from train.dagger import DAGGER_SEED_OFFSET, DaggerConfig, collect_mixture
-from train.mappo_policy import observation_settings, read_model
+from train.mappo_policy import read_model
 from train.teachers import ReplanTeacher
 from train.vec_env import MapSource
 
@@ -119,7 +118,7 @@ def test_recipe_32_smoke_run_starts_from_the_16_model_and_trains_on_4_robots(
     assert len(result["rows"]) == 2  # BC, then one DAgger round
     meta, actor, _ = read_model(out / "model.zip")
     start, start_actor, _ = read_model(recipe.INIT_32)
-    assert meta["observation"] == observation_settings(EnvConfig(**start["observation"]))  # defaults filled in
+    assert meta["observation"] == start["observation"]
     assert meta["info"]["config"]["init_from"] == str(recipe.INIT_32)
     assert meta["info"]["config"]["robots"] == "(4,)"
     moved = [not torch.equal(a, b) for a, b in zip(actor.state_dict().values(), start_actor.state_dict().values())]

@@ -144,8 +144,7 @@ class DaggerConfig:
             core = CoverageCore(EnvConfig(generator=self.families[0], n_robots=self.robots[0], **self.observation))
             return Actor((core.n_channels, core.window, core.window), self.arch)
         meta, actor, _ = read_model(self.init_from)
-        # through EnvConfig, so keywords added after the model was saved compare at their defaults
-        if observation_settings(EnvConfig(**meta["observation"])) != self.observation_settings():
+        if meta["observation"] != self.observation_settings():  # read_model filled in later keywords
             raise ValueError(
                 f"init_from {str(self.init_from)!r} was trained with the observation {meta['observation']}, "
                 f"not this run's {self.observation_settings()}"

@@ -59,7 +59,8 @@ def observation_settings(config: EnvConfig) -> dict[str, Any]:
 
 
 def check_observation_settings(settings: dict[str, Any], source: str) -> dict[str, Any]:
-    """``settings`` if every key is an observation keyword of this version's :class:`EnvConfig`."""
+    """``settings`` with every observation keyword of this version's :class:`EnvConfig` (those
+    added after the model was saved at their defaults), if every key is one of them."""
     known = set(OBSERVATION_KEYWORDS)
     unknown = sorted(set(settings) - known)
     if unknown:
@@ -67,7 +68,10 @@ def check_observation_settings(settings: dict[str, Any], source: str) -> dict[st
             f"{source}: the model was trained with observation keyword(s) {', '.join(unknown)} that this "
             f"version of coverage-envs does not know (known: {', '.join(sorted(known))})"
         )
-    return dict(settings)
+    try:
+        return observation_settings(EnvConfig(**settings))
+    except ValueError as error:
+        raise ValueError(f"{source}: the model's observation settings are invalid: {error}") from None
 
 
 def _orthogonal(module: nn.Module, gain: float) -> None:
