@@ -1,5 +1,5 @@
 """The DAgger recipe on 16 x 16 maps of the four suite families, 2-4 robots (``--size 32``: 32 x 32
-maps, 4 robots), within a wall-clock budget.
+maps, 4 robots), within a budget on the wall clock or on the CPU clock (``--budget-clock``).
 
 Recipe (``train.dagger``): the observation gains the ``work_distance``, ``teammates`` and
 ``last_blocked`` channels; 240 teacher-driven episodes cycling through the families
@@ -27,13 +27,16 @@ observation),
 
 Usage::
 
-    python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--teacher greedy|greedy-team|replan]
-        [--no-channels] [--dagger-rounds N] [--seed 0]
+    python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--budget-clock wall|cpu]
+        [--teacher greedy|greedy-team|greedy-sweep|replan] [--no-channels] [--dagger-rounds N] [--seed 0]
     python benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team --out runs/dagger-32 [--minutes 55]
         [--init-from PATH|none]
 
 Writes ``OUT/model.zip``, ``OUT/progress.csv``, ``OUT/learning_curve.png``, ``OUT/recipe.md`` and
-``OUT/recipe.json`` (the arguments, the wall-clock minutes and the progress rows).
+``OUT/recipe.json`` (the arguments, the minutes on the budget clock and on the wall clock, and the
+progress rows). On a shared machine count the budget on the CPU clock (``--budget-clock cpu``:
+this process's CPU time, the same work as the same minutes on a dedicated core; the trainer is
+single-threaded); the wall-clock minutes are recorded beside it.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from typing import Any
 
 import torch
 
+from train.budget_clock import BUDGET_CLOCKS
 from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
 from train.teachers import DAGGER_TEACHERS, teacher_channels
 
@@ -73,6 +77,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", type=Path, default=Path("runs/dagger"))
     parser.add_argument("--size", type=int, choices=sorted(SIZES), default=16, help="map side (default: %(default)s)")
     parser.add_argument("--minutes", type=float, help="training budget (default: 25; --size 32: 55)")
+    parser.add_argument(
+        "--budget-clock",
+        choices=sorted(BUDGET_CLOCKS),
+        default="wall",
+        help="count --minutes on the wall clock or on this process's CPU time (default: %(default)s)",
+    )
     parser.add_argument("--teacher", choices=DAGGER_TEACHERS, default="greedy")
     parser.add_argument("--no-channels", action="store_true", help="the default observation (ablation)")
     parser.add_argument("--episodes", type=int, help="teacher-driven episodes (default: 240; --size 32: 120)")
@@ -118,6 +128,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "arch": args.arch,
         "seed": args.seed,
         "minutes": args.minutes,
+        "budget_clock": args.budget_clock,
         "max_replans": args.max_replans,
         "keep_rounds": args.keep_rounds,
         "max_samples": args.max_samples,
@@ -143,7 +154,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     config = recipe_config(args)
     result = train_dagger(config)
     rows = result["rows"]
-    last = rows[-1]
+    last, clock = rows[-1], config.budget_clock
     lines = [
         f"# DAgger recipe ({args.size} x {args.size}): {config.teacher} teacher, "
         f"{'default observation' if args.no_channels else 'channels on'}",
@@ -153,21 +164,30 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"- actor initialised from {config.init_from}" if config.init_from else "- a fresh actor",
         f"- {len(rows) - 1} DAgger rounds after {config.episodes} teacher episodes; {result['samples']:,} robot-steps; "
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %",
-        f"- wall-clock {result['minutes']:.1f} min (budget {config.minutes} min; data, fitting and the "
-        "per-round curve episodes)",
+        f"- {result['minutes']:.1f} {clock}-clock min (budget {config.minutes} {clock} min), "
+        f"{result['wall_minutes']:.1f} min of wall-clock (data, fitting and the per-round curve episodes)",
         "",
-        "| round | minutes | robot-steps | driver coverage % | accuracy % | curve complete % | curve x greedy |",
-        "|---:|---:|---:|---:|---:|---:|---:|",
+        f"| round | {clock} minutes | wall minutes | robot-steps | driver coverage % | accuracy % | "
+        "curve complete % | curve x greedy |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in rows:
         lines.append(
-            f"| {int(row['round'])} | {row['minutes_with_curve']:.1f} | {int(row['samples']):,} | "
+            f"| {int(row['round'])} | {row['minutes_with_curve']:.1f} | {row['wall_minutes_with_curve']:.1f} | "
+            f"{int(row['samples']):,} | "
             f"{100 * row['driver_coverage']:.1f} | {100 * row['accuracy']:.1f} | "
             f"{100 * row.get('curve_complete', float('nan')):.0f} | {row.get('curve_over_greedy', float('nan')):.2f} |"
         )
     lines += ["", "![learning curve](learning_curve.png)", ""]
     (config.out / "recipe.md").write_text("\n".join(lines))
-    record = {"args": vars(args), "minutes": result["minutes"], "samples": result["samples"], "progress": rows}
+    record = {
+        "args": vars(args),
+        "budget_clock": config.budget_clock,
+        "minutes": result["minutes"],
+        "wall_minutes": result["wall_minutes"],
+        "samples": result["samples"],
+        "progress": rows,
+    }
     (config.out / "recipe.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     print("\n".join(lines))
     return result

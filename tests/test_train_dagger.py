@@ -5,6 +5,7 @@ that carries its observation settings, reloads and evaluates (a smoke run)."""
 from __future__ import annotations
 
 import importlib
+import json
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ from coverage_envs import GridMap
 from coverage_envs.actions import ACTION_DELTAS
 from coverage_envs.grid_coverage_v0 import parallel_env
 from planners.replan import replan
-from train.dagger import DAGGER_SEED_OFFSET, DaggerConfig, collect_mixture
+from train.dagger import DAGGER_SEED_OFFSET, DaggerConfig, collect_mixture, train_dagger
 from train.mappo_policy import read_model
 from train.teachers import ReplanTeacher
 from train.vec_env import MapSource
@@ -78,6 +79,43 @@ def test_dagger_config_checks_its_teacher_and_observation() -> None:
         DaggerConfig(out=Path("unused"), observation={"work_distance": 1})
 
 
+def test_dagger_config_checks_its_budget_clock() -> None:
+    with pytest.raises(ValueError, match="budget clock must be one of"):
+        DaggerConfig(out=Path("unused"), budget_clock="gpu")
+
+
+@pytest.mark.parametrize(("clock", "rounds"), [("wall", 1), ("cpu", 3)])
+def test_the_budget_is_counted_on_the_chosen_clock(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, clock: str, rounds: int
+) -> None:
+    """A zero budget stops before the first DAgger round on the wall clock; on a CPU clock
+    that does not move (a process that got no CPU time) every round fits."""
+    from train import budget_clock
+
+    monkeypatch.setitem(budget_clock.BUDGET_CLOCKS, "cpu", lambda: 0.0)
+    config = DaggerConfig(
+        out=tmp_path, families=("random-8-8-10",), robots=(2,), episodes=1, dagger_rounds=2, dagger_episodes=1,
+        epochs=1, dagger_epochs=1, curve_episodes=0, minutes=0.0, budget_clock=clock, env_kwargs={"max_cycles": 30},
+    )  # fmt: skip
+    result = train_dagger(config)
+    assert len(result["rows"]) == rounds
+    assert result["wall_minutes"] > 0 and (result["minutes"] == 0.0) == (clock == "cpu")
+
+
+def test_the_next_round_is_expected_to_grow_as_the_last_one_did() -> None:
+    from train.dagger import _Run
+
+    run = _Run(DaggerConfig(out=Path("unused")), actor=None, observation={})  # type: ignore[arg-type]
+    run.rows = [{"minutes_with_curve": 9.0}]
+    assert run.next_round_minutes() == 9.0  # round 0 only
+    run.rows += [{"minutes_with_curve": 14.0}]
+    assert run.next_round_minutes() == 5.0  # round 0 is not a DAgger round: no growth from it
+    run.rows += [{"minutes_with_curve": 20.0}, {"minutes_with_curve": 27.5}]
+    assert run.next_round_minutes() == pytest.approx(7.5 + 1.5)
+    run.rows += [{"minutes_with_curve": 33.0}]
+    assert run.next_round_minutes() == pytest.approx(5.5)  # a shorter round: no shrinking forecast
+
+
 def test_mixture_cycles_through_families_and_robot_counts() -> None:
     config = DaggerConfig(out=Path("unused"), families=("random-8-8-10", "rooms-12-12-4"), robots=(2, 3))
     episodes = config.episode_list(6, DAGGER_SEED_OFFSET)
@@ -93,7 +131,11 @@ def test_mixture_cycles_through_families_and_robot_counts() -> None:
 def test_recipe_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     recipe = _recipe_module(monkeypatch)
     out = tmp_path / "dagger"
-    recipe.main(["--smoke", "--out", str(out), "--minutes", "10", "--keep-rounds"])
+    recipe.main(["--smoke", "--out", str(out), "--minutes", "10", "--budget-clock", "cpu", "--keep-rounds"])
+    record = json.loads((out / "recipe.json").read_text())
+    assert record["budget_clock"] == "cpu" and 0 < record["minutes"] <= record["wall_minutes"] + 1e-6
+    assert all(row["wall_minutes_with_curve"] >= row["minutes_with_curve"] - 1e-6 for row in record["progress"])
+    assert "cpu-clock min (budget 10.0 cpu min)" in (out / "recipe.md").read_text()
     names = ("model.zip", "round-0.zip", "round-1.zip", "progress.csv", "learning_curve.png", "recipe.md")
     for name in (*names, "recipe.json"):
         assert (out / name).is_file(), name

@@ -40,6 +40,7 @@ from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from train.bc import Dataset, collect
+from train.budget_clock import budget_clock
 from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, read_model, save_model
 from train.sb3_policy import SB3Policy
 from train.teachers import DAGGER_TEACHERS
@@ -89,7 +90,11 @@ class DaggerConfig:
         batch_size, learning_rate: Adam on the masked cross-entropy.
         arch: ``"cnn"`` or ``"mlp"`` actor.
         seed: Seeds the episodes (``DAGGER_SEED_OFFSET + 10_000 * seed + i``) and the network.
-        minutes: Wall-clock budget: no DAgger round starts when the last one would not fit.
+        minutes: Budget on :attr:`budget_clock`: no DAgger round starts when the last one would
+            not fit.
+        budget_clock: ``"wall"`` (wall-clock minutes) or ``"cpu"`` (this process's CPU minutes,
+            :func:`train.budget_clock.budget_clock`: the same work on a shared machine as on a
+            dedicated core); the progress rows record the wall-clock minutes beside it.
         max_samples: Robot-steps kept at most (beyond, a uniform random subset of the aggregated
             data is kept, so every round stays represented).
         max_replans: Plans per episode of the ``replan`` teacher at most (a student-driven
@@ -116,6 +121,7 @@ class DaggerConfig:
     arch: str = "cnn"
     seed: int = 0
     minutes: float | None = None
+    budget_clock: str = "wall"
     max_samples: int = 400_000
     max_replans: int | None = 20
     curve_episodes: int = 1
@@ -131,6 +137,7 @@ class DaggerConfig:
         for spec in self.families:
             MapSource("generator", spec)  # a bad spec fails here
         EnvConfig(**self.observation)  # bad observation keywords fail here
+        budget_clock(self.budget_clock)  # an unknown clock fails here
         if self.init_from is not None:
             self.initial_actor()  # a missing or mismatched model fails here, before any episode
 
@@ -263,13 +270,31 @@ class _Run:
     config: DaggerConfig
     actor: Actor
     observation: dict[str, Any]
-    started: float = field(default_factory=time.perf_counter)
     data: Dataset | None = None
     next_seed: int = 0
     rows: list[dict[str, float]] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        self._clock = budget_clock(self.config.budget_clock)
+        self._started, self._wall_started = self._clock(), time.perf_counter()
+
     def minutes(self) -> float:
-        return (time.perf_counter() - self.started) / 60
+        """Minutes since the start on the run's budget clock."""
+        return (self._clock() - self._started) / 60
+
+    def wall_minutes(self) -> float:
+        """Wall-clock minutes since the start (recorded beside the budget clock's)."""
+        return (time.perf_counter() - self._wall_started) / 60
+
+    def next_round_minutes(self) -> float:
+        """The expected duration of the next DAgger round: the last round's, grown by as much as
+        the last DAgger round grew over the one before (the aggregated data, and with it the
+        fitting, grows every round); round 0 alone before the first DAgger round."""
+        ends = [0.0] + [row["minutes_with_curve"] for row in self.rows]
+        durations = np.diff(ends)
+        if len(durations) < 3:
+            return float(durations[-1])
+        return float(durations[-1] + max(0.0, durations[-1] - durations[-2]))
 
     def policy(self) -> MAPPOPolicy:
         """The student as it is scored: most likely actions, its own observations."""
@@ -305,6 +330,7 @@ class _Run:
         if config.curve_episodes:
             row.update({f"curve_{k}": v for k, v in curve_point(config, self.policy()).items()})
         row["minutes_with_curve"] = self.minutes()
+        row["wall_minutes_with_curve"] = self.wall_minutes()
         self.rows.append(row)
         if config.keep_rounds:
             save_model(config.out / f"round-{index}.zip", self.actor, self.observation, info={"round": index})
@@ -351,7 +377,8 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
     """Teacher data, then DAgger rounds while the budget lasts; save the actor as a MAPPO zip.
 
     Returns:
-        ``model`` (the zip's path), ``rows`` (one progress row per round), ``minutes``, ``samples``.
+        ``model`` (the zip's path), ``rows`` (one progress row per round), ``minutes`` (on the
+        budget clock), ``wall_minutes``, ``samples``.
     """
     torch.manual_seed(config.seed)
     config.out.mkdir(parents=True, exist_ok=True)
@@ -361,9 +388,8 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
     run.round(0, None, config.episodes, config.epochs)
     budget = None if config.minutes is None else config.minutes * 60
     for index in range(1, config.dagger_rounds + 1):
-        last = run.rows[-1]["minutes_with_curve"] - (run.rows[-2]["minutes_with_curve"] if index > 1 else 0.0)
-        if budget is not None and (run.minutes() + last) * 60 > budget:
-            print(f"budget: stopping before DAgger round {index} ({run.minutes():.1f} min used)")
+        if budget is not None and (run.minutes() + run.next_round_minutes()) * 60 > budget:
+            print(f"budget: stopping before DAgger round {index} ({run.minutes():.1f} {config.budget_clock} min used)")
             break
         run.round(index, run.driver(), config.dagger_episodes, config.dagger_epochs)
     info = {"recipe": "dagger", "config": {k: str(v) for k, v in asdict(config).items()}, "progress": run.rows}
@@ -371,4 +397,10 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
     _write_progress(run.rows, config.out)
     plot_curve(run.rows, config.out / "learning_curve.png", f"BC + DAgger ({config.teacher} teacher)")
     assert run.data is not None
-    return {"model": model, "rows": run.rows, "minutes": run.minutes(), "samples": len(run.data)}
+    return {
+        "model": model,
+        "rows": run.rows,
+        "minutes": run.minutes(),
+        "wall_minutes": run.wall_minutes(),
+        "samples": len(run.data),
+    }
