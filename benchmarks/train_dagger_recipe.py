@@ -84,6 +84,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="count --minutes on the wall clock or on this process's CPU time (default: %(default)s)",
     )
     parser.add_argument("--teacher", choices=DAGGER_TEACHERS, default="greedy")
+    parser.add_argument(
+        "--families",
+        help="comma-separated generator specs the episodes cycle through; a spec given twice gets twice the episodes "
+        "(default: the four 16 x 16 suite families; --size 32: train.dagger.FAMILIES_32)",
+    )
     parser.add_argument("--no-channels", action="store_true", help="the default observation (ablation)")
     parser.add_argument("--episodes", type=int, help="teacher-driven episodes (default: 240; --size 32: 120)")
     parser.add_argument("--dagger-rounds", type=int, help="at most, the budget stops them first (default: 12; 32: 30)")
@@ -116,7 +121,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
     """The :class:`DaggerConfig` the arguments describe."""
     options: dict[str, Any] = {
         "out": args.out,
-        "families": SIZES[args.size]["families"],
+        "families": tuple(args.families.split(",")) if args.families else SIZES[args.size]["families"],
         "robots": SIZES[args.size]["robots"],
         "teacher": args.teacher,
         "observation": {} if args.no_channels else {**CHANNELS, **teacher_channels(args.teacher)},

@@ -178,6 +178,11 @@ def test_recipe_size_sets_the_families_robots_and_start_model(monkeypatch: pytes
     assert config.families == FAMILIES_32 and config.robots == (4,) and config.init_from == recipe.INIT_32
     assert all(family.split("-")[1:3] == ["32", "32"] for family in config.families)
     assert recipe.recipe_config(recipe.parse_args(["--size", "32", "--init-from", "none"])).init_from is None
+    families = "maze-32-32-2,blobs-32-32-12,maze-32-32-2"
+    mazes = recipe.recipe_config(recipe.parse_args(["--size", "32", "--families", families]))
+    assert mazes.families == ("maze-32-32-2", "blobs-32-32-12", "maze-32-32-2") and mazes.robots == (4,)
+    with pytest.raises(ValueError, match="no-such-family"):
+        recipe.recipe_config(recipe.parse_args(["--families", "no-such-family"]))
     sixteen = recipe.recipe_config(recipe.parse_args([]))
     assert sixteen.families == FAMILIES_16 and sixteen.robots == (2, 3, 4) and sixteen.init_from is None
     assert (sixteen.episodes, sixteen.dagger_episodes, sixteen.minutes) == (240, 96, 25.0)
