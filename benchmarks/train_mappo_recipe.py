@@ -1,8 +1,10 @@
 """MAPPO recipes on 16 x 16 generated maps (random-16-16-10 and 2 robots; or the suites' four families, 2-4 robots).
 
-Variants (``--variant``), each within ``--minutes`` of wall-clock time, everything counted
-(teacher episodes, BC, DAgger, MAPPO and its periodic validations) but the final scoring of the
-model and the references (as in ``train_recipe.py``):
+Variants (``--variant``), each within ``--minutes`` of the ``--budget-clock`` (``wall``, the
+default, or ``cpu``: this process's CPU time, the work of a dedicated core on a shared machine;
+both are recorded), everything counted (teacher episodes, BC, DAgger, MAPPO, its periodic
+validations and the last validation of the final weights) but the final scoring of the model
+and the references (as in ``train_recipe.py``):
 
 * ``bc-mappo`` (default): behaviour cloning of the greedy teacher plus DAgger rounds
   (:func:`train.bc.train_bc`, the CNN MaskablePPO network of the default recipe), then MAPPO
@@ -18,9 +20,10 @@ model and the references (as in ``train_recipe.py``):
   from a mixture of the four 16 x 16 training families (``random``, ``blobs``, ``rooms``,
   ``maze``; new maps from the env copies' own seeded streams), env copies with 2, 3 and 4 robots
   (``--robot-counts``), the observation channels ``work_distance``, ``teammates`` and
-  ``last_blocked`` (``--no-channels`` leaves them out), the potential-based shaping reward on the
-  distance to work (``--shaping`` weight, ``work_shaping`` of the env; 0 turns it off; its
-  discount is ``--gamma``; off by default: it did not help on validation), the MLP actor
+  ``last_blocked`` (``--no-channels`` leaves them out) and ``work_relative`` (the distance to
+  work relative to the robot's cell, ``--work-relative`` / ``--no-work-relative``), the
+  potential-based shaping reward on the distance to work (``--shaping`` weight, ``work_shaping``
+  of the env; 0 turns it off; its discount is ``--gamma``; off by default: it did not help on validation), the MLP actor
   (``benchmarks/train_actor_cost.py``: the CNN costs about ten times more per learning sample on
   18 x 11 x 11 observations), and a curriculum over the same four families at 8 x 8, then
   12 x 12, then 16 x 16 (``--curriculum``; ``--n-minibatches`` sets the updates per epoch).
@@ -52,6 +55,7 @@ from typing import Any
 import torch
 from train_recipe import summary_figure
 
+from train.budget_clock import budget_clock
 from train.dagger import CHANNELS
 from train.mappo import MAPPOConfig, plot_progress, train_mappo
 from train.ppo import parse_curriculum, score_table
@@ -106,6 +110,8 @@ def _env_kwargs(args: argparse.Namespace) -> dict[str, object]:
     if args.variant == "scratch-channels":
         if not args.no_channels:
             kwargs.update(CHANNELS)
+        if _chosen(args, "work_relative"):
+            kwargs["work_relative"] = True
         shaping = float(_chosen(args, "shaping"))
         if shaping > 0:
             kwargs.update(work_shaping=shaping, work_shaping_gamma=args.gamma)
@@ -116,7 +122,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--variant", choices=VARIANTS, default="bc-mappo")
     parser.add_argument("--out", type=Path, default=Path("runs/mappo-recipe"))
-    parser.add_argument("--minutes", type=float, default=30.0, help="total wall-clock budget (default: %(default)s)")
+    parser.add_argument("--minutes", type=float, default=30.0, help="total budget (default: %(default)s)")
+    parser.add_argument(
+        "--budget-clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="the clock of --minutes: wall-clock, or this process's CPU time (default: %(default)s)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--timesteps", type=int, default=50_000_000, help="MAPPO cap (the budget stops it first)")
     parser.add_argument("--episodes", type=int, default=200, help="greedy teacher episodes (bc-mappo)")
@@ -131,6 +143,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--shaping", type=float, default=None, help="work_shaping weight (scratch-channels)")
     parser.add_argument("--gamma", type=float, default=0.99, help="discount of MAPPO and of the shaping term")
     parser.add_argument("--no-channels", action="store_true", help="default observation (scratch-channels)")
+    parser.add_argument(
+        "--work-relative",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="add the work_relative channel (scratch-channels; default: per variant)",
+    )
+    parser.add_argument(
+        "--team-reward",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="train on the team reward, else each robot's own (default: %(default)s)",
+    )
     parser.add_argument("--lr", type=float, default=None, help="actor learning rate (default: per variant)")
     parser.add_argument("--ent-coef", type=float, default=None, help="entropy bonus (default: per variant)")
     parser.add_argument("--critic-warmup", type=int, default=None, help="critic-only iterations (default: per variant)")
@@ -157,8 +181,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if (args.variant == "finetune") != (args.init_from is not None):
         parser.error("--init-from PATH goes with --variant finetune (and only with it)")
-    if args.variant != "scratch-channels" and (args.no_channels or args.shaping is not None):
-        parser.error("--no-channels and --shaping go with --variant scratch-channels")
+    if args.variant != "scratch-channels" and (
+        args.no_channels or args.shaping is not None or args.work_relative is not None
+    ):
+        parser.error("--no-channels, --work-relative and --shaping go with --variant scratch-channels")
+    if not args.minutes > 0:
+        parser.error(f"--minutes must be positive, got {args.minutes}")
     if args.shaping is not None and args.shaping < 0:
         parser.error(f"--shaping must be at least 0, got {args.shaping}")
     if not 0 < args.gamma <= 1:
@@ -183,6 +211,7 @@ _ONE_FAMILY = {
     "n_envs": 16,
     "robot_counts": "",
     "shaping": 0.0,
+    "work_relative": False,
     "eval_episodes": 20,
     "final_episodes": 50,
     "references": "expert,greedy,random",
@@ -206,6 +235,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "n_envs": 18,
         "robot_counts": "2,3,4",
         "shaping": 0.0,
+        "work_relative": False,
         "n_minibatches": 2,
         # seeds per family x team size: 4 x 3 x 2 = 24 episodes per validation, 48 at the end
         "eval_episodes": 2,
@@ -238,6 +268,7 @@ def mappo_config(args: argparse.Namespace, elapsed: float) -> MAPPOConfig:
         n_robots=args.robots,
         robot_counts=args.robot_counts,
         gamma=args.gamma,
+        team_reward=args.team_reward,
         timesteps=args.timesteps,
         out=args.out,
         seed=args.seed,
@@ -257,6 +288,7 @@ def mappo_config(args: argparse.Namespace, elapsed: float) -> MAPPOConfig:
         references=tuple(name for name in args.references.split(",") if name),
         progress=True,
         max_minutes=max(0.1, args.minutes - elapsed),
+        budget_clock=args.budget_clock,
         init_from=args.init_from,
     )
 
@@ -270,17 +302,19 @@ def main(argv: list[str] | None = None) -> None:
         summary_figure(record["scores"], args.out / "recipe.png", title)
         plot_progress(args.out / "progress.csv", args.out / "training_curve.png")
         return
-    started = time.perf_counter()
+    started = (time.perf_counter(), time.process_time())
+    clock = budget_clock(args.budget_clock)
+    budget_start = clock()
     torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     lines: list[str] = []
     init_actor, bc_minutes = None, 0.0
     if args.variant == "bc-mappo":
         init_actor, bc_minutes, lines = clone_greedy(args)
-    elapsed = (time.perf_counter() - started) / 60
-    config = mappo_config(args, elapsed)
+    config = mappo_config(args, (clock() - budget_start) / 60)  # the budget left, on its clock
+    before = ((time.perf_counter() - started[0]) / 60, (time.process_time() - started[1]) / 60)
     result = train_mappo(config, init_actor=init_actor)  # type: ignore[arg-type]
-    write_outputs(args, config, result, lines, elapsed, bc_minutes, started, title)
+    write_outputs(args, config, result, lines, before, bc_minutes, started[0], title)
 
 
 def write_outputs(
@@ -288,13 +322,14 @@ def write_outputs(
     config: MAPPOConfig,
     result: dict[str, Any],
     lines: list[str],
-    elapsed: float,
+    before: tuple[float, float],
     bc_minutes: float,
     started: float,
     title: str,
 ) -> None:
-    """``OUT/recipe.md``, ``OUT/recipe.json`` and ``OUT/recipe.png`` of a finished run."""
-    minutes = elapsed + result["minutes"]
+    """``OUT/recipe.md``, ``OUT/recipe.json`` and ``OUT/recipe.png`` of a finished run (``before``:
+    the wall-clock and CPU minutes before MAPPO started, ``started`` the wall-clock start)."""
+    minutes, cpu_minutes = before[0] + result["minutes"], before[1] + result["cpu_minutes"]
     trainer = result["trainer"]
     lines = [
         *lines,
@@ -324,8 +359,9 @@ def write_outputs(
     text = [
         f"# MAPPO recipe ({args.variant}): {title}",
         "",
-        f"- wall-clock: {minutes:.1f} min of training in all (BC {bc_minutes:.1f} min), budget {args.minutes:g} min; "
-        f"the final scoring took {(time.perf_counter() - started) / 60 - minutes:.1f} min more",
+        f"- training in all (BC {bc_minutes:.1f} min, the validations included): {minutes:.1f} min wall-clock, "
+        f"{cpu_minutes:.1f} min CPU; budget {args.minutes:g} min on the {args.budget_clock} clock; "
+        f"the final scoring took {(time.perf_counter() - started) / 60 - minutes:.1f} min (wall-clock) more",
         *lines,
         "- best periodic validation checkpoint: `best_model.zip`; final weights: `model.zip` (scored below)",
         "",
@@ -339,7 +375,14 @@ def write_outputs(
         "",
     ]
     (args.out / "recipe.md").write_text("\n".join(text))
-    record = {"minutes": minutes, "bc_minutes": bc_minutes, "scores": scores, "history": history, "args": vars(args)}
+    record = {
+        "minutes": minutes,
+        "cpu_minutes": cpu_minutes,
+        "bc_minutes": bc_minutes,
+        "scores": scores,
+        "history": history,
+        "args": vars(args),
+    }
     (args.out / "recipe.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
     print("\n".join(text))
 

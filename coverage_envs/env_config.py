@@ -32,6 +32,7 @@ OBS_LAYOUTS: tuple[str, ...] = ("channels_first", "channels_last", "flat")
 #: The on/off keywords of the extra observation channels and formats (all off by default).
 BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "work_distance",
+    "work_relative",
     "region_distance",
     "teammates",
     "last_blocked",
@@ -44,6 +45,7 @@ OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "view_radius",
     "global_context",
     "work_distance",
+    "work_relative",
     "region_distance",
     "pooled_scales",
     "teammates",
@@ -151,8 +153,14 @@ class EnvConfig:
             (4-connected, over free cells, through the whole map) to the nearest reachable
             uncovered cell, as ``min(d, rows + cols) / (rows + cols)``; 1 on obstacles, outside
             the map and where no uncovered cell can be reached.
-        region_distance: Add the ``region_distance`` channel (after ``work_distance``): as
-            ``work_distance``, to the nearest uncovered cell of this robot's balanced work region
+        work_relative: Add the ``work_relative`` channel (after ``work_distance``): the same BFS
+            distance ``d`` to the nearest reachable uncovered cell, relative to the robot's own
+            cell and scaled by the view radius ``r``, ``clip(d(cell) - d(own), -r, r) / r``, so
+            the neighbour one step closer to work reads ``-1 / r`` however far the work is; 1 on
+            obstacles, outside the map and where no uncovered cell can be reached (the whole
+            window when none can be reached from the robot's cell).
+        region_distance: Add the ``region_distance`` channel (after ``work_distance`` and
+            ``work_relative``): as ``work_distance``, to the nearest uncovered cell of this robot's balanced work region
             (:func:`coverage_envs.work_regions.balanced_owner`, recomputed every step from the
             robots' cells and headings and the covered set; the regions the ``greedy-sweep``
             teacher routes in), or to the nearest uncovered cell anywhere when its region has none.
@@ -213,6 +221,7 @@ class EnvConfig:
     completion_reward: float = 10.0
     render_tile_size: int = field(default=16)
     work_distance: bool = False
+    work_relative: bool = False
     region_distance: bool = False
     pooled_scales: tuple[int, ...] = ()
     teammates: bool = False

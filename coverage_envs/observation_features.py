@@ -9,6 +9,12 @@ channels after the core's own ones, in this order:
   obstacles, outside the map and where no uncovered cell is reachable. One multi-source BFS for
   all robots of the core over the padded flat grid, on bitsets (:func:`bit_distances`), rerun only
   when the coverage changed since the last observation.
+* ``work_relative`` (``work_relative=True``): the same BFS distance ``d`` to work, relative to
+  the robot's own cell and scaled by the view radius ``r``: ``clip(d(cell) - d(own), -r, r) / r``
+  (:func:`relative_work`), so a step towards work is -1/r at the neighbour it enters, whatever
+  the distance (``work_distance`` changes by ``1 / (rows + cols)`` per step); 1 on obstacles,
+  outside the map and where no uncovered cell is reachable, and on the whole window when none is
+  reachable from the robot's own cell.
 * ``region_distance`` (``region_distance=True``): as ``work_distance``, to the nearest uncovered
   cell of the robot's own balanced work region (:func:`coverage_envs.work_regions.balanced_owner`
   of the robots' cells, headings and the covered set: the regions the ``greedy-sweep`` teacher
@@ -81,6 +87,8 @@ def extra_channel_names(config: EnvConfig) -> tuple[str, ...]:
     names: list[str] = []
     if config.work_distance:
         names.append("work_distance")
+    if config.work_relative:
+        names.append("work_relative")
     if config.region_distance:
         names.append("region_distance")
     for scale in config.pooled_scales:
@@ -153,6 +161,16 @@ def distance_to_sources(open_cells: np.ndarray, sources: np.ndarray, deltas: np.
     return bit_distances(as_bits(open_cells), as_bits(source_mask), open_cells.size, [int(d) for d in deltas])
 
 
+def relative_work(windows: np.ndarray, own: np.ndarray, radius: int) -> np.ndarray:
+    """``(n, w, w)`` float32 ``work_relative`` planes from ``(n, w, w)`` int BFS distances to work
+    of the robots' windows (-1: closed or no work reachable) and ``(n,)`` the distances of their own
+    cells: ``clip(d - own, -radius, radius) / radius``, 1 where ``d < 0`` and on every window whose
+    ``own < 0``."""
+    diff = np.clip(windows - own[:, None, None], -radius, radius).astype(np.float32) * np.float32(1.0 / radius)
+    diff[(windows < 0) | (own < 0)[:, None, None]] = 1.0
+    return diff
+
+
 def box_counts(mask: np.ndarray, half: int) -> np.ndarray:
     """``(rows, cols)`` float32 count of ``mask`` cells in the ``(2 half + 1)``-square box
     centred on each cell (cells outside the array count 0); exact, from an integral image."""
@@ -219,6 +237,8 @@ class ExtraChannels:
         self._norm = float(rows + cols)
         self._work = np.ones((1, self._reachable.size), dtype=np.float32)
         self._work_windows = window_view(self._work, self._padded_cols, core.window)
+        self._dist = np.full((1, self._reachable.size), -1, dtype=np.int32)
+        self._dist_windows = window_view(self._dist, self._padded_cols, core.window)
         self._deltas = (-self._padded_cols, -1, self._padded_cols, 1)
         self._open_bits = as_bits(~core._wall)
         self._me, self._other = np.nonzero(~np.eye(core.n_robots, dtype=bool))  # ordered pairs of robots
@@ -261,9 +281,11 @@ class ExtraChannels:
             self._region[robot] = layer
 
     def _update_work(self, core: CoreState) -> None:
-        if self.config.work_distance:
+        if self.config.work_distance or self.config.work_relative:
             sources = as_bits(self._reachable & ~self._covered)
             dist = bit_distances(self._open_bits, sources, self._reachable.size, self._deltas)
+            self._dist[0] = dist
+        if self.config.work_distance:
             work = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
             work[dist < 0] = 1.0
             self._work[0] = work
@@ -288,6 +310,9 @@ class ExtraChannels:
         if self.config.work_distance:
             out[:, 0] = self._work_windows[pos - core._corner, 0]
             k = 1
+        if self.config.work_relative:
+            out[:, k] = relative_work(self._dist_windows[pos - core._corner, 0], self._dist[0, pos], core.radius)
+            k += 1
         if self.config.region_distance:
             self._update_regions(core)
             out[:, k] = self._region_windows[pos - core._corner, np.arange(core.n_robots)]

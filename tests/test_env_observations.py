@@ -170,6 +170,7 @@ def test_observation_kwargs_round_trip_through_json() -> None:
         "view_radius": 4,
         "global_context": False,
         "work_distance": True,
+        "work_relative": False,
         "region_distance": False,
         "pooled_scales": [3, 5],
         "teammates": True,

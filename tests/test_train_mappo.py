@@ -157,9 +157,7 @@ def test_mixture_of_families_and_team_sizes(tmp_path: Path) -> None:
     assert mazes == {False, True}
     run = _config(tmp_path / "run", source=source, robot_counts=(1, 2), env_kwargs=env, references=("greedy",))
     result = train_mappo(run)
-    assert {(r["map"], r["robots"]) for r in result["rows"]} == {
-        (m, n) for m in source.eval_maps for n in (1, 2)
-    }
+    assert {(r["map"], r["robots"]) for r in result["rows"]} == {(m, n) for m in source.eval_maps for n in (1, 2)}
     with pytest.raises(ValueError, match="one shape"):
         MapSource("generator", "random-8-8-10+maze-9-9-2")
 
@@ -269,6 +267,24 @@ def test_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path) -> None:
     assert torch.equal(tuned.critic.value_norm.mean, critic_state["value_norm.mean"])
 
 
+def test_the_budget_holds_training_and_the_last_validation(tmp_path: Path) -> None:
+    # the CPU clock: a shared machine's wall clock can stall any step past the reserve
+    config = _config(tmp_path, timesteps=10**9, max_minutes=0.3, budget_clock="cpu", eval_freq=512)
+    result = train_mappo(config)
+    assert result["budget_minutes"] <= 0.3
+    assert result["trainer"].timesteps >= 2 * 256  # it trained for more than a couple of iterations
+    assert result["history"][-1]["timesteps"] == result["trainer"].timesteps  # the final weights were validated
+    assert result["minutes"] > 0 and result["cpu_minutes"] > 0
+    assert json.loads((tmp_path / "config.json").read_text())["budget_clock"] == "cpu"
+
+
+def test_a_bad_budget_is_named(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="budget clock must be one of"):
+        _config(tmp_path, budget_clock="gpu")
+    with pytest.raises(ValueError, match="max_minutes must be positive"):
+        _config(tmp_path, max_minutes=0)
+
+
 def test_policy_checks_that_the_env_follows_its_actions() -> None:
     from train.mappo_policy import check_observation_settings
 
@@ -350,6 +366,7 @@ def test_recipe_smoke_run_trains_saves_and_evaluates(
     ]  # fmt: skip
     if variant == "scratch-channels":  # two families, two team sizes, the channels and the shaping
         mixture = ["--generator", "random-8-8-10+maze-8-8-2", "--robot-counts", "1,2", "--shaping", "0.5"]
+        mixture += ["--work-relative", "--budget-clock", "cpu"]
         argv += [*mixture, "--curriculum", "random-6-6-10+maze-6-6-2:64,random-8-8-10+maze-8-8-2"]
     monkeypatch.setattr(sys, "argv", argv)
     recipe.main()
@@ -359,7 +376,9 @@ def test_recipe_smoke_run_trains_saves_and_evaluates(
     rows = evaluate([f"mappo:{out / 'model.zip'}"], ["gen:random-8-8-10"], [2], [VALIDATION_SEED_OFFSET], FAST_ENV)
     assert 0 < rows[0]["coverage_rate"] <= 1
     meta, _, _ = read_model(out / "model.zip")
-    assert meta["observation"]["work_distance"] == (variant == "scratch-channels")
+    assert (
+        meta["observation"]["work_distance"] == meta["observation"]["work_relative"] == (variant == "scratch-channels")
+    )
     if variant == "scratch-channels":
         record = json.loads((out / "recipe.json").read_text())
         assert record["scores"][next(iter(record["scores"]))]["episodes"] == 2 * 2 * 2  # families x teams x seeds

@@ -47,6 +47,7 @@ from torch import nn
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.episode_source import EpisodeSource
+from train.budget_clock import budget_clock
 from train.mappo_policy import (
     Actor,
     MAPPOPolicy,
@@ -112,7 +113,14 @@ class MAPPOConfig:
         eval_episodes: Validation episodes per periodic evaluation.
         final_eval_episodes: Validation episodes of the final evaluation.
         threads: ``torch.set_num_threads`` (1 is fastest on this 2-core machine).
-        max_minutes: Stop after this wall-clock time (``None``: only ``timesteps``).
+        max_minutes: The run's budget in minutes of ``budget_clock`` (``None``: only
+            ``timesteps``): the reference scores at the start, the rollouts and updates, the periodic
+            validations and the last validation of the final weights all fit in it (training stops
+            when one more iteration plus the longest validation so far would not); the final
+            scoring (``final_eval_episodes``, with the references) comes after it.
+        budget_clock: The clock of ``max_minutes``: ``"wall"`` (wall-clock) or ``"cpu"`` (this
+            process's CPU time, :mod:`train.budget_clock`: the work of a dedicated core on a shared
+            machine); both are recorded.
         init_from: A BC / PPO / MAPPO model zip whose actor starts training.
         progress: Print one line per evaluation.
         references: Policies scored beside the model on the same validation seeds.
@@ -146,6 +154,7 @@ class MAPPOConfig:
     final_eval_episodes: int = 50
     threads: int = 1
     max_minutes: float | None = None
+    budget_clock: str = "wall"
     init_from: Path | None = None
     progress: bool = True
     references: tuple[str, ...] = ("expert", "greedy", "random")
@@ -164,6 +173,9 @@ class MAPPOConfig:
             raise ValueError(f"n_minibatches={self.n_minibatches} exceeds the batch of robot-steps")
         validation_seeds(self.eval_episodes)
         validation_seeds(self.final_eval_episodes)
+        budget_clock(self.budget_clock)
+        if self.max_minutes is not None and not self.max_minutes > 0:
+            raise ValueError(f"max_minutes must be positive, got {self.max_minutes}")
         if self.init_from is not None and not Path(self.init_from).is_file():
             raise FileNotFoundError(f"--init-from: no model file {str(self.init_from)!r}")
 
@@ -622,14 +634,39 @@ class Trainer:
         )
 
 
-def _validate(trainer: Trainer, seeds: list[int], started: float) -> dict[str, float]:
+class Budget:
+    """A run's budget of ``minutes`` on the clock ``kind`` (``None``: unlimited), started now;
+    it also keeps the wall-clock and CPU minutes since its start."""
+
+    def __init__(self, kind: str, minutes: float | None) -> None:
+        self.kind, self.clock = kind, budget_clock(kind)
+        self.start, self.wall_start, self.cpu_start = self.clock(), time.perf_counter(), time.process_time()
+        self.deadline = self.start + minutes * 60 if minutes is not None else math.inf
+
+    def left(self) -> float:
+        """Seconds of the budget left."""
+        return self.deadline - self.clock()
+
+    def seconds(self) -> float:
+        """Seconds spent on the budget's clock."""
+        return self.clock() - self.start
+
+    def wall_minutes(self) -> float:
+        return (time.perf_counter() - self.wall_start) / 60
+
+    def cpu_minutes(self) -> float:
+        return (time.process_time() - self.cpu_start) / 60
+
+
+def _validate(trainer: Trainer, seeds: list[int], budget: Budget) -> dict[str, float]:
     from baselines.evaluation import evaluate
 
     cfg = trainer.config
     rows = evaluate([trainer.policy()], cfg.source.eval_maps, list(cfg.teams), seeds, cfg.env_kwargs)
     result = score(rows)
     result["timesteps"] = float(trainer.timesteps)
-    result["minutes"] = (time.perf_counter() - started) / 60
+    result["minutes"] = budget.wall_minutes()
+    result["cpu_minutes"] = budget.cpu_minutes()
     return result
 
 
@@ -675,26 +712,28 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
     Returns:
         A dict with ``trainer`` (its ``actor`` and ``critic``), ``history`` (validations),
         ``final`` (per-policy scores on ``final_eval_episodes`` validation seeds), ``rows``,
-        ``seconds`` (of rollouts and updates), ``minutes`` (wall-clock up to the final scoring, the
-        periodic validations included), ``fps`` and ``report`` (the path of ``report.md``).
+        ``seconds`` (of rollouts and updates, on the budget's clock), ``minutes`` and
+        ``cpu_minutes`` (wall-clock and CPU up to the final scoring: the references, training and
+        every validation), ``budget_minutes`` (the same on the budget's clock), ``fps`` and
+        ``report`` (the path of ``report.md``).
     """
     if config.threads > 0:
         torch.set_num_threads(config.threads)
     out = config.out
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(json.dumps(config.summary(), indent=2, default=str) + "\n")
-    started = time.perf_counter()
+    budget = Budget(config.budget_clock, config.max_minutes)
     trainer = Trainer(config, init_actor)
     seeds = validation_seeds(config.eval_episodes)
     references = evaluate_with_references(
         None, config.source, config.teams, seeds, config.env_kwargs, config.references
     )
-    validations = _Validations(trainer, seeds, started)
-    train_seconds = _training_loop(trainer, validations, started)
-    trainer.save(out / "model.zip")
+    validations = _Validations(trainer, seeds, budget)
+    train_seconds = _training_loop(trainer, validations, budget)
     validations.finish()
+    trainer.save(out / "model.zip")
     history = validations.history
-    minutes = (time.perf_counter() - started) / 60
+    minutes, cpu_minutes, budget_minutes = budget.wall_minutes(), budget.cpu_minutes(), budget.seconds() / 60
     final = evaluate_with_references(
         trainer.policy("trained"),
         config.source,
@@ -704,7 +743,7 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
         config.references,
     )
     fps = trainer.timesteps / max(train_seconds, 1e-9)
-    bullets = _report_bullets(trainer, init_actor is not None, train_seconds, minutes, fps)
+    bullets = _report_bullets(trainer, init_actor is not None, train_seconds, (minutes, cpu_minutes), fps)
     report = write_training_report(
         out,
         title=f"# Training report: MAPPO on {config.source.label}, {'/'.join(map(str, config.teams))} robots",
@@ -723,6 +762,8 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
         "rows": final["rows"],
         "seconds": train_seconds,
         "minutes": minutes,
+        "cpu_minutes": cpu_minutes,
+        "budget_minutes": budget_minutes,
         "fps": fps,
         "report": report,
     }
@@ -731,21 +772,38 @@ def train_mappo(config: MAPPOConfig, init_actor: Actor | None = None) -> dict[st
 class _Validations:
     """The periodic validations of a run; keeps ``best_model.zip`` (completion first, then makespan)."""
 
-    def __init__(self, trainer: Trainer, seeds: list[int], started: float) -> None:
-        self.trainer, self.seeds, self.started = trainer, seeds, started
-        self.history = [_validate(trainer, seeds, started)]
+    def __init__(self, trainer: Trainer, seeds: list[int], budget: Budget) -> None:
+        self.trainer, self.seeds, self.budget = trainer, seeds, budget
+        #: The longest validation so far and the longest save of a model, in seconds of the budget's clock.
+        self.longest = self.save_seconds = 0.0
+        self.history = [self._timed()]
         self.best = self._rank()
-        trainer.save(trainer.config.out / "best_model.zip")
+        self._save("best_model.zip")
+
+    def reserve(self) -> float:
+        """Seconds to keep for the last validation of the final weights and its saves."""
+        return VALIDATION_RESERVE * (self.longest + 2 * self.save_seconds)
+
+    def _save(self, name: str) -> None:
+        tick = self.budget.seconds()
+        self.trainer.save(self.trainer.config.out / name)
+        self.save_seconds = max(self.save_seconds, self.budget.seconds() - tick)
+
+    def _timed(self) -> dict[str, float]:
+        tick = self.budget.seconds()
+        result = _validate(self.trainer, self.seeds, self.budget)
+        self.longest = max(self.longest, self.budget.seconds() - tick)
+        return result
 
     def _rank(self) -> tuple[float, float]:
         return (self.history[-1]["complete"], -self.history[-1]["makespan"])
 
     def run(self) -> dict[str, float]:
         """Validate now; save ``best_model.zip`` if this is the best so far."""
-        self.history.append(_validate(self.trainer, self.seeds, self.started))
+        self.history.append(self._timed())
         if self._rank() > self.best:
             self.best = self._rank()
-            self.trainer.save(self.trainer.config.out / "best_model.zip")
+            self._save("best_model.zip")
         return self.history[-1]
 
     def finish(self) -> None:
@@ -754,21 +812,28 @@ class _Validations:
             self.run()
 
 
-def _training_loop(trainer: Trainer, validations: _Validations, started: float) -> float:
-    """Rollouts and updates until the timesteps or the minutes run out, one ``progress.csv`` row
-    per iteration and a validation every ``eval_freq`` steps; returns the seconds of training."""
+#: Margin on the reserve for the last validation (its episodes may run longer than the longest so far).
+VALIDATION_RESERVE = 1.2
+
+
+def _training_loop(trainer: Trainer, validations: _Validations, budget: Budget) -> float:
+    """Rollouts and updates until the timesteps run out or the budget would not hold one more
+    iteration and the last validation, one ``progress.csv`` row per iteration and a validation
+    every ``eval_freq`` steps; returns the seconds of training (on the budget's clock)."""
     config = trainer.config
-    deadline = started + config.max_minutes * 60 if config.max_minutes is not None else math.inf
     next_eval = config.eval_freq if config.eval_freq > 0 else math.inf
-    train_seconds = 0.0
+    train_seconds = iteration = 0.0
     with (config.out / "progress.csv").open("w", newline="") as handle:
         writer: csv.DictWriter[str] | None = None
-        while trainer.timesteps < config.timesteps and time.perf_counter() < deadline:
-            tick = time.perf_counter()
+        while trainer.timesteps < config.timesteps:
+            if budget.left() <= iteration + validations.reserve():
+                break
+            tick = budget.seconds()
             trainer.maybe_next_stage()
             stats = trainer.update(trainer.rollout())
-            train_seconds += time.perf_counter() - tick
-            row = _progress_row(trainer, stats, started, train_seconds)
+            iteration = budget.seconds() - tick
+            train_seconds += iteration
+            row = _progress_row(trainer, stats, budget, train_seconds)
             if writer is None:
                 writer = csv.DictWriter(handle, fieldnames=list(row))
                 writer.writeheader()
@@ -788,7 +853,7 @@ def _training_loop(trainer: Trainer, validations: _Validations, started: float) 
     return train_seconds
 
 
-def _progress_row(trainer: Trainer, stats: dict[str, float], started: float, train_seconds: float) -> dict[str, Any]:
+def _progress_row(trainer: Trainer, stats: dict[str, float], budget: Budget, train_seconds: float) -> dict[str, Any]:
     """One ``progress.csv`` row: the episodes that finished in the last rollout and the update's statistics."""
     finished, trainer.copies.finished = trainer.copies.finished, []
 
@@ -797,18 +862,21 @@ def _progress_row(trainer: Trainer, stats: dict[str, float], started: float, tra
 
     return {
         "timesteps": trainer.timesteps,
-        "minutes": round((time.perf_counter() - started) / 60, 3),
+        "minutes": round(budget.wall_minutes(), 3),
         "stage": trainer.stage,
         "episodes": len(finished),
         "rollout_coverage": mean([f["coverage"] for f in finished]),
         "rollout_complete": mean([f["coverage"] >= 1.0 for f in finished]),
         "rollout_makespan": mean([f["makespan"] for f in finished]),
         "fps": trainer.timesteps / max(train_seconds, 1e-9),
+        "cpu_minutes": round(budget.cpu_minutes(), 3),
         **stats,
     }
 
 
-def _report_bullets(trainer: Trainer, given_actor: bool, train_seconds: float, minutes: float, fps: float) -> list[str]:
+def _report_bullets(
+    trainer: Trainer, given_actor: bool, train_seconds: float, minutes: tuple[float, float], fps: float
+) -> list[str]:
     """The run's summary lines of ``report.md`` (and the training-curve figure, drawn here)."""
     config, out = trainer.config, trainer.config.out
     first = VALIDATION_SEED_OFFSET
@@ -816,8 +884,10 @@ def _report_bullets(trainer: Trainer, given_actor: bool, train_seconds: float, m
     bullets = [
         f"- {trainer.timesteps:,} robot-steps ({trainer.iteration} iterations of {config.n_steps} x "
         f"{config.n_envs} copies x {'/'.join(map(str, config.teams))} robots) in {train_seconds / 60:.1f} min "
-        "of training, "
-        f"{fps:,.0f} fps; {minutes:.1f} min with the periodic validations",
+        f"({config.budget_clock} clock) of training, "
+        f"{fps:,.0f} fps; with the references and validations {minutes[0]:.1f} min wall-clock, "
+        f"{minutes[1]:.1f} min CPU"
+        + (f" (budget {config.max_minutes:g} min, {config.budget_clock} clock)" if config.max_minutes else ""),
         f"- actor: {config.arch}, masked, shared by all robots"
         + (f", started from `{config.init_from}`" if config.init_from else "")
         + (", started from a given actor" if given_actor else "")
