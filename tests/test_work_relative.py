@@ -3,6 +3,8 @@ scaled by the view radius) against a brute-force BFS on random non-square maps."
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from hypothesis import given, settings
 from test_env_observations import _bfs, _episode
@@ -29,6 +31,24 @@ def _expected(core: CoverageCore) -> np.ndarray:
     return planes
 
 
+def play_side_by_side(
+    core: CoverageCore, plain: CoverageCore, grid: GridMap, seed: int, actions: list[list[int]]
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """Reset both cores on ``grid`` with the same random starts (from ``seed``), then yield the
+    observations of both after the reset and after each step of ``actions`` (until the episode ends)."""
+    n = core.n_robots
+    starts = [tuple(c) for c in np.argwhere(grid.free)[np.random.default_rng(seed).permutation(grid.n_free)[:n]]]
+    core.reset(grid, starts)
+    plain.reset(grid, starts)
+    yield core.observations(), plain.observations()
+    for step in actions:
+        if core.done:
+            return
+        core.step(np.array(step))
+        plain.step(np.array(step))
+        yield core.observations(), plain.observations()
+
+
 @settings(max_examples=40, deadline=None)
 @given(_episode())
 def test_work_relative_matches_a_brute_force_bfs(case: tuple[GridMap, int, int, int, list[list[int]]]) -> None:
@@ -36,17 +56,8 @@ def test_work_relative_matches_a_brute_force_bfs(case: tuple[GridMap, int, int, 
     options = {"map": grid, "n_robots": n_robots, "starts": "random", "view_radius": radius}
     core = CoverageCore(EnvConfig(**options, work_relative=True, teammates=True))
     plain = CoverageCore(EnvConfig(**options, teammates=True))
-    starts = [tuple(c) for c in np.argwhere(grid.free)[np.random.default_rng(seed).permutation(grid.n_free)[:n_robots]]]
-    core.reset(grid, starts)
-    plain.reset(grid, starts)
     k = observation_channels(core.config).index("work_relative")
-    for step in [None, *actions]:
-        if step is not None:
-            if core.done:
-                break
-            core.step(np.array(step))
-            plain.step(np.array(step))
-        obs, other = core.observations(), plain.observations()
+    for obs, other in play_side_by_side(core, plain, grid, seed, actions):
         np.testing.assert_array_equal(np.delete(obs, k, axis=1), other)  # the other channels are untouched
         np.testing.assert_allclose(obs[:, k], _expected(core), rtol=0, atol=1e-6)
 
