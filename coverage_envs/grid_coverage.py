@@ -94,6 +94,7 @@ from pettingzoo import ParallelEnv
 from coverage_envs.core_env import CoreEnvMixin
 from coverage_envs.coverage_core import STATE_CHANNELS
 from coverage_envs.env_config import RENDER_MODES, EnvConfig
+from coverage_envs.observation_features import observation_low
 from coverage_envs.observation_format import (
     ACTION_MASK_KEY,
     OBSERVATIONS_KEY,
@@ -135,9 +136,10 @@ class GridCoverageEnv(CoreEnvMixin, ParallelEnv[AgentID, np.ndarray, int]):
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
         self._layout = config.obs_layout
         self._mask_in_obs = config.action_mask_in_obs
-        view_box = spaces.Box(0.0, 1.0, view_shape(config, self.core.n_channels), np.float32)
+        low = observation_low(config)
+        view_box = spaces.Box(low, 1.0, view_shape(config, self.core.n_channels), np.float32)
         self.observation_spaces: dict[AgentID, spaces.Space[Any]] = {
-            a: with_mask_space(view_box) if self._mask_in_obs else spaces.Box(0.0, 1.0, view_box.shape, np.float32)
+            a: with_mask_space(view_box) if self._mask_in_obs else spaces.Box(low, 1.0, view_box.shape, np.float32)
             for a in self.possible_agents
         }
         self.action_spaces = {a: spaces.Discrete(5) for a in self.possible_agents}

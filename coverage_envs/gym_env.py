@@ -45,6 +45,7 @@ from gymnasium import spaces
 
 from coverage_envs.core_env import CoreEnvMixin
 from coverage_envs.env_config import RENDER_MODES, REWARD_COMPONENTS, EnvConfig
+from coverage_envs.observation_features import observation_low
 from coverage_envs.observation_format import (
     ACTION_MASK_KEY,
     OBSERVATIONS_KEY,
@@ -86,7 +87,7 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
         self._obs_shape = shape
         self._layout = config.obs_layout
         self._mask_in_obs = config.action_mask_in_obs
-        box = spaces.Box(0.0, 1.0, shape, np.float32)
+        box = spaces.Box(observation_low(config), 1.0, shape, np.float32)
         mask_shape = (5,) if self.n_robots == 1 else (self.n_robots, 5)
         self.observation_space: spaces.Space[Any] = with_mask_space(box, mask_shape) if self._mask_in_obs else box
         self.action_space: spaces.Space[Any] = (

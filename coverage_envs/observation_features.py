@@ -100,6 +100,12 @@ def extra_channel_names(config: EnvConfig) -> tuple[str, ...]:
     return tuple(names)
 
 
+def observation_low(config: EnvConfig) -> float:
+    """The least value of any observation channel of ``config``: -1 with ``work_relative``
+    (its cells closer to work than the robot's own), else 0 (every other channel is in [0, 1])."""
+    return -1.0 if config.work_relative else 0.0
+
+
 def window_view(layers: np.ndarray, padded_cols: int, window: int, stride: int = 1) -> np.ndarray:
     """``(size - span, k, w, w)`` read-only strided view of ``(k, size)`` padded flat layers:
     entry ``p`` is the window whose top-left cell is flat index ``p``, taking every ``stride``-th

@@ -62,6 +62,22 @@ def test_work_relative_matches_a_brute_force_bfs(case: tuple[GridMap, int, int, 
         np.testing.assert_allclose(obs[:, k], _expected(core), rtol=0, atol=1e-6)
 
 
+def test_the_observation_spaces_hold_work_relative() -> None:
+    import gymnasium as gym
+
+    from coverage_envs import grid_coverage_v0
+
+    env = grid_coverage_v0.parallel_env(map="paper-d", n_robots=2, work_relative=True)
+    obs, _ = env.reset(seed=0)
+    assert obs["robot_0"].min() < 0  # the cells one step closer to work
+    assert env.observation_space("robot_0").contains(obs["robot_0"])
+    plain = grid_coverage_v0.parallel_env(map="paper-d", n_robots=2)
+    assert plain.observation_space("robot_0").low.min() == 0.0  # the published env's space is unchanged
+    single = gym.make("GridCoverage-v0", map="paper-d", n_robots=1, work_relative=True)
+    first, _ = single.reset(seed=0)
+    assert single.observation_space.contains(first)
+
+
 def test_work_relative_comes_after_work_distance_and_steps_by_one_over_the_radius() -> None:
     config = EnvConfig(map=GridMap(np.zeros((4, 9), dtype=bool)), n_robots=1, work_distance=True, work_relative=True)
     names = observation_channels(config)
