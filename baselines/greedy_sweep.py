@@ -80,6 +80,7 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         """As :meth:`GreedyTeamPolicy.robot_actions`, with balanced regions when ``balance``."""
         if not self.balance:
             return super().robot_actions(view)
+        self._read_executed_moves(view)
         positions = view.positions
         cells = positions[:, 0] * view.grid_map.cols + positions[:, 1]
         headings = np.asarray(view.env.core.headings, dtype=np.int64)

@@ -46,6 +46,33 @@ def test_greedy_team_covers_every_reachable_cell_with_valid_moves_and_replays(se
     assert actions_again == actions and again == metrics
 
 
+@settings(max_examples=15, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n_robots=st.integers(1, 4),
+    name=st.sampled_from(["greedy-team", "greedy-sweep"]),
+    steps=st.lists(st.integers(0, 4), min_size=1, max_size=40),
+)
+def test_a_labelling_teacher_knows_the_headings_of_moves_another_policy_chose(seed, n_robots, name, steps):
+    """DAgger: the teacher labels states a student reached; the headings it routes and scores
+    turns with are the robots' real ones (the env's), not those of its own unexecuted labels."""
+    grid = generator_from_spec("rooms-12-12-4")(np.random.default_rng(seed))
+    env = parallel_env(map=grid, n_robots=n_robots, starts="random", max_cycles=200)
+    observations, infos = env.reset(seed=seed)
+    teacher = make_policy(name)
+    teacher.reset(env, seed=seed)
+    rng = np.random.default_rng(seed)
+    for step in steps:
+        if not env.agents:
+            break
+        teacher.act(observations, infos)
+        assert np.array_equal(teacher._heading, env.core.headings)
+        driven = {
+            agent: int(rng.choice(np.flatnonzero(infos[agent]["action_mask"]))) if step else 0 for agent in env.agents
+        }
+        observations, _, _, _, infos = env.step(driven)
+
+
 def test_registry_names_greedy_team():
     assert isinstance(make_policy("greedy-team"), GreedyTeamPolicy)
 
