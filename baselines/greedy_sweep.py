@@ -23,6 +23,11 @@ region) with three changes, each a keyword so that its share can be measured:
   ``hand`` side, straight on and turning to the other side (``hand=-1``: right first, which keeps
   a robot on one lane of a two-wide corridor until its end, as a spanning-tree walk does; 0: off).
   Ties go to the current heading, then up, left, down, right.
+- **Hand rule in corridors only** (``hand_obstacles``, off by default): the hand rank counts only
+  where the 5 x 5 block around the robot holds at least ``hand_obstacles`` obstacle cells (cells
+  outside the map do not count), a local test of being in a corridor that the robot's window
+  shows; elsewhere the step is scored without it. The hand rule buys the most in corridor mazes
+  and costs a little in open maps (``docs/training-teacher.md``).
 
 Every input of these rules is in the robot's observation with the ``work_distance``,
 ``teammates``, ``region_distance`` channels: the map and covered set in the window, the
@@ -31,7 +36,10 @@ teammates' cells and headings, the distance to its region's work.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from scipy import ndimage
 
 from baselines.greedy_team import GreedyTeamPolicy
 from baselines.policy import EnvView
@@ -40,6 +48,22 @@ from coverage_envs.work_regions import balanced_owner
 
 #: Neighbour offsets (row, col) of the four moves, in action order 1..4.
 _STEPS = [(int(ACTION_DELTAS[a, 0]), int(ACTION_DELTAS[a, 1])) for a in (1, 2, 3, 4)]
+
+#: Side of the block around a robot whose obstacle cells ``hand_obstacles`` counts.
+HAND_BLOCK = 5
+
+#: ``hand_obstacles`` of :class:`GreedyCorridorPolicy`, chosen on ``validation-16``
+#: (``docs/training-teacher.md``): 7 of the 25 cells. On training maps of the 16 x 16 families,
+#: 93 % of the free cells of the corridor mazes have that many, 32 % of the rooms', 7 % of the
+#: rectangles' and under 1 % of the single-cell obstacles'.
+CORRIDOR_OBSTACLES = 7
+
+
+def nearby_obstacles(free: np.ndarray) -> np.ndarray:
+    """Per cell, the obstacle cells of the ``HAND_BLOCK x HAND_BLOCK`` block centred on it
+    (cells outside the map do not count)."""
+    kernel = np.ones((HAND_BLOCK, HAND_BLOCK), dtype=np.int64)
+    return ndimage.convolve((~free).astype(np.int64), kernel, mode="constant", cval=0)
 
 
 class GreedySweepPolicy(GreedyTeamPolicy):
@@ -51,6 +75,8 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         hole_weight: Weight of the uncovered-neighbour count of the cell stepped onto.
         strand_weight: Weight of the cells the step would strand.
         hand: -1 right first, 1 left first, 0 no hand rule.
+        hand_obstacles: Apply the hand rule only where the 5 x 5 block around the robot holds
+            at least this many obstacle cells (0: everywhere).
     """
 
     name = "greedy-sweep"
@@ -62,6 +88,7 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         hole_weight: float = 0.25,
         strand_weight: float = 0.0,
         hand: int = -1,
+        hand_obstacles: int = 0,
     ) -> None:
         super().__init__()
         if hand not in (-1, 0, 1):
@@ -70,11 +97,15 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         self.own_adjacent = own_adjacent
         self.hole_weight = float(hole_weight)
         self.strand_weight = float(strand_weight)
+        if not 0 <= hand_obstacles <= HAND_BLOCK**2:
+            raise ValueError(f"hand_obstacles must be 0..{HAND_BLOCK**2}, got {hand_obstacles!r}")
         self.hand = hand
+        self.hand_obstacles = int(hand_obstacles)
 
     def on_reset(self, view: EnvView) -> None:
         super().on_reset(view)
         self._t_turn = view.t_t - view.t_s
+        self._nearby_obstacles = nearby_obstacles(view.grid_map.free)
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """As :meth:`GreedyTeamPolicy.robot_actions`, with balanced regions when ``balance``."""
@@ -108,7 +139,8 @@ class GreedySweepPolicy(GreedyTeamPolicy):
             return 0 <= rr < rows and 0 <= cc < cols and bool(uncovered[rr, cc]) and rr * cols + cc not in claimed
 
         heading = int(self._heading[robot])
-        if self.hand and heading:
+        in_corridor = self._nearby_obstacles[r, c] >= self.hand_obstacles
+        if self.hand and heading and in_corridor:
             first, last = (heading % 4 + 1, (heading - 2) % 4 + 1)[:: self.hand]
             hand_rank = {first: 0, heading: 1, last: 2}
         else:
@@ -149,3 +181,13 @@ class GreedySweepPolicy(GreedyTeamPolicy):
             ):
                 count += 1
         return count
+
+
+class GreedyCorridorPolicy(GreedySweepPolicy):
+    """``greedy-corridor``: greedy-sweep with the hand rule only in corridors
+    (``hand_obstacles=CORRIDOR_OBSTACLES``)."""
+
+    name = "greedy-corridor"
+
+    def __init__(self, **options: Any) -> None:
+        super().__init__(**{"hand_obstacles": CORRIDOR_OBSTACLES, **options})

@@ -4,7 +4,8 @@ Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, 
 :class:`~baselines.expert.ExpertPolicy`; ``expert-replan``, the closed-loop expert
 (``ExpertPolicy(replan=True)``: it replans on breakdowns); ``greedy``;
 ``greedy-team`` (each robot in its own Voronoi region); ``greedy-sweep`` (balanced regions,
-hole-avoiding sweeps); ``random``; ``boustrophedon``; the shipped
+hole-avoiding sweeps); ``greedy-corridor`` (greedy-sweep with its hand rule only in corridors);
+``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
 trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
 ``train.sb3_policy.load_policy`` / ``train.mappo_policy.load_policy``, need the ``train`` extra;
@@ -85,7 +86,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from baselines.boustrophedon import BoustrophedonPolicy
     from baselines.expert import ExpertPolicy
     from baselines.greedy import GreedyPolicy
-    from baselines.greedy_sweep import GreedySweepPolicy
+    from baselines.greedy_sweep import GreedyCorridorPolicy, GreedySweepPolicy
     from baselines.greedy_team import GreedyTeamPolicy
     from baselines.random_policy import RandomPolicy
     from planners import PRESETS
@@ -95,6 +96,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     table.update(greedy=GreedyPolicy, random=RandomPolicy, boustrophedon=BoustrophedonPolicy)
     table["greedy-team"] = GreedyTeamPolicy
     table["greedy-sweep"] = GreedySweepPolicy
+    table["greedy-corridor"] = GreedyCorridorPolicy
     return table
 
 

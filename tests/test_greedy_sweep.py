@@ -13,7 +13,13 @@ from hypothesis import strategies as st
 from test_greedy_team import play
 
 from baselines import evaluate
-from baselines.greedy_sweep import GreedySweepPolicy
+from baselines.greedy_sweep import (
+    CORRIDOR_OBSTACLES,
+    HAND_BLOCK,
+    GreedyCorridorPolicy,
+    GreedySweepPolicy,
+    nearby_obstacles,
+)
 from baselines.registry import make_policy
 from coverage_envs import EnvConfig, GridMap
 from coverage_envs.coverage_core import CoverageCore, observation_channels
@@ -24,18 +30,19 @@ from coverage_envs.work_regions import BALANCE_ITERATIONS, BALANCE_STEP, balance
 MOVES = ((-1, 0), (0, -1), (1, 0), (0, 1))  # actions 1..4: up, left, down, right
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(0, 10_000),
     kind=st.sampled_from(["random-9-14-20", "maze-11-15-1", "rooms-13-10-3", "blobs-10-16-30", "maze-12-12-2"]),
     n_robots=st.integers(1, 4),
+    name=st.sampled_from(["greedy-sweep", "greedy-corridor"]),
 )
-def test_greedy_sweep_covers_every_reachable_cell_with_valid_moves_and_replays(seed, kind, n_robots):
+def test_greedy_sweep_covers_every_reachable_cell_with_valid_moves_and_replays(seed, kind, n_robots, name):
     grid = generator_from_spec(kind)(np.random.default_rng(seed))
     env = parallel_env(map=grid, n_robots=n_robots, starts="random", max_cycles=3000)
-    metrics, actions = play(GreedySweepPolicy(), env, seed=seed)
+    metrics, actions = play(make_policy(name), env, seed=seed)
     assert metrics["coverage_rate"] == 1.0
-    again, actions_again = play(GreedySweepPolicy(), env, seed=seed)
+    again, actions_again = play(make_policy(name), env, seed=seed)
     assert actions_again == actions and again == metrics
 
 
@@ -53,6 +60,39 @@ def test_every_ablation_variant_covers_the_map(options):
 def test_bad_hand_is_an_error_naming_it():
     with pytest.raises(ValueError, match="hand"):
         GreedySweepPolicy(hand=2)
+    with pytest.raises(ValueError, match="hand_obstacles"):
+        GreedySweepPolicy(hand_obstacles=26)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), kind=st.sampled_from(["random-9-14-20", "maze-11-15-1", "rooms-13-10-3"]))
+def test_nearby_obstacles_counts_the_obstacle_cells_of_the_block_around_each_cell(seed, kind):
+    free = generator_from_spec(kind)(np.random.default_rng(seed)).free
+    counts = nearby_obstacles(free)
+    rows, cols = free.shape
+    for r in range(rows):
+        for c in range(cols):
+            block = [
+                not free[rr, cc]
+                for rr in range(r - HAND_BLOCK // 2, r + HAND_BLOCK // 2 + 1)
+                for cc in range(c - HAND_BLOCK // 2, c + HAND_BLOCK // 2 + 1)
+                if 0 <= rr < rows and 0 <= cc < cols
+            ]
+            assert counts[r, c] == sum(block)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), kind=st.sampled_from(["maze-12-12-2", "rooms-13-10-3", "blobs-10-16-30"]))
+def test_hand_obstacles_bounds_give_the_hand_rule_everywhere_or_nowhere(seed, kind):
+    """hand_obstacles 0: the hand rule everywhere (greedy-sweep's moves); 25: never (a robot's own
+    cell is free), so the moves of hand=0."""
+    grid = generator_from_spec(kind)(np.random.default_rng(seed))
+    env = parallel_env(map=grid, n_robots=3, starts="random", max_cycles=3000)
+    assert play(GreedySweepPolicy(hand_obstacles=0), env, seed)[1] == play(GreedySweepPolicy(), env, seed)[1]
+    never = play(GreedySweepPolicy(hand_obstacles=HAND_BLOCK**2), env, seed)[1]
+    assert never == play(GreedySweepPolicy(hand=0), env, seed)[1]
+    corridor = play(GreedyCorridorPolicy(), env, seed)[1]
+    assert corridor == play(GreedySweepPolicy(hand_obstacles=CORRIDOR_OBSTACLES), env, seed)[1]
 
 
 def test_registered_name_works_in_evaluate_and_as_a_dagger_teacher():
@@ -66,6 +106,16 @@ def test_registered_name_works_in_evaluate_and_as_a_dagger_teacher():
     config = recipe_config(parse_args(["--teacher", "greedy-sweep", "--out", "x"]))
     assert config.observation["region_distance"] is True
     assert "region_distance" not in recipe_config(parse_args(["--teacher", "greedy-team", "--out", "x"])).observation
+
+
+def test_greedy_corridor_is_a_dagger_teacher_with_the_region_channel():
+    from benchmarks.train_dagger_recipe import parse_args, recipe_config
+    from train.teachers import DAGGER_TEACHERS, make_teacher
+
+    rows = evaluate(["greedy-corridor"], ["gen:maze-12-12-2"], [3], [0])
+    assert rows[0]["policy"] == "greedy-corridor" and rows[0]["coverage_rate"] == 1.0
+    assert "greedy-corridor" in DAGGER_TEACHERS and isinstance(make_teacher("greedy-corridor"), GreedyCorridorPolicy)
+    assert recipe_config(parse_args(["--teacher", "greedy-corridor", "--out", "x"])).observation["region_distance"]
 
 
 def _times(free: np.ndarray, start: tuple[int, int], heading: int, t_s: float, t_t: float) -> dict:

@@ -5,7 +5,9 @@
 turn-weighted Voronoi region, which a student can see in its ``work_distance`` and
 ``teammates`` channels; ``greedy-sweep`` (:class:`baselines.greedy_sweep.GreedySweepPolicy`) works
 balanced regions with hole-avoiding sweeps, and its student needs the ``region_distance``
-channel (:data:`TEACHER_CHANNELS`) to see its regions.
+channel (:data:`TEACHER_CHANNELS`) to see its regions; ``greedy-corridor``
+(:class:`baselines.greedy_sweep.GreedyCorridorPolicy`) is greedy-sweep with its hand rule only in
+corridors (a local obstacle count the robot's window shows).
 
 :class:`ReplanTeacher` labels each robot with the first move of an expert plan of the rest of
 the coverage from the current state (:func:`planners.replan.replan`: the robots' cells and
@@ -104,7 +106,7 @@ class ReplanTeacher(ScriptedPolicy):
 
 def make_teacher(name: str, **options: Any) -> Any:
     """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"``, ``"greedy-team"``,
-    ``"greedy-sweep"`` or ``"replan"``."""
+    ``"greedy-sweep"``, ``"greedy-corridor"`` or ``"replan"``."""
     if name == "expert":
         from baselines.expert import ExpertPolicy
 
@@ -121,20 +123,27 @@ def make_teacher(name: str, **options: Any) -> Any:
         from baselines.greedy_sweep import GreedySweepPolicy
 
         return GreedySweepPolicy(**options)
+    if name == "greedy-corridor":
+        from baselines.greedy_sweep import GreedyCorridorPolicy
+
+        return GreedyCorridorPolicy(**options)
     if name == "replan":
         return ReplanTeacher(**options)
     raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
 
 
 #: Teachers :func:`make_teacher` knows.
-TEACHERS = ("expert", "greedy", "greedy-team", "greedy-sweep", "replan")
+TEACHERS = ("expert", "greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "replan")
 
 #: Teachers that label any state (DAgger needs one): the expert's open-loop plan cannot.
-DAGGER_TEACHERS = ("greedy", "greedy-team", "greedy-sweep", "replan")
+DAGGER_TEACHERS = ("greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "replan")
 
 #: Observation keywords a teacher's student needs besides the recipes' channels: what the
 #: teacher's decisions depend on that the other channels do not show.
-TEACHER_CHANNELS: dict[str, dict[str, Any]] = {"greedy-sweep": {"region_distance": True}}
+TEACHER_CHANNELS: dict[str, dict[str, Any]] = {
+    "greedy-sweep": {"region_distance": True},
+    "greedy-corridor": {"region_distance": True},
+}
 
 
 def teacher_channels(name: str) -> dict[str, Any]:
