@@ -10,6 +10,7 @@ per map family.
 Usage::
 
     python benchmarks/teacher_ablation.py [--suite validation-16] [--reference runs/eval/val16/episodes.csv]
+        [--only "greedy-team,hand rule in corridors only"]  # rows whose label starts with one of these
 """
 
 from __future__ import annotations
@@ -36,6 +37,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "greedy-sweep without balanced regions": {"balance": False},
     "greedy-sweep without Warnsdorff": {"hole_weight": 0.0},
     "greedy-sweep + strand_weight 3": {"strand_weight": 3.0},
+    "hand rule in corridors only, hand_obstacles 6": {"hand_obstacles": 6},
+    "hand rule in corridors only, hand_obstacles 7 (= greedy-corridor)": {"hand_obstacles": 7},
+    "hand rule in corridors only, hand_obstacles 8": {"hand_obstacles": 8},
+    "hand rule in corridors only, hand_obstacles 9": {"hand_obstacles": 9},
 }
 
 
@@ -43,7 +48,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--suite", default="validation-16")
     parser.add_argument("--reference", type=Path, help="episodes.csv with the expert's rows of this suite")
-    return parser.parse_args(argv)
+    parser.add_argument("--only", help="comma-separated label prefixes: play only the variants whose label starts so")
+    args = parser.parse_args(argv)
+    if args.only is not None:
+        prefixes = [p.strip() for p in args.only.split(",") if p.strip()]
+        labels = ["greedy-team", *VARIANTS]
+        if not any(label.startswith(tuple(prefixes)) for label in labels):
+            parser.error(f"--only: no variant label starts with any of {prefixes}; labels: {labels}")
+        args.only = tuple(prefixes)
+    return args
 
 
 def expert_makespans(args: argparse.Namespace, episodes: list[tuple[str, int, int]]) -> dict[tuple, float]:
@@ -71,6 +84,8 @@ def main(argv: list[str] | None = None) -> list[str]:
     expert = expert_makespans(args, episodes)
     families = suite.families()
     policies: dict[str, Any] = {"greedy-team": GreedyTeamPolicy, **VARIANTS}
+    if args.only is not None:
+        policies = {label: options for label, options in policies.items() if label.startswith(args.only)}
     names = list(families.values())
     lines = [
         "| variant | complete % | x expert (all) | " + " | ".join(names) + " |",
