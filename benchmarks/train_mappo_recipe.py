@@ -150,6 +150,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="add the work_relative channel (scratch-channels; default: per variant)",
     )
     parser.add_argument(
+        "--sample-actions",
+        action="store_true",
+        help="validations and the saved models sample their actions (seeded per episode), not the most likely",
+    )
+    parser.add_argument("--temperature", type=float, default=1.0, help="of the sampled actions (default: %(default)s)")
+    parser.add_argument(
         "--team-reward",
         action=argparse.BooleanOptionalAction,
         default=True,
@@ -289,6 +295,8 @@ def mappo_config(args: argparse.Namespace, elapsed: float) -> MAPPOConfig:
         progress=True,
         max_minutes=max(0.1, args.minutes - elapsed),
         budget_clock=args.budget_clock,
+        sample_actions=args.sample_actions,
+        temperature=args.temperature,
         init_from=args.init_from,
     )
 

@@ -35,9 +35,11 @@ from train.mappo_policy import (
     Actor,
     MAPPOPolicy,
     actor_from_sb3_zip,
+    check_acting,
     load_policy,
     observation_settings,
     read_model,
+    with_acting,
 )
 from train.ppo import parse_curriculum
 from train.vec_env import MapSource
@@ -265,6 +267,30 @@ def test_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path) -> None:
     for key, value in actor.state_dict().items():
         assert torch.equal(tuned.actor.state_dict()[key], value)
     assert torch.equal(tuned.critic.value_norm.mean, critic_state["value_norm.mean"])
+
+
+def test_a_sampling_model_acts_by_its_stored_acting_and_repeats_its_episodes(tmp_path: Path) -> None:
+    trainer = Trainer(_config(tmp_path, sample_actions=True, temperature=0.5))
+    path = trainer.save(tmp_path / "sampling.zip")
+    meta, _, _ = read_model(path)
+    assert meta["acting"] == {"deterministic": False, "temperature": 0.5}
+    policy = load_policy(path)
+    assert not policy.deterministic and policy.temperature == 0.5
+    seeds = [VALIDATION_SEED_OFFSET, VALIDATION_SEED_OFFSET + 1]
+    keys = ("coverage_rate", "makespan", "steps", "moves", "turns")
+    runs = [evaluate([f"mappo:{path}"], ["gen:random-8-8-10"], [2], seeds, FAST_ENV) for _ in range(2)]
+    assert [[r[k] for k in keys] for r in runs[0]] == [[r[k] for k in keys] for r in runs[1]]  # seeded draws
+    plain = with_acting(path, tmp_path / "plain.zip", deterministic=True, temperature=1.0)
+    assert load_policy(plain).deterministic
+    obs = np.random.default_rng(0).random((4, *trainer.actor.obs_shape), dtype=np.float32)
+    masks = np.ones((4, 5), dtype=bool)
+    sharp, flat = policy.probabilities(obs, masks), load_policy(plain).probabilities(obs, masks)
+    np.testing.assert_array_equal(sharp.argmax(axis=1), flat.argmax(axis=1))
+    assert (sharp.max(axis=1) >= flat.max(axis=1) - 1e-12).all()  # a temperature below 1 sharpens
+    with pytest.raises(ValueError, match="temperature must be a positive number"):
+        check_acting({"temperature": 0})
+    with pytest.raises(ValueError, match="unknown acting key"):
+        check_acting({"greedy": True})
 
 
 def test_the_budget_holds_training_and_the_last_validation(tmp_path: Path) -> None:

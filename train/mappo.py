@@ -52,6 +52,7 @@ from train.mappo_policy import (
     Actor,
     MAPPOPolicy,
     actor_from_sb3_zip,
+    check_acting,
     is_mappo_zip,
     observation_settings,
     read_model,
@@ -121,6 +122,9 @@ class MAPPOConfig:
         budget_clock: The clock of ``max_minutes``: ``"wall"`` (wall-clock) or ``"cpu"`` (this
             process's CPU time, :mod:`train.budget_clock`: the work of a dedicated core on a shared
             machine); both are recorded.
+        sample_actions: The validations and the saved models act by sampling from the actor's
+            distribution (seeded per episode; the model zip's ``acting``), not its most likely action.
+        temperature: The temperature of those draws (divides the logits).
         init_from: A BC / PPO / MAPPO model zip whose actor starts training.
         progress: Print one line per evaluation.
         references: Policies scored beside the model on the same validation seeds.
@@ -155,6 +159,8 @@ class MAPPOConfig:
     threads: int = 1
     max_minutes: float | None = None
     budget_clock: str = "wall"
+    sample_actions: bool = False
+    temperature: float = 1.0
     init_from: Path | None = None
     progress: bool = True
     references: tuple[str, ...] = ("expert", "greedy", "random")
@@ -174,6 +180,7 @@ class MAPPOConfig:
         validation_seeds(self.eval_episodes)
         validation_seeds(self.final_eval_episodes)
         budget_clock(self.budget_clock)
+        check_acting(self.acting(), "MAPPOConfig")
         if self.max_minutes is not None and not self.max_minutes > 0:
             raise ValueError(f"max_minutes must be positive, got {self.max_minutes}")
         if self.init_from is not None and not Path(self.init_from).is_file():
@@ -192,6 +199,10 @@ class MAPPOConfig:
     def train_env_kwargs(self) -> dict[str, Any]:
         """The env options of training episodes (the team reward unless overridden)."""
         return {"team_reward": self.team_reward, **self.env_kwargs}
+
+    def acting(self) -> dict[str, Any]:
+        """How the validations and the saved models act (the model zip's ``acting``)."""
+        return {"deterministic": not self.sample_actions, "temperature": self.temperature}
 
     def summary(self) -> dict[str, Any]:
         """A JSON-friendly record of the options (``OUT/config.json``)."""
@@ -623,14 +634,27 @@ class Trainer:
 
     # -- outputs ---------------------------------------------------------------------------
     def policy(self, name: str = "mappo") -> MAPPOPolicy:
-        """The current actor as a baselines policy (acting deterministically, with unstick)."""
+        """The current actor as a baselines policy (acting as :meth:`MAPPOConfig.acting` says, with unstick)."""
         self.actor.eval()
-        return MAPPOPolicy(self.actor, self.observation, name=name)
+        acting = self.config.acting()
+        return MAPPOPolicy(
+            self.actor,
+            self.observation,
+            name=name,
+            deterministic=acting["deterministic"],
+            temperature=acting["temperature"],
+        )
 
     def save(self, path: Path) -> Path:
         info = {"timesteps": self.timesteps, "iterations": self.iteration, "config": self.config.summary()}
         return save_model(
-            path, self.actor, self.observation, critic=self.critic, critic_spec=self.critic.spec(), info=info
+            path,
+            self.actor,
+            self.observation,
+            critic=self.critic,
+            critic_spec=self.critic.spec(),
+            info=info,
+            acting=self.config.acting(),
         )
 
 

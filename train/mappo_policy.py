@@ -5,7 +5,10 @@ A MAPPO model file is a zip of plain data, no pickled code:
 * ``mappo.json``: the format tag and version, the actor's architecture (``arch``,
   ``features_dim``, ``hidden``, ``obs_shape``), the env's **observation settings** the actor was
   trained with (every :class:`~coverage_envs.env_config.EnvConfig` keyword that shapes an
-  observation, see :func:`observation_settings`) and a summary of the training run;
+  observation, see :func:`observation_settings`), how the policy acts (``acting``:
+  ``deterministic``, the most likely action, or sampled from the actor's distribution at
+  ``temperature``; :func:`check_acting`; models saved without it act deterministically) and a
+  summary of the training run;
 * ``actor.pt`` / ``critic.pt``: ``torch.save`` of the networks' ``state_dict`` (tensors only),
   read back with ``torch.load(weights_only=True)``.
 
@@ -13,8 +16,9 @@ A MAPPO model file is a zip of plain data, no pickled code:
 observation keywords the evaluation env was built with: it mirrors the episode in its own
 :class:`~coverage_envs.coverage_core.CoverageCore` built from the stored settings (same map,
 same starts, the same actions; it checks every step that its robots stand where the env's do).
-Actions are the most likely unmasked ones, with the deadlock breaking (``unstick``) of
-:class:`~train.sb3_policy.SB3Policy`.
+Actions are the most likely unmasked ones (or drawn from the masked distribution, seeded by
+``reset(env, seed)``, when the model's ``acting`` says so), with the deadlock breaking
+(``unstick``) of :class:`~train.sb3_policy.SB3Policy`.
 
 :class:`Actor` has the same layers, under the same names, as the policy half of the SB3
 (Maskable)PPO network of :func:`train.networks.policy_kwargs`, so a BC or PPO model zip's
@@ -46,6 +50,25 @@ from train.sb3_policy import SB3Policy
 MODEL_FORMAT = "coverage-envs-mappo"
 #: Version of the model file layout.
 MODEL_VERSION = 1
+
+
+#: How a model acts when its file does not say (:func:`check_acting`).
+DEFAULT_ACTING: dict[str, Any] = {"deterministic": True, "temperature": 1.0}
+
+
+def check_acting(acting: dict[str, Any], source: str = "acting") -> dict[str, Any]:
+    """``acting`` with the defaults of :data:`DEFAULT_ACTING` filled in; a clear error naming
+    ``source`` for an unknown key, a non-boolean ``deterministic`` or a temperature not > 0."""
+    unknown = sorted(set(acting) - set(DEFAULT_ACTING))
+    if unknown:
+        raise ValueError(f"{source}: unknown acting key(s) {', '.join(unknown)} (known: {', '.join(DEFAULT_ACTING)})")
+    full = {**DEFAULT_ACTING, **acting}
+    if not isinstance(full["deterministic"], bool):
+        raise ValueError(f"{source}: deterministic must be true or false, got {full['deterministic']!r}")
+    temperature = full["temperature"]
+    if isinstance(temperature, bool) or not isinstance(temperature, (int, float)) or not 0 < temperature < math.inf:
+        raise ValueError(f"{source}: temperature must be a positive number, got {temperature!r}")
+    return {"deterministic": full["deterministic"], "temperature": float(temperature)}
 
 
 #: Steps of the policy's mirror core before it would truncate (never, in practice).
@@ -204,6 +227,7 @@ def save_model(
     critic: nn.Module | None = None,
     critic_spec: dict[str, Any] | None = None,
     info: dict[str, Any] | None = None,
+    acting: dict[str, Any] | None = None,
 ) -> Path:
     """Write a MAPPO model zip (see the module docstring) and return its path."""
     target = Path(path)
@@ -213,6 +237,7 @@ def save_model(
         "version": MODEL_VERSION,
         "actor": actor.spec(),
         "observation": observation,
+        "acting": check_acting(acting or {}),
         "critic": critic_spec,
         "info": info or {},
     }
@@ -243,8 +268,26 @@ def read_model(path: str | Path) -> tuple[dict[str, Any], Actor, dict[str, torch
         actor.load_state_dict(_read_zip_tensors(archive, "actor.pt", target))
         critic = _read_zip_tensors(archive, "critic.pt", target) if "critic.pt" in archive.namelist() else None
     meta["observation"] = check_observation_settings(meta.get("observation", {}), str(target))
+    meta["acting"] = check_acting(meta.get("acting", {}), str(target))
     actor.eval()
     return meta, actor, critic
+
+
+def with_acting(source: str | Path, target: str | Path, **acting: Any) -> Path:
+    """Copy the model zip ``source`` to ``target`` with its ``acting`` keys replaced by ``acting``
+    (``deterministic``, ``temperature``); the networks are copied byte for byte."""
+    meta, _, _ = read_model(source)
+    new = check_acting({**meta["acting"], **acting}, "with_acting")
+    with zipfile.ZipFile(source) as old:
+        stored = json.loads(old.read("mappo.json"))
+        stored["acting"] = new
+        parts = {name: old.read(name) for name in old.namelist() if name != "mappo.json"}
+    Path(target).parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        archive.writestr("mappo.json", json.dumps(stored, indent=2, default=str) + "\n")
+        for name, data in parts.items():
+            archive.writestr(name, data)
+    return Path(target)
 
 
 class _ActorModel:
@@ -264,6 +307,8 @@ class MAPPOPolicy(SB3Policy):
         name: Label in evaluation tables.
         deterministic: Most likely action (else sampled).
         unstick: Deadlock breaking of :class:`SB3Policy`.
+        temperature: Divides the logits before the softmax (the sampled and the unstick draws;
+            the most likely action is the same at any temperature).
     """
 
     def __init__(
@@ -273,9 +318,11 @@ class MAPPOPolicy(SB3Policy):
         name: str = "mappo",
         deterministic: bool = True,
         unstick: bool = True,
+        temperature: float = 1.0,
     ) -> None:
         super().__init__(_ActorModel(actor), name=name, deterministic=deterministic, use_masks=True, unstick=unstick)
         self.actor = actor
+        self.temperature = check_acting({"temperature": temperature}, name)["temperature"]
         # every observation keyword, those added after the model was saved at their defaults
         self.observation = observation_settings(EnvConfig(**observation))
         self._mirrors: dict[tuple[int, bool], tuple[CoverageCore, ReplayedFaults | None]] = {}
@@ -323,7 +370,7 @@ class MAPPOPolicy(SB3Policy):
         obs = torch.as_tensor(np.asarray(observations, dtype=np.float32))
         mask_tensor = None if masks is None else torch.as_tensor(np.asarray(masks, dtype=bool))
         with torch.no_grad():
-            probs = torch.softmax(self.actor(obs, mask_tensor), dim=1)
+            probs = torch.softmax(self.actor(obs, mask_tensor) / self.temperature, dim=1)
         return np.asarray(probs.numpy(), dtype=np.float64)
 
     def act(self, observations: Any, infos: Any) -> Any:
@@ -351,4 +398,11 @@ def load_policy(path: str | Path, kind: str = "mappo") -> MAPPOPolicy:
     if kind != "mappo":
         raise ValueError(f"{path}: MAPPO models load as kind 'mappo', not {kind!r}")
     meta, actor, _ = read_model(path)
-    return MAPPOPolicy(actor, meta["observation"], name=f"{kind}:{path}")
+    acting = meta["acting"]
+    return MAPPOPolicy(
+        actor,
+        meta["observation"],
+        name=f"{kind}:{path}",
+        deterministic=acting["deterministic"],
+        temperature=acting["temperature"],
+    )
