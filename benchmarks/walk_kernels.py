@@ -1,7 +1,8 @@
 """The compiled walk kernels (:mod:`planners.kernels`) against the pure-Python walks, in one run.
 
 ``python benchmarks/walk_kernels.py [--sizes 256,512,1024] [--robots 16] [--many-robots 128]
-[--walk-sizes 256,512] [--walk-robots 4] [--timeout 1800]`` prints three markdown tables:
+[--walk-sizes 256,512] [--walk-robots 4] [--timeout 1800] [--parts 256x128,512x16] [--baseline DIR]``
+prints four markdown tables:
 
 * **first call**: the CPU seconds of the first call of every kernel in a fresh process, with an
   empty numba cache (compiling) and again with that cache filled (loading), and the CPU seconds
@@ -13,7 +14,15 @@
 * **plans**: whole ``expert`` plans of each ``--sizes`` map with ``--robots`` robots (and one
   ``256 x 256`` map with ``--many-robots``), each in its own subprocess per path; CPU seconds of
   the run's process and its finished worker processes; the plans are checked (valid, full
-  coverage, :func:`planner_scale.check_plan`) and both paths' plans compared (same digest).
+  coverage, :func:`planner_scale.check_plan`) and both paths' plans compared (same digest);
+* **parts**: the CPU seconds of the paper's compute parts (:data:`PART_KINDS`: DARP, the UF-STC
+  walks of every territory of the bisection division, cropped to its box as the expert walks it)
+  on each ``--parts`` problem (``SIZExROBOTS``),
+  with ``COVERAGE_ENVS_NUMBA=0`` and with the kernels, each in its own subprocess after a warm-up
+  call (kernels loaded); with ``--baseline DIR`` (another checkout of the project, e.g. a
+  ``git worktree`` of an older commit) the same parts of that checkout too, interleaved with
+  this one's, so that before and after are measured under the same load; the results of every
+  run are compared (same digest).
 
 Maps: 10 % single-cell random obstacles, seed 0, spread starts (as ``benchmarks/planner_scale.py``).
 """
@@ -38,6 +47,11 @@ from coverage_envs.grid_map import Cell
 
 #: The walks timed one by one: name -> what is timed (on a cropped territory and its start).
 WALK_KINDS = ("greedy-warnsdorff", "greedy-heading", "lookahead", "stc-uf", "improve")
+#: The paper's parts timed by the parts table: DARP (100 iterations, as a candidate division) on
+#: the mega cells of the reachable cells (:func:`planners.paper.territories.prepare_division`),
+#: and the UF-STC walks (turn-aware trees, without and with partial mega cells) of every
+#: territory of the bisection division.
+PART_KINDS = ("darp", "uf-stc", "uf-stc-full")
 
 
 def problem(size: int, robots: int, seed: int = 0) -> tuple[Any, list[Cell]]:
@@ -164,6 +178,89 @@ def plan_table(jobs: list[tuple[int, int]], timeout: float) -> str:
     return "\n".join(lines)
 
 
+def part_figures(kind: str, size: int, robots: int) -> dict[str, Any]:
+    """One part on one problem in this process, after a warm-up call on a small one: CPU
+    seconds and a digest of the results."""
+    from planners.division.bisection import bisection_division
+    from planners.paper.darp import DarpOptions, darp
+    from planners.paper.territories import prepare_division
+    from planners.paper.uf_compensation import territory_walk
+    from planners.walks.portfolio import CroppedTerritory
+
+    def prepared(grid_map: Any, starts: list[Cell]) -> Callable[[], list[Any]]:
+        reachable = grid_map.reachable_mask(starts)
+        if kind == "darp":
+            options = DarpOptions(max_iter=100)
+            setup = prepare_division(reachable, starts)
+
+            def divide() -> list[Any]:
+                rng = np.random.default_rng(0)
+                result = darp(setup.divided, setup.seeds, weights=setup.weights, rng=rng, options=options)
+                return [result.assignment.tolist(), result.iterations]
+
+            return divide
+        labels = bisection_division(reachable, starts)
+        crops = [CroppedTerritory.of(labels == i, s, digest=False) for i, s in enumerate(starts)]
+
+        def walks() -> list[Any]:
+            rng = np.random.default_rng(0)
+            partial = kind == "uf-stc-full"
+            return [territory_walk(c.local, c.start, rng, tree="turn-aware", partial=partial).path for c in crops]
+
+        return walks
+
+    prepared(*problem(24, 3))()
+    call = prepared(*problem(size, robots))
+    began = time.process_time()
+    results = call()
+    seconds = time.process_time() - began
+    return {"cpu": seconds, "digest": hashlib.sha256(json.dumps(results).encode()).hexdigest()[:12]}
+
+
+def parts_table(jobs: list[tuple[int, int]], baseline: str | None, timeout: float) -> str:
+    trees = [("this", os.path.dirname(os.path.dirname(os.path.abspath(__file__))))]
+    if baseline:
+        trees.insert(0, ("baseline", os.path.abspath(baseline)))
+    header = ["size", "robots", "part"]
+    for label, _ in trees:
+        header += [f"{label} Python CPU s", f"{label} numba CPU s"]
+    header += ["speed-up (numba)", "speed-up (Python)"] if baseline else ["speed-up"]
+    lines = ["| " + " | ".join(header) + " | same results |", "|---|---:|---|" + "---:|" * (len(header) - 3) + "---|"]
+    for size, robots in jobs:
+        for kind in PART_KINDS:
+            runs: dict[tuple[str, str], dict[str, Any]] = {}
+            for label, root in trees:
+                for path in ("0", "1"):
+                    env = {**os.environ, "COVERAGE_ENVS_NUMBA": path, "PYTHONPATH": root}
+                    command = [sys.executable, __file__, "--part", f"{kind},{size},{robots}"]
+                    print(f"walk_kernels: {kind} {size} x {size} / {robots}, {label}, numba {path}", file=sys.stderr)
+                    done = subprocess.run(
+                        command, env=env, stdout=subprocess.PIPE, text=True, timeout=timeout, check=True, cwd=root
+                    )
+                    runs[label, path] = json.loads(done.stdout.strip().splitlines()[-1])
+            cells = [f"{runs[key]['cpu']:.2f}" for key in runs]
+            last = trees[-1][0]
+            if baseline:
+                cells.append(f"{runs['baseline', '1']['cpu'] / runs[last, '1']['cpu']:.2f}")
+                cells.append(f"{runs['baseline', '0']['cpu'] / runs[last, '0']['cpu']:.2f}")
+            else:
+                cells.append(f"{runs[last, '0']['cpu'] / runs[last, '1']['cpu']:.2f}")
+            same = "yes" if len({r["digest"] for r in runs.values()}) == 1 else "NO"
+            lines.append(f"| {size} x {size} | {robots} | {kind} | " + " | ".join(cells) + f" | {same} |")
+            print(lines[-1], file=sys.stderr, flush=True)
+    return "\n".join(lines)
+
+
+def _problems(text: str) -> list[tuple[int, int]]:
+    try:
+        jobs = [tuple(int(v) for v in item.split("x")) for item in text.split(",") if item.strip()]
+    except ValueError:
+        jobs = [()]
+    if any(len(job) != 2 or min(job) < 1 for job in jobs):
+        raise SystemExit(f"--parts must be a comma list of SIZExROBOTS, e.g. 256x128,512x16; got {text!r}")
+    return jobs  # type: ignore[return-value]
+
+
 def _ints(flag: str, text: str) -> list[int]:
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
@@ -184,12 +281,19 @@ def main() -> None:
     )
     parser.add_argument("--walk-robots", type=int, default=4, help="territories timed per size (default: %(default)s)")
     parser.add_argument("--timeout", type=float, default=1800.0, help="seconds before a plan run is stopped")
-    parser.add_argument("--skip", default="", help="comma list of tables to leave out: first,walks,plans")
+    parser.add_argument("--parts", default="256x128,512x16", help="problems of the parts table (default: %(default)s)")
+    parser.add_argument("--baseline", metavar="DIR", help="another checkout whose parts are timed too (before)")
+    parser.add_argument("--skip", default="", help="comma list of tables to leave out: first,walks,plans,parts")
+    parser.add_argument("--part", metavar="KIND,SIZE,ROBOTS", help=argparse.SUPPRESS)
     parser.add_argument("--first-calls", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--plan", metavar="SIZE,ROBOTS", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.first_calls:
         print(json.dumps(first_calls()))
+        return
+    if args.part:
+        kind, size, robots = args.part.split(",")
+        print(json.dumps(part_figures(kind, int(size), int(robots))))
         return
     if args.plan:
         size, robots = _ints("--plan", args.plan)
@@ -202,8 +306,11 @@ def main() -> None:
     if args.robots < 1 or args.many_robots < 0 or args.walk_robots < 1 or args.timeout <= 0:
         raise SystemExit("--robots and --walk-robots must be >= 1, --many-robots >= 0, --timeout positive")
     skip = {s.strip() for s in args.skip.split(",") if s.strip()}
-    if skip - {"first", "walks", "plans"}:
-        raise SystemExit(f"--skip takes first, walks, plans; got {args.skip!r}")
+    if skip - {"first", "walks", "plans", "parts"}:
+        raise SystemExit(f"--skip takes first, walks, plans, parts; got {args.skip!r}")
+    parts = _problems(args.parts)
+    if args.baseline and not os.path.isdir(os.path.join(args.baseline, "planners")):
+        raise SystemExit(f"--baseline {args.baseline!r} is not a checkout of the project (no planners/ in it)")
     sizes = _ints("--sizes", args.sizes)
     jobs = [(s, args.robots) for s in sizes] + ([(256, args.many_robots)] if args.many_robots else [])
     tables = []
@@ -214,6 +321,8 @@ def main() -> None:
     if "plans" not in skip:
         first_calls()  # fills numba's cache, so that the plans' processes load the kernels from it
         tables.append(plan_table(jobs, args.timeout))
+    if "parts" not in skip:
+        tables.append(parts_table(parts, args.baseline, args.timeout))
     print("\n\n".join(tables))
 
 

@@ -32,10 +32,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import csr_matrix
+from scipy.sparse import coo_matrix, csr_matrix
+from scipy.sparse.csgraph import connected_components
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell, as_cell
-from planners.paper.distances import cell_graph, distance_to_set, euclidean_distance_maps, geodesic_distance_maps
+from planners.kernels import jit
+from planners.kernels.darp_argmin import scaled_argmin, shifted_argmin
+from planners.paper.distances import cell_graph, euclidean_distance_maps, geodesic_distance_maps, set_distance
 from planners.paper.mega_grid import block_sums, from_blocks
 from planners.paper.regions import repair
 
@@ -435,22 +438,50 @@ def _component_problem(comp: np.ndarray, seeds: list[Cell], weights: np.ndarray,
     )
 
 
+def region_parts(grid2: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The 4-connected parts of every robot's region of the label array ``grid2`` (``-1``: no
+    robot) in one labelling: ``(part of each cell, flat; parts per robot)``."""
+    index = np.arange(grid2.size).reshape(grid2.shape)
+    right = (grid2[:, :-1] == grid2[:, 1:]) & (grid2[:, :-1] >= 0)
+    down = (grid2[:-1, :] == grid2[1:, :]) & (grid2[:-1, :] >= 0)
+    src = np.concatenate([index[:, :-1][right], index[:-1, :][down]])
+    dst = np.concatenate([index[:, 1:][right], index[1:, :][down]])
+    links = coo_matrix((np.ones(src.size, dtype=np.int8), (src, dst)), shape=(grid2.size, grid2.size))
+    count, part = connected_components(links.tocsr(), directed=False)
+    flat = grid2.ravel()
+    owner = np.full(count, -1, dtype=np.int64)
+    owner[part] = flat
+    return part, np.bincount(owner[owner >= 0], minlength=n)
+
+
 def _update_connectivity(problem: _Component, grid2: np.ndarray, conn: np.ndarray, width: float) -> bool:
     """Eq. 11 in place: ``conn[i]`` for every robot's region in ``grid2``; True when all are connected."""
-    all_connected = True
-    for i, seed in enumerate(problem.seeds):
+    part, parts = region_parts(grid2, len(problem.seeds))
+    conn[parts <= 1] = 1.0
+    cols = grid2.shape[1]
+    for i in np.flatnonzero(parts > 1).tolist():
+        seed = problem.seeds[i]
         region = grid2 == i
-        lab, k = ndimage.label(region, structure=FOUR_CONNECTED)
-        if k <= 1:
-            conn[i] = 1.0
-            continue
-        all_connected = False
-        own = lab == lab[seed]
-        d_own, _ = distance_to_set(problem.box, own, problem.graph)
-        d_other, _ = distance_to_set(problem.box, region & ~own, problem.graph)
+        own = (part == part[seed[0] * cols + seed[1]]).reshape(grid2.shape)
+        d_own = set_distance(problem.box, own, problem.graph)
+        d_other = set_distance(problem.box, region & ~own, problem.graph)
         raw = d_own.ravel()[problem.inside] - d_other.ravel()[problem.inside]
         conn[i] = _normalise(raw, width)
-    return all_connected
+    return bool((parts <= 1).all())
+
+
+def _assignment(
+    dist: np.ndarray, m: np.ndarray, conn: np.ndarray, noise: np.ndarray, perturbation: float
+) -> np.ndarray:
+    """Eqs. 2 and 12: the robot of least ``E_i = dist_i * m_i * C_i`` (times ``1 + perturbation *
+    noise_i`` when ``perturbation > 0``) per cell; by the compiled one-pass kernel
+    (:func:`planners.kernels.darp_argmin.scaled_argmin`) where the kernels are enabled."""
+    if jit.enabled():
+        return scaled_argmin(dist, m, conn, noise, perturbation)
+    evaluation = dist * m[:, None] * conn
+    if perturbation > 0:
+        evaluation = evaluation * (1.0 + perturbation * noise)
+    return np.argmin(evaluation, axis=0)
 
 
 def _darp_loop(
@@ -468,10 +499,8 @@ def _darp_loop(
     for it in range(1, options.max_iter + 1):
         if it > 1 and (it - 1) % options.relax_every == 0:
             tolerance *= options.relax_factor
-        evaluation = problem.dist * m[:, None] * conn
-        if options.perturbation > 0:
-            evaluation = evaluation * (1.0 + options.perturbation * rng.random(evaluation.shape))
-        assign = np.argmin(evaluation, axis=0)
+        noise = rng.random((n, inside.size)) if options.perturbation > 0 else np.zeros((0, 0))
+        assign = _assignment(problem.dist, m, conn, noise, options.perturbation)
         assign[problem.seed_flat] = np.arange(n)
         shares = np.bincount(assign, weights=w, minlength=n)
         grid[inside] = assign
@@ -546,7 +575,7 @@ def _additive_balance(
     best: tuple[float, np.ndarray, np.ndarray] = (np.inf, bias.copy(), np.zeros(n))
     step = unit
     for _ in range(options.max_iter):
-        assign = np.argmin(dist + bias[:, None], axis=0)
+        assign = shifted_argmin(dist, bias) if jit.enabled() else np.argmin(dist + bias[:, None], axis=0)
         assign[seed_flat] = np.arange(n)
         shares = np.bincount(assign, weights=w, minlength=n)
         error = float(np.max(np.abs(shares - targets)))

@@ -21,6 +21,8 @@ from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from coverage_envs.grid_map import Cell, GridMap, as_cell
+from planners.kernels import jit
+from planners.kernels.set_distance import bfs_distance
 
 #: UF priority order of the paper (Section 3.2): up, left, down, right, as (d_row, d_col).
 NEIGHBOURS: tuple[Cell, ...] = ((-1, 0), (0, -1), (1, 0), (0, 1))
@@ -145,6 +147,18 @@ def distance_to_set(
         graph, directed=True, indices=targets, unweighted=True, min_only=True, return_predecessors=True
     )
     return np.asarray(dist).reshape(rows, cols), np.asarray(source, dtype=np.int64).reshape(rows, cols)
+
+
+def set_distance(free: np.ndarray, mask: np.ndarray, graph: csr_matrix | None = None) -> np.ndarray:
+    """The distances of :func:`distance_to_set` alone: ``(rows, cols)`` geodesic steps from every
+    cell to the nearest cell of ``mask`` (``inf`` if unreachable); by the compiled breadth-first
+    search (:func:`planners.kernels.set_distance.bfs_distance`) where the kernels are enabled."""
+    if jit.enabled():
+        free = np.asarray(free, dtype=bool)
+        mask = np.asarray(mask, dtype=bool)
+        if free.ndim == 2 and mask.shape == free.shape:
+            return bfs_distance(free, mask)
+    return distance_to_set(free, mask, graph)[0]
 
 
 def euclidean_distance_maps(shape: tuple[int, int], sources: Sequence[Cell]) -> np.ndarray:

@@ -29,10 +29,13 @@ from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
 from coverage_envs.metrics import path_timing
+from planners.kernels import jit
+from planners.kernels.uf_walk import last_new_end, uf_walk_kernel
+from planners.kernels.unit_cycles import KRUSKAL, OK, TURN_AWARE
 from planners.padded_grid import PaddedGrid
 from planners.paper.distances import NEIGHBOURS, astar
 from planners.paper.mega_grid import full_mega_cells, partial_mega_cells
-from planners.paper.spanning_tree import spanning_tree
+from planners.paper.spanning_tree import TREES, spanning_tree
 from planners.paper.stc_path import circumnavigation
 
 
@@ -102,6 +105,19 @@ class LoopUnits:
         offset = np.array([2 * rs.start, 2 * cs.start])
         local = (entry[0] - int(offset[0]), entry[1] - int(offset[1]))
         return unit_cycle(mask, local, rng, tree, t_s, t_t) + offset
+
+    def draws(self, tree: str) -> int:
+        """The numbers the units' cycles draw from the generator: per unit one per edge between
+        its mega cells, twice with the turn-aware tree on a unit whose graph is not a tree
+        (:func:`unit_cycle`, :func:`planners.paper.spanning_tree.spanning_tree`)."""
+        labels = self.labels
+        n = len(self.boxes) + 1
+        right = (labels[:, :-1] == labels[:, 1:]) & (labels[:, :-1] > 0)
+        down = (labels[:-1, :] == labels[1:, :]) & (labels[:-1, :] > 0)
+        edges = np.bincount(labels[:, :-1][right], minlength=n) + np.bincount(labels[:-1, :][down], minlength=n)
+        cells = np.bincount(labels.ravel(), minlength=n)
+        twice = (edges[1:] != cells[1:] - 1) & (tree == "turn-aware")
+        return int((np.where(twice, 2, 1) * edges[1:]).sum())
 
 
 def repair_cycle(cycle: np.ndarray, territory: np.ndarray) -> np.ndarray:
@@ -180,12 +196,64 @@ def territory_walk(
     units = LoopUnits.of(territory, bool(partial and compensation))
     if compensation is None:
         return _plain_stc(territory, start, units, rng, tree, return_to_start, t_s, t_t)
+    if jit.enabled() and tree in TREES:
+        compiled = _compiled_walk(territory, start, units, rng, (tree, t_s, t_t, partial))
+        if compiled is not None:
+            flat, width, entered = compiled
+            if not return_to_start:
+                flat = flat[: last_new_end(flat, (territory.shape[0] + 2) * width)]
+            rows, cols = np.divmod(flat, width)
+            return Walk(path=list(zip((rows - 1).tolist(), (cols - 1).tolist())), n_units=entered)
     walk = _UpFirstWalk(territory, units, rng, tree, t_s, t_t, partial)
     path: list[Cell] = walk.grid.cells(walk.run(start))
     if not return_to_start:
         # The returns of spikes and cycles, and the revisits of repaired cycles, come off.
         path = end_at_last_new(path)
     return Walk(path=path, n_units=walk.entered)
+
+
+def _compiled_walk(
+    territory: np.ndarray,
+    start: Cell,
+    units: LoopUnits,
+    rng: np.random.Generator,
+    settings: tuple[str, float, float, bool],
+) -> tuple[np.ndarray, int, int] | None:
+    """The UF walk by the kernel (:func:`planners.kernels.uf_walk.uf_walk_kernel`), the same
+    walk as :class:`_UpFirstWalk` (``settings``: tree, t_s, t_t, partial): ``(padded flat
+    path, padded width, units entered)``; ``None`` (the generator untouched) where the Python
+    path must decide: a start outside the territory, two tree weights tied exactly, a cycle
+    that needs a bridge the territory does not have (the Python path raises then)."""
+    tree, t_s, t_t, partial = settings
+    grid = PaddedGrid.of(territory)
+    if not (0 <= start[0] < grid.rows and 0 <= start[1] < grid.cols and territory[start]):
+        return None
+    draws = units.draws(tree)
+    state = rng.bit_generator.state
+    # A generator's doubles come in the same order however many are drawn at a time.
+    noise = rng.random(draws)
+    boxes = np.array([[rs.start, rs.stop, cs.start, cs.stop] for rs, cs in units.boxes], dtype=np.int64)
+    status, flat, entered, read = uf_walk_kernel(
+        grid.padded.ravel(),
+        np.pad(units.fine, 1, constant_values=-1).ravel(),
+        units.labels,
+        boxes.reshape(-1, 4),
+        grid.width,
+        grid.index(start),
+        noise,
+        KRUSKAL if tree == "kruskal" else TURN_AWARE,
+        float(t_s),
+        float(t_t),
+        bool(partial),
+    )
+    if status != OK or read != draws:
+        # Fewer units entered than there are (cycles bridged through whole units): the draws
+        # the walk read, and no more.
+        rng.bit_generator.state = state
+        if status != OK:
+            return None
+        rng.random(read)
+    return flat, grid.width, int(entered)
 
 
 class _UpFirstWalk:
