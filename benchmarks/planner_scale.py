@@ -170,14 +170,14 @@ def run_division(size: int, robots: int, seed: int) -> dict[str, Any]:
     from planners.paper.darp import DarpOptions, darp
     from planners.paper.regions import territories_valid
     from planners.paper.territories import prepare_division, territories
-    from planners.pipeline import CANDIDATE_DARP_ITERATIONS
+    from planners.pipeline import candidate_darp_iterations
 
     grid_map = random_obstacles(np.random.default_rng(seed), size, size, OBSTACLE_RATIO)
     starts = spread_starts(grid_map, robots, np.random.default_rng(seed))
     reachable = grid_map.reachable_mask(starts)
     began, cpu = time.perf_counter(), cpu_seconds()
     setup = prepare_division(reachable, starts)
-    options = DarpOptions(max_iter=CANDIDATE_DARP_ITERATIONS)
+    options = DarpOptions(max_iter=candidate_darp_iterations(robots))
     result = darp(setup.divided, setup.seeds, weights=setup.weights, rng=np.random.default_rng(seed), options=options)
     divisions = [territories(result.assignment, setup, reachable, starts), bisection_division(reachable, starts)]
     seconds, cpu = time.perf_counter() - began, cpu_seconds() - cpu

@@ -67,7 +67,7 @@ from planners.walks.portfolio import (
     polish_kinds,
 )
 from planners.walks.shortcuts import shorten_returns
-from planners.walks.territory_pool import improve_walks, walk_territories
+from planners.walks.territory_pool import improve_walks, state_after_walks, walk_territories, walk_territories_within
 
 #: Stage-by-stage progress (INFO): the ``plan`` CLI shows it on stderr for large maps.
 logger = logging.getLogger("planners")
@@ -88,6 +88,14 @@ POLISH_CELLS = 4_000
 #: DARP's iteration cap when other candidate divisions are tried too (and ``darp_options`` is
 #: not given): when DARP converges at all it does so early; the rest is its fallback.
 CANDIDATE_DARP_ITERATIONS = 100
+#: From this many robots on, DARP's iteration cap among other candidates is
+#: :data:`DARP_ROBOT_ITERATIONS` / robots (:func:`candidate_darp_iterations`): with many robots
+#: every iteration costs as many distance maps, DARP does not converge and its fallback is as
+#: unbalanced after 20 iterations as after 100 (256 x 256, 128 robots: the largest territory
+#: 1.83 x the mean after 20, 1.90 x after 100, in a sixth of the time).
+MANY_ROBOTS = 64
+#: Robots x iterations of one DARP run among other candidates with :data:`MANY_ROBOTS` robots and more.
+DARP_ROBOT_ITERATIONS = 2_560
 #: DARP's iteration cap in the re-runs after a run that did not converge (they only re-balance).
 RERUN_DARP_ITERATIONS = 40
 #: Maps of up to this many reachable cells get the thorough search: every candidate division is
@@ -99,11 +107,18 @@ CANDIDATE_SLACK = 1.15
 #: The fine-grid growth division is tried when DARP divides less than this share of the cells.
 GROWTH_BELOW = 0.5
 #: On maps of this many reachable cells and more (beyond the thorough search), DARP's re-runs
-#: are skipped when its first division's walks are already over :data:`CANDIDATE_SLACK` times
+#: are skipped when its first division's walks are already over :func:`rerun_slack` times
 #: slower than the bisection division's (the re-runs only re-balance it by a damped step, and
 #: such a candidate is not refined): the bisection division is walked after DARP's first pass,
 #: from a copy of the random generator's state, and kept only then.
 RERUN_CHECK_CELLS = 20_000
+#: Large problems (this many reachable cells and more, or :data:`MANY_ROBOTS` robots and more,
+#: beyond the thorough search) refine only the fastest candidate division, and DARP's re-runs
+#: are skipped as soon as its first division is slower than the bisection division
+#: (:func:`rerun_slack`): in every measured plan of 512 x 512 to 2048 x 2048 maps with 16
+#: robots and of 256 x 256 with 128 robots the bisection division was kept, and each further
+#: candidate's refinement costs as much as the kept one's.
+LARGE_CELLS = 200_000
 #: Times closer than this count as equal (the earlier candidate wins).
 EPS = 1e-9
 
@@ -149,7 +164,7 @@ class DarpStage:
     maps perhaps the bisection candidate too, when it stopped DARP's re-runs
     (:data:`RERUN_CHECK_CELLS`)."""
 
-    candidate: Candidate
+    candidate: Candidate | None
     result: DarpResult
     passes: int
     bisection: Candidate | None = None
@@ -194,7 +209,7 @@ def plan(
             ``None`` (``"default"`` for ``compensation``) takes the preset's value.
         capacities: Relative share of each robot (defaults to equal).
         darp_options: DARP loop tuning (default :class:`planners.paper.darp.DarpOptions`, with
-            at most :data:`CANDIDATE_DARP_ITERATIONS` iterations when other candidate divisions
+            at most :func:`candidate_darp_iterations` iterations when other candidate divisions
             are tried too).
         certify: Also solve the linear relaxation of the coverage problem
             (:func:`coverage_envs.lower_bounds.relaxation_lower_bound`, not counted in
@@ -292,7 +307,7 @@ def darp_division(context: WalkContext, setup: DivisionSetup, darp_options: Darp
     use_growth = _tries_growth(context, setup)
     if darp_options is None and (use_growth or _tries_bisection(context)):
         # DARP's division is one candidate of several: a shorter run.
-        darp_options = DarpOptions(max_iter=CANDIDATE_DARP_ITERATIONS)
+        darp_options = DarpOptions(max_iter=candidate_darp_iterations(problem.n))
     # With the growth division in play, DARP's re-runs are not worth their time.
     runs = 1 if use_growth else int(options.rebalance) + 1
     best: tuple[Candidate, DarpResult] | None = None
@@ -321,14 +336,23 @@ def darp_division(context: WalkContext, setup: DivisionSetup, darp_options: Darp
         context.progress("DARP pass %d: %d iterations%s", passes, result.iterations, _fallback_note(result))
         labels = territories(result.assignment, setup, problem.reachable, problem.cells)
         context.progress("DARP pass %d: fine territories made; walking", passes)
-        candidate = Candidate("darp", labels, context.walks(labels))
+        check = passes == 1 and runs > 1 and _checks_rerun(context)
+        if check and context.pools_walks:
+            # The bisection division first, then DARP's walks until one is hopelessly slow.
+            bisected, cut, walks = _darp_walks_unless_hopeless(context, setup, labels)
+            if walks is None:
+                return DarpStage(None, result, passes, bisection=bisected, bisection_cut=cut)
+            check = False
+        else:
+            walks = context.walks(labels)
+        candidate = Candidate("darp", labels, walks)
         context.progress("DARP pass %d walked: makespan %.0f", passes, candidate.makespan)
         if best is None or candidate.makespan < best[0].makespan - EPS:
             best = (candidate, result)
         times = np.array([max(w.time, 1.0) for w in candidate.walks])
         if times.max() - times.min() <= options.t_t:
             break
-        if passes == 1 and runs > 1 and _checks_rerun(context):
+        if check:
             rival, cut = _hopeless_darp(context, setup, candidate)
             if rival is not None:
                 return DarpStage(candidate, result, passes, bisection=rival, bisection_cut=cut)
@@ -338,6 +362,15 @@ def darp_division(context: WalkContext, setup: DivisionSetup, darp_options: Darp
     return DarpStage(candidate=best[0], result=best[1], passes=passes, bisection_cut=cut)
 
 
+def candidate_darp_iterations(robots: int) -> int:
+    """DARP's iteration cap when other candidate divisions are tried too:
+    :data:`CANDIDATE_DARP_ITERATIONS`, with :data:`MANY_ROBOTS` robots and more
+    :data:`DARP_ROBOT_ITERATIONS` / robots."""
+    if robots < MANY_ROBOTS:
+        return CANDIDATE_DARP_ITERATIONS
+    return max(1, min(CANDIDATE_DARP_ITERATIONS, DARP_ROBOT_ITERATIONS // robots))
+
+
 def _checks_rerun(context: WalkContext) -> bool:
     """Whether DARP's re-runs wait for the bisection candidate (:data:`RERUN_CHECK_CELLS`)."""
     problem = context.problem
@@ -345,18 +378,64 @@ def _checks_rerun(context: WalkContext) -> bool:
     return large and not problem.thorough and _tries_bisection(context)
 
 
+def is_large(problem: Problem) -> bool:
+    """Whether ``problem`` is large (:data:`LARGE_CELLS`, :data:`MANY_ROBOTS`)."""
+    cells = int(np.count_nonzero(problem.reachable))
+    return not problem.thorough and (cells >= LARGE_CELLS or problem.n >= MANY_ROBOTS)
+
+
+def rerun_slack(problem: Problem) -> float:
+    """How many times slower than the bisection division DARP's first division may be for its
+    re-runs to go ahead: :data:`CANDIDATE_SLACK`, 1 on large problems (:func:`is_large`)."""
+    return 1.0 if is_large(problem) else CANDIDATE_SLACK
+
+
 def _hopeless_darp(context: WalkContext, setup: DivisionSetup, first: Candidate) -> tuple[Candidate | None, np.ndarray]:
     """``(bisection candidate, its division)`` when DARP's first division ``first`` starts over
-    :data:`CANDIDATE_SLACK` times slower than it (DARP's re-runs are then skipped); else
+    :func:`rerun_slack` times slower than it (DARP's re-runs are then skipped); else
     ``(None, the division)``, with the random generator back where it was (the plan goes on as
     without the check; the deterministic walks stay cached)."""
     state = context.rng.bit_generator.state
     rival = _bisection_candidate(context, setup)
-    if first.makespan > CANDIDATE_SLACK * rival.makespan:
-        context.progress("DARP's re-runs skipped: its first division is over %.2f x slower", CANDIDATE_SLACK)
+    slack = rerun_slack(context.problem)
+    if first.makespan > slack * rival.makespan:
+        context.progress("DARP's re-runs skipped: its first division is over %.2f x slower", slack)
         return rival, rival.labels
     context.rng.bit_generator.state = state
     return None, rival.labels
+
+
+def _darp_walks_unless_hopeless(
+    context: WalkContext, setup: DivisionSetup, labels: np.ndarray
+) -> tuple[Candidate, np.ndarray, list[ScoredWalk] | None]:
+    """:func:`_hopeless_darp` without walking all of a hopeless DARP division ``labels``:
+    ``(bisection candidate, its division, DARP's walks)``, the walks ``None`` (given up) when one
+    of them is over :func:`rerun_slack` times slower than the bisection candidate's
+    makespan. The bisection division is walked first, from the random generator's state after
+    DARP's walks (counted ahead), so either way the plan is the one :func:`_hopeless_darp` makes."""
+    problem, rng, settings = context.problem, context.rng, context.walk_settings
+    state, fast = rng.bit_generator.state, context.options.fast
+    after = state_after_walks(labels, problem.cells, rng, settings, fast=fast)
+    if after is not None:
+        rng.bit_generator.state = after
+    rival = _bisection_candidate(context, setup)
+    rival_end = rng.bit_generator.state
+    rng.bit_generator.state = state
+    slack = rerun_slack(problem)
+    walks = walk_territories_within(
+        labels,
+        problem.cells,
+        rng,
+        settings,
+        context.cache,
+        limit=slack * rival.makespan,
+        fast=fast,
+        progress=context.progress,
+    )
+    if walks is None:
+        context.progress("DARP's re-runs skipped: its first division is over %.2f x slower", slack)
+        rng.bit_generator.state = rival_end
+    return rival, rival.labels, walks
 
 
 def _bisection_candidate(context: WalkContext, setup: DivisionSetup, cut: np.ndarray | None = None) -> Candidate:
@@ -380,7 +459,7 @@ def _fallback_note(result: DarpResult) -> str:
 def candidate_divisions(context: WalkContext, setup: DivisionSetup, stage: DarpStage) -> list[Candidate]:
     """Stage 4: DARP's division (of ``stage``), the growth and bisection divisions; those worth refining."""
     problem = context.problem
-    candidates = [stage.candidate]
+    candidates = [] if stage.candidate is None else [stage.candidate]
     if _tries_growth(context, setup):
         grown = growth_division(problem.reachable, problem.cells, setup.cell_cost(problem.reachable.shape))
         if grown is not None:
@@ -395,6 +474,8 @@ def candidate_divisions(context: WalkContext, setup: DivisionSetup, stage: DarpS
         # refine every candidate.
         fastest = min(c.makespan for c in candidates)
         candidates = [c for c in candidates if c.makespan <= CANDIDATE_SLACK * fastest]
+    if is_large(problem):  # only the fastest (the first of equals)
+        candidates = [min(candidates, key=lambda c: c.makespan)]
     if len(candidates) == 3:
         # With growth and bisection in play DARP's refined division is rarely the fastest
         # (docs/planner.md), and refining it costs a third.
@@ -599,10 +680,16 @@ class WalkContext:
         """Every robot's (or each of ``robots``') walk of its territory in ``labels`` (with the
         portfolio: on large maps in worker processes, :func:`planners.walks.territory_pool.walk_territories`)."""
         robots = range(self.problem.n) if robots is None else robots
-        if self.options.polishes and self.problem.remaining is None:
+        if self.pools_walks:
             context = (self.problem.cells, self.rng, self.walk_settings, self.cache)
             return walk_territories(labels, *context, fast=self.options.fast, progress=self.progress, robots=robots)
         return [self.walk(labels == i, i) for i in robots]
+
+    @property
+    def pools_walks(self) -> bool:
+        """Whether :meth:`walks` goes through :mod:`planners.walks.territory_pool` (the portfolio,
+        no coverage in progress)."""
+        return self.options.polishes and self.problem.remaining is None
 
     @property
     def walk_settings(self) -> WalkSettings:

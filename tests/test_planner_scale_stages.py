@@ -125,3 +125,74 @@ def test_plans_with_a_territory_sized_refinement_budget_are_valid(monkeypatch: p
     assert again.paths == scaled.paths
     # A smaller budget stops the same sequence of tries earlier.
     assert scaled.diagnostics["refine_moves"] <= before.diagnostics["refine_moves"]
+
+
+@pytest.mark.parametrize(("robots", "passes"), [(5, 1), (12, 2)])
+def test_giving_up_darps_walks_makes_the_plan_of_walking_them_all(
+    monkeypatch: pytest.MonkeyPatch, robots: int, passes: int
+) -> None:
+    # With the check forced on: DARP's walks given up (5 robots: hopeless) or finished (12 robots)
+    # give the plan of walking all of them before the bisection division (the serial check).
+    monkeypatch.setattr(pipeline, "RERUN_CHECK_CELLS", 0)
+    grid, starts, within = _plan("random-64-64-10", robots)
+    assert within.diagnostics["passes"] == passes
+    _assert_valid_and_complete(grid, starts, within)
+    monkeypatch.setattr(pipeline.WalkContext, "pools_walks", False)
+    walked_all = _plan("random-64-64-10", robots)[2]
+    assert within.paths == walked_all.paths
+    assert np.array_equal(within.assignment, walked_all.assignment)
+
+
+def test_darps_iteration_cap_shrinks_with_many_robots_only() -> None:
+    assert pipeline.candidate_darp_iterations(16) == pipeline.CANDIDATE_DARP_ITERATIONS
+    assert pipeline.candidate_darp_iterations(pipeline.MANY_ROBOTS - 1) == pipeline.CANDIDATE_DARP_ITERATIONS
+    assert pipeline.candidate_darp_iterations(64) == 40
+    assert pipeline.candidate_darp_iterations(128) == 20
+    assert pipeline.candidate_darp_iterations(10**6) == 1
+
+
+def test_a_plan_with_many_robots_caps_darps_iterations(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(pipeline, "MANY_ROBOTS", 5)
+    monkeypatch.setattr(pipeline, "DARP_ROBOT_ITERATIONS", 20)  # 4 iterations for 5 robots
+    grid, starts, capped = _plan("random-64-64-10", 5)
+    assert capped.diagnostics["iterations"] <= 4 * capped.diagnostics["passes"]
+    _assert_valid_and_complete(grid, starts, capped)
+    again = _plan("random-64-64-10", 5)[2]
+    assert again.paths == capped.paths and np.array_equal(again.assignment, capped.assignment)
+
+
+def test_large_problems_are_told_by_cells_or_robots(monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = load_map("random-64-64-10")
+    problem = pipeline.reachable_space(grid, resolve_starts(grid, "spread", 5, np.random.default_rng(1)), None)
+    assert not pipeline.is_large(problem) and pipeline.rerun_slack(problem) == pipeline.CANDIDATE_SLACK
+    monkeypatch.setattr(pipeline, "LARGE_CELLS", int(problem.reachable.sum()))
+    assert pipeline.is_large(problem) and pipeline.rerun_slack(problem) == 1.0
+    monkeypatch.setattr(pipeline, "LARGE_CELLS", 10**9)
+    monkeypatch.setattr(pipeline, "MANY_ROBOTS", 5)
+    assert pipeline.is_large(problem)
+    monkeypatch.setattr(pipeline, "THOROUGH_CELLS", 10**9)  # the thorough search is never large
+    assert not pipeline.is_large(problem)
+
+
+def test_a_large_problem_refines_only_the_fastest_candidate(monkeypatch: pytest.MonkeyPatch) -> None:
+    robots = 12
+    refined: list[int] = []
+    refine = pipeline.WalkContext.refine
+
+    def counted(self, labels, walks):  # type: ignore[no-untyped-def]
+        refined.append(len(walks))
+        return refine(self, labels, walks)
+
+    monkeypatch.setattr(pipeline.WalkContext, "refine", counted)
+    monkeypatch.setattr(pipeline, "RERUN_CHECK_CELLS", 0)
+    before = _plan("random-64-64-10", robots)[2]
+    assert len(refined) == 2  # DARP's division is within the slack: both refined
+    refined.clear()
+    monkeypatch.setattr(pipeline, "LARGE_CELLS", 0)
+    grid, starts, large = _plan("random-64-64-10", robots)
+    assert len(refined) == 1
+    assert large.diagnostics["passes"] == 1  # DARP's first division is slower than the bisection's
+    _assert_valid_and_complete(grid, starts, large)
+    again = _plan("random-64-64-10", robots)[2]
+    assert again.paths == large.paths and np.array_equal(again.assignment, large.assignment)
+    assert large.metrics["makespan"] <= 1.05 * before.metrics["makespan"]

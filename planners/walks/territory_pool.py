@@ -23,8 +23,9 @@ import functools
 import multiprocessing
 import os
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -133,6 +134,83 @@ def _speculative_states(
     return states
 
 
+@dataclass
+class _Walks:
+    """What :func:`walk_territories` and :func:`walk_territories_within` prepare: each robot's
+    territory cropped, its kinds of walk, the hits found in the cache and the walks still to do."""
+
+    robots: list[int]
+    cropped: list[CroppedTerritory]
+    kinds: list[tuple[str, ...]]
+    hits: list[dict[str, Hit]]
+    todo: list[tuple[str, ...]]
+
+    @classmethod
+    def of(
+        cls,
+        labels: np.ndarray,
+        starts: Sequence[Cell],
+        settings: WalkSettings,
+        cache: WalkCache,
+        kinds_for: Callable[[np.ndarray], tuple[str, ...]] | None,
+        fast: bool,
+        robots: Sequence[int] | None,
+    ) -> _Walks:
+        chosen = list(range(len(starts)) if robots is None else robots)
+        territories = [labels == i for i in chosen]
+        kinds = [kinds_for(t) if kinds_for else base_kinds(t, fast) for t in territories]
+        cropped = [CroppedTerritory.of(t, starts[i]) for t, i in zip(territories, chosen, strict=True)]
+        hits: list[dict[str, Hit]] = [{} for _ in chosen]
+        for i, crop in enumerate(cropped):
+            for kind in kinds[i]:
+                hit = cache.get(settings.cache_key(kind, crop)) if kind not in RANDOM_WALKS else None
+                if hit is not None:
+                    hits[i][kind] = hit
+        todo = [tuple(k for k in ks if k not in h) for ks, h in zip(kinds, hits, strict=True)]
+        return cls(chosen, cropped, kinds, hits, todo)
+
+    @property
+    def cells(self) -> int:
+        return sum(int(np.count_nonzero(c.local)) for c in self.cropped)
+
+    def gather(
+        self,
+        done: Callable[[int], tuple[dict[str, Hit], RngState | None]] | None,
+        states: list[RngState] | None,
+        rng: np.random.Generator,
+        settings: WalkSettings,
+        cache: WalkCache,
+        tell: Progress | None,
+    ) -> list[ScoredWalk]:
+        """Every robot's fastest walk, in order: ``done(i)`` gives robot ``i``'s walks made
+        elsewhere (from ``states[i]``; the STC walks are kept while every state before matched),
+        the rest is walked here with ``rng``, which ends where the serial loop leaves it."""
+        exact = states is not None
+        for i, crop in enumerate(self.cropped):
+            if done is not None:
+                walked, end = done(i)
+                exact = exact and end == states[i + 1]  # type: ignore[index]
+                self.hits[i].update((k, h) for k, h in walked.items() if exact or k not in RANDOM_WALKS)
+            for kind in self.todo[i]:
+                if kind not in self.hits[i]:
+                    self.hits[i][kind] = settings.scored(crop, kind, rng)
+                if kind not in RANDOM_WALKS:
+                    cache[settings.cache_key(kind, crop)] = self.hits[i][kind]
+            if exact:
+                rng.bit_generator.state = states[i + 1]  # type: ignore[index]
+            if tell is not None:
+                what = ", ".join(self.kinds[i])
+                tell("walks of robot %d (%d of %d) done (%s)", self.robots[i], i + 1, len(self.cropped), what)
+        return [self.fastest(i) for i in range(len(self.cropped))]
+
+    def fastest(self, i: int) -> ScoredWalk:
+        return fastest(self.cropped[i], self.kinds[i], [self.hits[i][kind] for kind in self.kinds[i]])
+
+    def best_time(self, i: int, walked: dict[str, Hit]) -> float:
+        """Robot ``i``'s fastest time with its cached hits and ``walked``."""
+        return min({**self.hits[i], **walked}[kind][1] for kind in self.kinds[i])
+
+
 def walk_territories(
     labels: np.ndarray,
     starts: Sequence[Cell],
@@ -152,43 +230,86 @@ def walk_territories(
     only those robots' walks, in that order. With ``progress``, on large maps (from
     :data:`POOL_MIN_CELLS` cells) ``progress(format, *args)`` is called as each robot's walks
     are done."""
-    robots = range(len(starts)) if robots is None else list(robots)
-    territories = [labels == i for i in robots]
-    kinds = [kinds_for(t) if kinds_for else base_kinds(t, fast) for t in territories]
-    cropped = [CroppedTerritory.of(t, starts[i]) for t, i in zip(territories, robots, strict=True)]
-    hits: list[dict[str, Hit]] = [{} for _ in robots]
-    for i, crop in enumerate(cropped):
-        for kind in kinds[i]:
-            hit = cache.get(settings.cache_key(kind, crop)) if kind not in RANDOM_WALKS else None
-            if hit is not None:
-                hits[i][kind] = hit
-    todo = [tuple(k for k in ks if k not in h) for ks, h in zip(kinds, hits, strict=True)]
-    cells = sum(int(np.count_nonzero(c.local)) for c in cropped)
+    walks = _Walks.of(labels, starts, settings, cache, kinds_for, fast, robots)
+    cells = walks.cells
     tell = progress if progress is not None and cells >= POOL_MIN_CELLS else None
     with _pool(pool_workers(cells)) as pool:
-        states = _speculative_states(rng, cropped, kinds, settings.tree) if pool is not None else None
-        jobs = []
-        if pool is not None:
-            jobs = [
-                pool.submit(_robot_walks, crop, t, settings, states[i] if states else None)
-                for i, (crop, t) in enumerate(zip(cropped, todo, strict=True))
-            ]
-        exact = states is not None
-        for i, crop in enumerate(cropped):
-            if jobs:
-                done, end = jobs[i].result()
-                exact = exact and end == states[i + 1]  # type: ignore[index]
-                hits[i].update((k, h) for k, h in done.items() if exact or k not in RANDOM_WALKS)
-            for kind in todo[i]:
-                if kind not in hits[i]:
-                    hits[i][kind] = settings.scored(crop, kind, rng)
-                if kind not in RANDOM_WALKS:
-                    cache[settings.cache_key(kind, crop)] = hits[i][kind]
-            if exact:
-                rng.bit_generator.state = states[i + 1]  # type: ignore[index]
-            if tell is not None:
-                tell("walks of robot %d (%d of %d) done (%s)", robots[i], i + 1, len(cropped), ", ".join(kinds[i]))
-    return [fastest(crop, k, [h[kind] for kind in k]) for crop, k, h in zip(cropped, kinds, hits, strict=True)]
+        if pool is None:
+            return walks.gather(None, None, rng, settings, cache, tell)
+        states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree)
+        jobs = [
+            pool.submit(_robot_walks, crop, todo, settings, states[i] if states else None)
+            for i, (crop, todo) in enumerate(zip(walks.cropped, walks.todo, strict=True))
+        ]
+        return walks.gather(lambda i: jobs[i].result(), states, rng, settings, cache, tell)
+
+
+def state_after_walks(
+    labels: np.ndarray, starts: Sequence[Cell], rng: np.random.Generator, settings: WalkSettings, *, fast: bool = False
+) -> RngState | None:
+    """The state ``rng`` would be in after :func:`walk_territories` of ``labels`` (its STC walks'
+    draws counted by :func:`stc_draws`; nothing is walked), or ``None`` for a generator that is
+    not PCG64."""
+    walks = _Walks.of(labels, starts, settings, {}, None, fast, None)
+    states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree)
+    return None if states is None else states[-1]
+
+
+def walk_territories_within(
+    labels: np.ndarray,
+    starts: Sequence[Cell],
+    rng: np.random.Generator,
+    settings: WalkSettings,
+    cache: WalkCache,
+    *,
+    limit: float,
+    fast: bool = False,
+    progress: Progress | None = None,
+) -> list[ScoredWalk] | None:
+    """:func:`walk_territories` (the same walks, ``rng`` left in the same state), or ``None`` as
+    soon as one robot's fastest walk takes longer than ``limit`` (``rng`` then unchanged and
+    nothing cached): the robots are walked largest territory first, each from the generator's
+    state at its turn (:func:`stc_draws`), in worker processes on large maps, so a division
+    whose makespan is over ``limit`` is given up after few of its walks."""
+    walks = _Walks.of(labels, starts, settings, cache, None, fast, None)
+    states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree)
+    if states is None:  # not a PCG64 generator: every walk in order
+        walked = walk_territories(labels, starts, rng, settings, cache, fast=fast, progress=progress)
+        return walked if max(w.time for w in walked) <= limit else None
+    cells = walks.cells
+    tell = progress if progress is not None and cells >= POOL_MIN_CELLS else None
+    order = sorted(range(len(walks.cropped)), key=lambda i: (-int(np.count_nonzero(walks.cropped[i].local)), i))
+    results: dict[int, tuple[dict[str, Hit], RngState | None]] = {}
+
+    def job(i: int) -> tuple[CroppedTerritory, tuple[str, ...], WalkSettings, RngState]:
+        return walks.cropped[i], walks.todo[i], settings, states[i]
+
+    workers = pool_workers(cells)
+    with _pool(workers) as pool:
+        pending: dict[Future[tuple[dict[str, Hit], RngState | None]], int] = {}
+        queue = list(order)
+        while queue or pending:
+            if pool is None:
+                i = queue.pop(0)
+                finished = [(i, _robot_walks(*job(i)))]
+            else:
+                while queue and len(pending) < workers:
+                    i = queue.pop(0)
+                    pending[pool.submit(_robot_walks, *job(i))] = i
+                ready, _ = wait(pending, return_when=FIRST_COMPLETED)
+                finished = [(pending.pop(f), f.result()) for f in sorted(ready, key=lambda f: pending[f])]
+            for i, result in finished:
+                results[i] = result
+                slowest = walks.best_time(i, result[0])
+                if slowest > limit:
+                    if tell is not None:
+                        tell("walks of robot %d: %.0f, over %.0f: division given up", walks.robots[i], slowest, limit)
+                    for future in pending:
+                        future.cancel()
+                    return None
+                if tell is not None:
+                    tell("walks of robot %d (%d of %d) done: %.0f", walks.robots[i], len(results), len(order), slowest)
+    return walks.gather(lambda i: results[i], states, rng, settings, cache, None)
 
 
 def improve_walks(
