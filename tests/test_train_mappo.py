@@ -35,9 +35,11 @@ from train.mappo_policy import (
     Actor,
     MAPPOPolicy,
     actor_from_sb3_zip,
+    check_acting,
     load_policy,
     observation_settings,
     read_model,
+    with_acting,
 )
 from train.ppo import parse_curriculum
 from train.vec_env import MapSource
@@ -267,6 +269,30 @@ def test_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path) -> None:
     assert torch.equal(tuned.critic.value_norm.mean, critic_state["value_norm.mean"])
 
 
+def test_a_sampling_model_acts_by_its_stored_acting_and_repeats_its_episodes(tmp_path: Path) -> None:
+    trainer = Trainer(_config(tmp_path, sample_actions=True, temperature=0.5))
+    path = trainer.save(tmp_path / "sampling.zip")
+    meta, _, _ = read_model(path)
+    assert meta["acting"] == {"deterministic": False, "temperature": 0.5}
+    policy = load_policy(path)
+    assert not policy.deterministic and policy.temperature == 0.5
+    seeds = [VALIDATION_SEED_OFFSET, VALIDATION_SEED_OFFSET + 1]
+    keys = ("coverage_rate", "makespan", "steps", "moves", "turns")
+    runs = [evaluate([f"mappo:{path}"], ["gen:random-8-8-10"], [2], seeds, FAST_ENV) for _ in range(2)]
+    assert [[r[k] for k in keys] for r in runs[0]] == [[r[k] for k in keys] for r in runs[1]]  # seeded draws
+    plain = with_acting(path, tmp_path / "plain.zip", deterministic=True, temperature=1.0)
+    assert load_policy(plain).deterministic
+    obs = np.random.default_rng(0).random((4, *trainer.actor.obs_shape), dtype=np.float32)
+    masks = np.ones((4, 5), dtype=bool)
+    sharp, flat = policy.probabilities(obs, masks), load_policy(plain).probabilities(obs, masks)
+    np.testing.assert_array_equal(sharp.argmax(axis=1), flat.argmax(axis=1))
+    assert (sharp.max(axis=1) >= flat.max(axis=1) - 1e-12).all()  # a temperature below 1 sharpens
+    with pytest.raises(ValueError, match="temperature must be a positive number"):
+        check_acting({"temperature": 0})
+    with pytest.raises(ValueError, match="unknown acting key"):
+        check_acting({"greedy": True})
+
+
 def test_the_budget_holds_training_and_the_last_validation(tmp_path: Path) -> None:
     # the CPU clock: a shared machine's wall clock can stall any step past the reserve
     config = _config(tmp_path, timesteps=10**9, max_minutes=0.3, budget_clock="cpu", eval_freq=512)
@@ -382,3 +408,17 @@ def test_recipe_smoke_run_trains_saves_and_evaluates(
     if variant == "scratch-channels":
         record = json.loads((out / "recipe.json").read_text())
         assert record["scores"][next(iter(record["scores"]))]["episodes"] == 2 * 2 * 2  # families x teams x seeds
+
+
+def test_acting_benchmark_scores_each_mode(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import importlib
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    acting = importlib.import_module("mappo_acting")
+    path = Trainer(_config(tmp_path)).save(tmp_path / "model.zip")
+    acting.main(["--models", str(path), "--seeds", "1", "--robots", "2", "--temperatures", "1,0.5", "--size", "6"])
+    table = capsys.readouterr().out
+    for mode in ("deterministic", "sample@1", "sample@0.5"):
+        assert f"{path} {mode} | 4 |" in table  # four families x one team x one seed
