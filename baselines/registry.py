@@ -58,14 +58,16 @@ class ShippedModel:
 #: baseline without knowing its path or kind. ``learned-32`` is the 32 x 32 DAgger model (the
 #: 16 x 16 ``greedy-team`` student, trained on with DAgger on 32 x 32 maps, 4 robots; better on
 #: ``validation-32`` than the 16 x 16 models); ``learned`` is the student of the ``greedy-sweep``
-#: teacher (better on ``validation-16`` than the ``greedy-team`` student it replaced,
-#: ``docs/training/dagger-team/``).
+#: teacher after BC and 8 DAgger rounds in 30 CPU minutes (better on ``validation-16`` than the
+#: BC-only ``greedy-sweep`` student, ``docs/training/dagger-sweep/``, and the ``greedy-team``
+#: student before it, ``docs/training/dagger-team/``).
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
-        "docs/training/dagger-sweep/model.zip",
-        "BC of greedy-sweep with the work_distance / region_distance / teammates / last_blocked channels, "
-        "four 16 x 16 families, 2-4 robots (benchmarks/train_dagger_recipe.py --teacher greedy-sweep)",
+        "docs/training/dagger-sweep-rounds/model.zip",
+        "BC + 8 DAgger rounds of greedy-sweep with the work_distance / region_distance / teammates / last_blocked "
+        "channels, four 16 x 16 families, 2-4 robots, 30 CPU minutes (benchmarks/train_dagger_recipe.py "
+        "--teacher greedy-sweep --budget-clock cpu --minutes 30 --epochs 4 --dagger-epochs 2 --dagger-episodes 64)",
     ),
     "learned-32": ShippedModel(
         "mappo",
