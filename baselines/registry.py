@@ -74,9 +74,10 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
     ),
     "learned-rl": ShippedModel(
         "mappo",
-        "docs/training/scratch-channels/model.zip",
-        "MAPPO from scratch, no teacher: work_distance / teammates / last_blocked channels, four 16 x 16 "
-        "families, 2-4 robots, 30 minutes (benchmarks/train_mappo_recipe.py --variant scratch-channels)",
+        "docs/training/scratch-relative/model.zip",
+        "MAPPO from scratch, no teacher: work_distance / work_relative / teammates / last_blocked channels, "
+        "four 16 x 16 families, 2-4 robots, 30 CPU minutes (benchmarks/train_mappo_recipe.py --variant "
+        "scratch-channels --work-relative --n-minibatches 8 --budget-clock cpu)",
     ),
 }
 
