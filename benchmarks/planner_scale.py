@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -287,8 +288,25 @@ def main() -> None:
     jobs = [(s, r) for s in sizes for r in robot_counts]
     if args.many_robots:
         jobs.append((256, args.many_robots))
+    load_before = os.getloadavg()
     runs = [(s, r, run_in_subprocess(s, r, args)) for s, r in jobs]
     print(table(runs, args.timeout, DIVISION_COLUMNS if args.division_only else PLAN_COLUMNS))
+    print()
+    print(conditions(args.method, load_before, os.getloadavg()))
+
+
+def conditions(method: str, load_before: tuple[float, ...], load_after: tuple[float, ...]) -> str:
+    """The line under the table: preset, cores, walk workers, compiled kernels, load average."""
+    from planners.kernels.jit import enabled
+    from planners.walks.territory_pool import POOL_MIN_CELLS, pool_workers
+
+    workers = pool_workers(POOL_MIN_CELLS) or 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    before, after = (" ".join(f"{x:.2f}" for x in load) for load in (load_before, load_after))
+    return (
+        f"`{method}` preset, {cores} cores, {workers} walk worker(s), compiled kernels "
+        f"{'on' if enabled() else 'off'}; load average {before} before, {after} after"
+    )
 
 
 if __name__ == "__main__":

@@ -90,6 +90,7 @@ def test_a_long_plan_reports_each_stage_and_robot(
     monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
     monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
+    monkeypatch.setattr(territory_pool, "PROGRESS_MIN_CELLS", 0)
     monkeypatch.setattr(pipeline, "PROGRESS_CELLS", 0)
     darp_module = importlib.import_module("planners.paper.darp")
     monkeypatch.setattr(darp_module, "PROGRESS_CELLS", 0)

@@ -44,8 +44,11 @@ from planners.walks.portfolio import (
     improve_walk,
 )
 
-#: Territory cells of one call from which the walks run in worker processes.
-POOL_MIN_CELLS = 100_000
+#: Territory cells of one call from which the walks run in worker processes (with the compiled
+#: walks a 256 x 256 map's walks take a few seconds: far longer than forking the workers).
+POOL_MIN_CELLS = 40_000
+#: Territory cells of one call from which each robot's walks are reported (``progress``).
+PROGRESS_MIN_CELLS = 100_000
 #: The environment variable that sets the number of worker processes (0 or 1: serial).
 WORKERS_ENV = "COVERAGE_ENVS_WALK_WORKERS"
 
@@ -228,11 +231,11 @@ def walk_territories(
     the same as :func:`planners.walks.portfolio.best_walk` robot by robot with ``rng`` and
     ``cache``, in worker processes on large maps (see the module docstring). With ``robots``,
     only those robots' walks, in that order. With ``progress``, on large maps (from
-    :data:`POOL_MIN_CELLS` cells) ``progress(format, *args)`` is called as each robot's walks
+    :data:`PROGRESS_MIN_CELLS` cells) ``progress(format, *args)`` is called as each robot's walks
     are done."""
     walks = _Walks.of(labels, starts, settings, cache, kinds_for, fast, robots)
     cells = walks.cells
-    tell = progress if progress is not None and cells >= POOL_MIN_CELLS else None
+    tell = progress if progress is not None and cells >= PROGRESS_MIN_CELLS else None
     with _pool(pool_workers(cells)) as pool:
         if pool is None:
             return walks.gather(None, None, rng, settings, cache, tell)
@@ -277,7 +280,7 @@ def walk_territories_within(
         walked = walk_territories(labels, starts, rng, settings, cache, fast=fast, progress=progress)
         return walked if max(w.time for w in walked) <= limit else None
     cells = walks.cells
-    tell = progress if progress is not None and cells >= POOL_MIN_CELLS else None
+    tell = progress if progress is not None and cells >= PROGRESS_MIN_CELLS else None
     order = sorted(range(len(walks.cropped)), key=lambda i: (-int(np.count_nonzero(walks.cropped[i].local)), i))
     results: dict[int, tuple[dict[str, Hit], RngState | None]] = {}
 
@@ -321,7 +324,7 @@ def improve_walks(
         improve_walk, return_to_start=settings.return_to_start, t_s=settings.t_s, t_t=settings.t_t
     )
     cells = sum(len(w.path) for w in walks)
-    tell = progress if progress is not None and cells >= POOL_MIN_CELLS else None
+    tell = progress if progress is not None and cells >= PROGRESS_MIN_CELLS else None
     with _pool(pool_workers(cells)) as pool:
         better = pool.map(improve, walks) if pool is not None else map(improve, walks)
         improved = []
