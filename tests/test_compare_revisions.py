@@ -16,7 +16,11 @@ SCRIPT = ROOT / "benchmarks" / "compare_revisions.py"
 
 
 def _run(*args: str, timeout: float, scratch: Path | None = None) -> subprocess.CompletedProcess[str]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT), **({"TMPDIR": str(scratch)} if scratch else {})}
+    # The pure-Python planner path: each fresh worktree would otherwise compile the numba kernels
+    # into its own empty cache first (about 2.5 CPU minutes per side), which is not what this tests.
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "COVERAGE_ENVS_NUMBA": "0"}
+    if scratch:
+        env["TMPDIR"] = str(scratch)
     return subprocess.run(
         [sys.executable, str(SCRIPT), *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=timeout
     )
