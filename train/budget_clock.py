@@ -10,6 +10,7 @@ machine is. The wall-clock minutes are still recorded beside it.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -22,3 +23,27 @@ def budget_clock(kind: str) -> Callable[[], float]:
         return BUDGET_CLOCKS[kind]
     except KeyError:
         raise ValueError(f"budget clock must be one of {sorted(BUDGET_CLOCKS)}, got {kind!r}") from None
+
+
+class Budget:
+    """A run's budget of ``minutes`` on the clock ``kind`` (``None``: unlimited), started now;
+    it also keeps the wall-clock and CPU minutes since its start."""
+
+    def __init__(self, kind: str, minutes: float | None) -> None:
+        self.kind, self.clock = kind, budget_clock(kind)
+        self.start, self.wall_start, self.cpu_start = self.clock(), time.perf_counter(), time.process_time()
+        self.deadline = self.start + minutes * 60 if minutes is not None else math.inf
+
+    def left(self) -> float:
+        """Seconds of the budget left."""
+        return self.deadline - self.clock()
+
+    def seconds(self) -> float:
+        """Seconds spent on the budget's clock."""
+        return self.clock() - self.start
+
+    def wall_minutes(self) -> float:
+        return (time.perf_counter() - self.wall_start) / 60
+
+    def cpu_minutes(self) -> float:
+        return (time.process_time() - self.cpu_start) / 60

@@ -27,7 +27,6 @@ so the same ones its mirror core would build, at half the cost on 32 x 32 maps).
 from __future__ import annotations
 
 import csv
-import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -40,7 +39,7 @@ from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from train.bc import Dataset, collect
-from train.budget_clock import budget_clock
+from train.budget_clock import Budget, budget_clock
 from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, read_model, save_model
 from train.sb3_policy import SB3Policy
 from train.teachers import DAGGER_TEACHERS
@@ -275,16 +274,15 @@ class _Run:
     rows: list[dict[str, float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self._clock = budget_clock(self.config.budget_clock)
-        self._started, self._wall_started = self._clock(), time.perf_counter()
+        self._budget = Budget(self.config.budget_clock, None)  # the rounds' own rule checks the minutes
 
     def minutes(self) -> float:
         """Minutes since the start on the run's budget clock."""
-        return (self._clock() - self._started) / 60
+        return self._budget.seconds() / 60
 
     def wall_minutes(self) -> float:
         """Wall-clock minutes since the start (recorded beside the budget clock's)."""
-        return (time.perf_counter() - self._wall_started) / 60
+        return self._budget.wall_minutes()
 
     def next_round_minutes(self) -> float:
         """The expected duration of the next DAgger round: the last round's, grown by as much as

@@ -35,7 +35,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -47,7 +46,7 @@ from torch import nn
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.episode_source import EpisodeSource
-from train.budget_clock import budget_clock
+from train.budget_clock import Budget, budget_clock
 from train.mappo_policy import (
     Actor,
     MAPPOPolicy,
@@ -656,30 +655,6 @@ class Trainer:
             info=info,
             acting=self.config.acting(),
         )
-
-
-class Budget:
-    """A run's budget of ``minutes`` on the clock ``kind`` (``None``: unlimited), started now;
-    it also keeps the wall-clock and CPU minutes since its start."""
-
-    def __init__(self, kind: str, minutes: float | None) -> None:
-        self.kind, self.clock = kind, budget_clock(kind)
-        self.start, self.wall_start, self.cpu_start = self.clock(), time.perf_counter(), time.process_time()
-        self.deadline = self.start + minutes * 60 if minutes is not None else math.inf
-
-    def left(self) -> float:
-        """Seconds of the budget left."""
-        return self.deadline - self.clock()
-
-    def seconds(self) -> float:
-        """Seconds spent on the budget's clock."""
-        return self.clock() - self.start
-
-    def wall_minutes(self) -> float:
-        return (time.perf_counter() - self.wall_start) / 60
-
-    def cpu_minutes(self) -> float:
-        return (time.process_time() - self.cpu_start) / 60
 
 
 def _validate(trainer: Trainer, seeds: list[int], budget: Budget) -> dict[str, float]:
