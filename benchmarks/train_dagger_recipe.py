@@ -28,7 +28,8 @@ observation),
 Usage::
 
     python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--budget-clock wall|cpu]
-        [--teacher greedy|greedy-team|greedy-sweep|replan] [--no-channels] [--dagger-rounds N] [--seed 0]
+        [--teacher greedy|greedy-team|greedy-sweep|replan] [--no-channels] [--work-relative]
+        [--dagger-rounds N] [--seed 0]
     python benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team --out runs/dagger-32 [--minutes 55]
         [--init-from PATH|none]
 
@@ -90,6 +91,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "(default: the four 16 x 16 suite families; --size 32: train.dagger.FAMILIES_32)",
     )
     parser.add_argument("--no-channels", action="store_true", help="the default observation (ablation)")
+    parser.add_argument(
+        "--work-relative",
+        action="store_true",
+        help="add the work_relative channel (the distance to work relative to the robot's own cell)",
+    )
     parser.add_argument("--episodes", type=int, help="teacher-driven episodes (default: 240; --size 32: 120)")
     parser.add_argument("--dagger-rounds", type=int, help="at most, the budget stops them first (default: 12; 32: 30)")
     parser.add_argument("--dagger-episodes", type=int, help="per round (default: 96; --size 32: 36)")
@@ -117,6 +123,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def observation_keywords(args: argparse.Namespace) -> dict[str, Any]:
+    """The observation keywords of the run: the recipe's channels and the teacher's, or none."""
+    observation: dict[str, Any] = {} if args.no_channels else {**CHANNELS, **teacher_channels(args.teacher)}
+    if args.work_relative:
+        observation["work_relative"] = True
+    return observation
+
+
 def recipe_config(args: argparse.Namespace) -> DaggerConfig:
     """The :class:`DaggerConfig` the arguments describe."""
     options: dict[str, Any] = {
@@ -124,7 +138,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "families": tuple(args.families.split(",")) if args.families else SIZES[args.size]["families"],
         "robots": SIZES[args.size]["robots"],
         "teacher": args.teacher,
-        "observation": {} if args.no_channels else {**CHANNELS, **teacher_channels(args.teacher)},
+        "observation": observation_keywords(args),
         "episodes": args.episodes,
         "dagger_rounds": args.dagger_rounds,
         "dagger_episodes": args.dagger_episodes,

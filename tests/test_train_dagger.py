@@ -190,6 +190,16 @@ def test_recipe_size_sets_the_families_robots_and_start_model(monkeypatch: pytes
         recipe.parse_args(["--size", "32", "--init-from", "no/such/model.zip"])
 
 
+def test_recipe_work_relative_adds_the_channel_to_the_teachers_observation(monkeypatch: pytest.MonkeyPatch) -> None:
+    recipe = _recipe_module(monkeypatch)
+    plain = recipe.recipe_config(recipe.parse_args(["--teacher", "greedy-sweep"])).observation
+    relative = recipe.recipe_config(recipe.parse_args(["--teacher", "greedy-sweep", "--work-relative"])).observation
+    assert "work_relative" not in plain and relative == {**plain, "work_relative": True}
+    assert plain["region_distance"] is True
+    none = recipe.recipe_config(recipe.parse_args(["--no-channels", "--work-relative"])).observation
+    assert none == {"work_relative": True}
+
+
 def test_init_from_a_model_of_other_observation_settings_fails_before_any_episode(tmp_path: Path) -> None:
     from coverage_envs.coverage_core import CoverageCore
     from coverage_envs.env_config import EnvConfig
