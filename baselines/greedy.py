@@ -40,9 +40,17 @@ class GreedyPolicy(ScriptedPolicy):
         self._last_actions = np.zeros(n, dtype=np.int64)
         self._stalled = np.zeros(n, dtype=np.int64)
 
+    def _read_executed_moves(self, view: EnvView) -> None:
+        """Take the robots' last moves from the env (its headings: the last move's action), not
+        from this policy's last actions: the same when this policy drives, and the right ones when
+        another policy chose the moves (a DAgger round: a student drives, this policy labels the
+        states it reaches), so headings, turn costs and routes are the robots' real ones."""
+        self._last_actions = np.asarray(view.env.core.headings, dtype=np.int64)
+
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """One action per robot, in index order: a stalled robot unsticks, else it steps onto an
         adjacent uncovered cell, else it follows its route to the nearest unclaimed one."""
+        self._read_executed_moves(view)
         cols = view.grid_map.cols
         positions = view.positions
         uncovered = self._reachable & ~view.covered

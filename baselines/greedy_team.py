@@ -36,13 +36,6 @@ class GreedyTeamPolicy(GreedyPolicy):
         self._states = heading_graph(view.grid_map.free, view.t_s, view.t_t)
         self._owner = np.full(self._cell_of.size, -1, dtype=np.int64)
 
-    def _read_executed_moves(self, view: EnvView) -> None:
-        """Take the robots' last moves from the env (its headings: the last move's action), not
-        from this policy's last actions: the same when this policy drives, and the right ones when
-        another policy chose the moves (a DAgger round: a student drives, this policy labels the
-        states it reaches), so headings, turn costs and routes are the robots' real ones."""
-        self._last_actions = np.asarray(view.env.core.headings, dtype=np.int64)
-
     def _robot_states(self, robot: int, cell: int) -> np.ndarray:
         """The states a robot starts from: its cell with its heading (every heading before it moved)."""
         return start_states(int(self._node_of[cell]), int(self._heading[robot]))

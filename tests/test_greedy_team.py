@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.sparse import csgraph
@@ -46,11 +47,11 @@ def test_greedy_team_covers_every_reachable_cell_with_valid_moves_and_replays(se
     assert actions_again == actions and again == metrics
 
 
-@settings(max_examples=15, deadline=None)
+@pytest.mark.parametrize("name", ["greedy", "greedy-team", "greedy-sweep"])
+@settings(max_examples=10, deadline=None)
 @given(
     seed=st.integers(0, 10_000),
     n_robots=st.integers(1, 4),
-    name=st.sampled_from(["greedy-team", "greedy-sweep"]),
     steps=st.lists(st.integers(0, 4), min_size=1, max_size=40),
 )
 def test_a_labelling_teacher_knows_the_headings_of_moves_another_policy_chose(seed, n_robots, name, steps):
