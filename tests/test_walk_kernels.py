@@ -14,9 +14,12 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from scipy import ndimage
 from test_planner_refine import SETTINGS, check_walk, territories
 from test_planner_shortcuts import walk_of
 
+from coverage_envs.grid_map import FOUR_CONNECTED
+from planners.division.rebalance import shift_chunk
 from planners.kernels import jit
 from planners.walks.fine_walks import greedy_walk
 from planners.walks.shortcuts import shorten_returns
@@ -111,3 +114,19 @@ def test_shortcut_kernel_equals_the_python_searches(
                 ),
             )
         assert compiled == python
+
+
+@SETTINGS
+@given(territories(), st.integers(0, 2**31), st.integers(1, 40))
+def test_shift_chunk_is_the_same_on_both_paths_and_borders_the_other_territory(
+    case: Case, seed: int, size: int
+) -> None:
+    territory, start = case
+    other = ~territory & (np.random.default_rng(seed).random(territory.shape) < 0.6)
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        python, compiled = both_paths(monkeypatch, lambda: shift_chunk(territory, other, start, size))
+    np.testing.assert_array_equal(python, compiled)
+    assert not (compiled & ~territory).any() and not compiled[start]
+    assert int(compiled.sum()) <= size
+    parts, _ = ndimage.label(compiled | other, structure=FOUR_CONNECTED)
+    assert set(np.unique(parts[compiled]).tolist()) <= set(np.unique(parts[other]).tolist())

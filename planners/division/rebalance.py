@@ -26,7 +26,7 @@ import numpy as np
 from scipy import ndimage
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
-from planners.paper.distances import NEIGHBOURS, distance_to_set
+from planners.paper.distances import NEIGHBOURS, set_distance
 from planners.walks.portfolio import ScoredWalk
 
 WalkFn = Callable[[np.ndarray, Cell, int], ScoredWalk]
@@ -46,8 +46,8 @@ def neighbours_of(labels: np.ndarray, robot: int) -> list[int]:
 
 def shift_chunk(territory: np.ndarray, other: np.ndarray, start: Cell, size: int) -> np.ndarray:
     """The ``size`` cells of ``territory`` (not ``start``) with the smallest ``d_other - d_start``."""
-    d_own, _ = distance_to_set(territory, _one(territory.shape, start))
-    d_other, _ = distance_to_set(territory | other, other)
+    d_own = set_distance(territory, _one(territory.shape, start))
+    d_other = set_distance(territory | other, other)
     finite = territory & np.isfinite(d_own) & np.isfinite(d_other)
     score = np.full(territory.shape, np.inf)
     score[finite] = d_other[finite] - d_own[finite]
