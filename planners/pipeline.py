@@ -67,7 +67,13 @@ from planners.walks.portfolio import (
     polish_kinds,
 )
 from planners.walks.shortcuts import shorten_returns
-from planners.walks.territory_pool import improve_walks, state_after_walks, walk_territories, walk_territories_within
+from planners.walks.territory_pool import (
+    improve_walks,
+    state_after_walks,
+    walk_in_turn,
+    walk_territories,
+    walk_territories_within,
+)
 
 #: Stage-by-stage progress (INFO): the ``plan`` CLI shows it on stderr for large maps.
 logger = logging.getLogger("planners")
@@ -751,20 +757,35 @@ class WalkContext:
         """The slowest robot also tries the walks ``kinds_for(territory, fast)``, then the new
         slowest, until the slowest robot has tried them. Only the makespan counts: it is the
         same as if every robot had tried them (a robot left alone is no slower than the last
-        one tried), at a fraction of the cost."""
+        one tried), at a fraction of the cost. The order of the robots is fixed by their times,
+        so on large maps their walks run ahead of need in the walk pool
+        (:func:`planners.walks.territory_pool.walk_in_turn`, the same walks)."""
         walks = list(walks)
+        # The robots tried, in turn: by time (slowest first, the lower index of equals), up to the
+        # first over POLISH_CELLS, which would end the loop as the slowest one tried already.
+        order = sorted(range(len(walks)), key=lambda i: (-walks[i].time, i))
+        sizes = np.bincount(labels[labels >= 0].ravel(), minlength=len(walks))
+        big = [k for k, i in enumerate(order) if sizes[i] > POLISH_CELLS]
+        turn = order[: big[0] if big else len(order)]
         tried: set[int] = set()
-        while True:
-            slowest = max(range(len(walks)), key=lambda i: (walks[i].time, -i))
-            if slowest in tried:
-                return walks
-            tried.add(slowest)
-            territory = labels == slowest
-            if int(territory.sum()) > POLISH_CELLS:
-                continue
-            walk = self.improve(self.walk(territory, slowest, kinds=kinds_for(territory, self.options.fast)), slowest)
-            if walk.time < walks[slowest].time - EPS:
-                walks[slowest] = walk
+
+        def take(robot: int, walk: ScoredWalk) -> bool:
+            """Keep ``walk`` when it is faster; whether the slowest robot now is one not tried yet."""
+            tried.add(robot)
+            if walk.time < walks[robot].time - EPS:
+                walks[robot] = walk
+            return max(range(len(walks)), key=lambda i: (walks[i].time, -i)) not in tried
+
+        fast = self.options.fast
+        if self.pools_walks:
+            context = (self.problem.cells, self.rng, self.walk_settings, self.cache)
+            walk_in_turn(labels, *context, turn, lambda t: kinds_for(t, fast), take)
+            return walks
+        for robot in turn:
+            territory = labels == robot
+            if not take(robot, self.improve(self.walk(territory, robot, kinds=kinds_for(territory, fast)), robot)):
+                break
+        return walks
 
     def second_round(
         self, labels: np.ndarray, walks: list[ScoredWalk], moves_kept: int

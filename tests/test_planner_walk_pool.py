@@ -13,7 +13,14 @@ from coverage_envs.starts import resolve_starts
 from planners import plan
 from planners.walks import territory_pool
 from planners.walks.portfolio import RANDOM_WALKS, WalkSettings, best_walk, candidate_walk, improve_walk
-from planners.walks.territory_pool import WORKERS_ENV, improve_walks, pool_workers, stc_draws, walk_territories
+from planners.walks.territory_pool import (
+    WORKERS_ENV,
+    improve_walks,
+    pool_workers,
+    stc_draws,
+    walk_in_turn,
+    walk_territories,
+)
 
 
 def _division() -> tuple[np.ndarray, list[tuple[int, int]]]:
@@ -76,6 +83,57 @@ def test_a_plan_with_pooled_walks_is_the_serial_plan(monkeypatch: pytest.MonkeyP
     monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
     monkeypatch.setenv(WORKERS_ENV, "2")
     pooled = plan(grid, starts, method="expert", seed=3)
+    assert pooled.paths == serial.paths
+    assert np.array_equal(pooled.assignment, serial.assignment)
+
+
+def _taken_in_turn(
+    labels: np.ndarray, starts: list[tuple[int, int]], rng: np.random.Generator, cache: dict, stop_after: int
+) -> list[tuple[int, object]]:
+    settings = WalkSettings(return_to_start=False, t_s=1.0, t_t=2.0)
+    taken: list[tuple[int, object]] = []
+
+    def take(robot: int, walk: object) -> bool:
+        taken.append((robot, walk))
+        return len(taken) < stop_after
+
+    kinds = ("stc-full", "greedy-heading", "stc-uf", "segment")
+    walk_in_turn(labels, starts, rng, settings, cache, [2, 0, 1], lambda _t: kinds, take)
+    return taken
+
+
+@pytest.mark.parametrize(("workers", "miscount", "stop_after"), [("2", 0, 1), ("2", 0, 3), ("3", 0, 2), ("2", 1, 3)])
+def test_walks_in_turn_in_the_pool_are_the_serial_loop(
+    monkeypatch: pytest.MonkeyPatch, workers: str, miscount: int, stop_after: int
+) -> None:
+    labels, starts = _division()
+    kinds = ("stc-full", "greedy-heading", "stc-uf", "segment")
+    rng, serial_cache = np.random.default_rng(7), {}
+    serial = []
+    for robot in [2, 0, 1][:stop_after]:  # the loop it stands for
+        walk = best_walk(labels == robot, starts[robot], rng, kinds=kinds, t_s=1.0, t_t=2.0, cache=serial_cache)
+        serial.append((robot, improve_walk(walk, t_s=1.0, t_t=2.0)))
+    assert _taken_in_turn(labels, starts, np.random.default_rng(7), {}, stop_after) == serial  # below the threshold
+    monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
+    monkeypatch.setenv(WORKERS_ENV, workers)
+    if miscount:  # a count that misses: the robots from there on are walked again, in turn
+        draws = territory_pool.stc_draws
+        monkeypatch.setattr(territory_pool, "stc_draws", lambda *a: draws(*a) + miscount)
+    pooled_rng, cache = np.random.default_rng(7), {}
+    assert _taken_in_turn(labels, starts, pooled_rng, cache, stop_after) == serial
+    assert pooled_rng.bit_generator.state == rng.bit_generator.state
+    assert cache == serial_cache
+    # The deterministic walks now come from the cache, with the same result.
+    assert _taken_in_turn(labels, starts, np.random.default_rng(7), cache, stop_after) == serial
+
+
+def test_a_many_robot_plan_with_pooled_polish_is_the_serial_plan(monkeypatch: pytest.MonkeyPatch) -> None:
+    grid = load_map("random-64-64-10")
+    starts = resolve_starts(grid, "spread", 24, np.random.default_rng(2))
+    serial = plan(grid, starts, method="expert")
+    monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    pooled = plan(grid, starts, method="expert")
     assert pooled.paths == serial.paths
     assert np.array_equal(pooled.assignment, serial.assignment)
 

@@ -315,6 +315,94 @@ def walk_territories_within(
     return walks.gather(lambda i: results[i], states, rng, settings, cache, None)
 
 
+def _walk_and_improve(
+    cropped: CroppedTerritory,
+    kinds: tuple[str, ...],
+    hits: dict[str, Hit],
+    settings: WalkSettings,
+    rng: np.random.Generator,
+) -> tuple[dict[str, Hit], ScoredWalk]:
+    """The walks ``kinds`` of ``cropped`` not in ``hits`` (in that order, the STC walks drawing from
+    ``rng``) and the fastest of all of them improved by :func:`planners.walks.portfolio.improve_walk`."""
+    walked = {kind: settings.scored(cropped, kind, rng) for kind in kinds if kind not in hits}
+    every = {**hits, **walked}
+    walk = fastest(cropped, kinds, [every[kind] for kind in kinds])
+    return walked, improve_walk(walk, return_to_start=settings.return_to_start, t_s=settings.t_s, t_t=settings.t_t)
+
+
+def _improved_walk(
+    cropped: CroppedTerritory, kinds: tuple[str, ...], hits: dict[str, Hit], settings: WalkSettings, state: RngState
+) -> tuple[dict[str, Hit], ScoredWalk, RngState]:
+    """A worker's job of :func:`walk_in_turn`: :func:`_walk_and_improve` with a generator in
+    ``state``, and the state it ends in."""
+    rng = np.random.default_rng(0)
+    rng.bit_generator.state = state
+    walked, walk = _walk_and_improve(cropped, kinds, hits, settings, rng)
+    return walked, walk, dict(rng.bit_generator.state)
+
+
+def walk_in_turn(
+    labels: np.ndarray,
+    starts: Sequence[Cell],
+    rng: np.random.Generator,
+    settings: WalkSettings,
+    cache: WalkCache,
+    robots: Sequence[int],
+    kinds_for: Callable[[np.ndarray], tuple[str, ...]],
+    take: Callable[[int, ScoredWalk], bool],
+) -> None:
+    """For each of ``robots`` in turn, its fastest walk of the walks ``kinds_for(territory)`` of its
+    territory ``labels == robot``, improved (:func:`planners.walks.portfolio.improve_walk`), is
+    handed to ``take(robot, walk)``, until ``take`` returns ``False``: the same as the serial loop
+    ``for robot in robots: if not take(robot, improve_walk(best_walk(territory, start, rng,
+    kinds=kinds_for(territory), cache=cache))): break`` (the same walks, ``rng`` left in the same
+    state, the same walks cached). On large maps (:data:`POOL_MIN_CELLS` cells in the territories
+    of ``robots``) the walks run ahead of need in worker processes, each from the generator's
+    state at its robot's turn (counted ahead by :func:`stc_draws`); the walks made for robots after
+    the last one taken are dropped. Where a counted state misses, the robots from there on are
+    walked here, in turn, with ``rng`` itself."""
+    counts = np.bincount(labels[labels >= 0].ravel(), minlength=len(starts))
+    workers = pool_workers(int(sum(int(counts[r]) for r in robots)))
+    ahead = workers > 0 and isinstance(rng.bit_generator, np.random.PCG64)
+    jobs: list[tuple[CroppedTerritory, tuple[str, ...], dict[str, Hit]]] = []
+    states: list[RngState] = [dict(rng.bit_generator.state)] if ahead else []
+
+    def prepare() -> None:  # the next robot's job (and, walking ahead, the state after its walks)
+        territory = labels == robots[len(jobs)]
+        crop, kinds = CroppedTerritory.of(territory, starts[robots[len(jobs)]]), kinds_for(territory)
+        keys = {kind: settings.cache_key(kind, crop) for kind in kinds if kind not in RANDOM_WALKS}
+        jobs.append((crop, kinds, {kind: cache[key] for kind, key in keys.items() if key in cache}))
+        if ahead:
+            draws = sum(stc_draws(crop.local, kind, settings.tree) for kind in kinds if kind in RANDOM_WALKS)
+            states.append(_advanced(states[-1], draws))
+
+    with _pool(workers if ahead else 0) as pool:
+        pending: dict[int, Future[tuple[dict[str, Hit], ScoredWalk, RngState]]] = {}
+        for k, robot in enumerate(robots):
+            while ahead and pool is not None and len(jobs) < min(len(robots), k + 2 * workers):
+                prepare()
+                pending[len(jobs) - 1] = pool.submit(_improved_walk, *jobs[-1], settings, states[len(jobs) - 1])
+            if k in pending:
+                walked, walk, end = pending.pop(k).result()
+                rng.bit_generator.state = end
+                if end != states[k + 1]:  # a count that missed: the later robots' walks are dropped
+                    ahead = False
+                    for future in pending.values():
+                        future.cancel()
+                    pending.clear()
+                    del jobs[k + 1 :]
+            else:
+                if len(jobs) <= k:
+                    prepare()
+                walked, walk = _walk_and_improve(*jobs[k], settings, rng)
+            made = ((kind, hit) for kind, hit in walked.items() if kind not in RANDOM_WALKS)
+            cache.update((settings.cache_key(kind, jobs[k][0]), hit) for kind, hit in made)
+            if not take(robot, walk):
+                break
+        for future in pending.values():
+            future.cancel()
+
+
 def improve_walks(
     walks: Sequence[ScoredWalk], settings: WalkSettings, progress: Progress | None = None
 ) -> list[ScoredWalk]:
