@@ -56,8 +56,9 @@ class ShippedModel:
 
 #: The best shipped model per name: ``evaluate --policies learned`` compares against the learned
 #: baseline without knowing its path or kind. ``learned-32`` is the 32 x 32 DAgger model (the
-#: 16 x 16 ``greedy-team`` student, trained on with DAgger on 32 x 32 maps, 4 robots; better on
-#: ``validation-32`` than the 16 x 16 models); ``learned`` is the student of the ``greedy-sweep``
+#: ``greedy-sweep`` student with the ``work_relative`` channel, a fresh actor trained on 32 x 32
+#: maps, 4 robots; better on ``validation-32`` than the ``greedy-team`` student before it,
+#: ``docs/training/dagger-32/``); ``learned`` is the student of the ``greedy-sweep``
 #: teacher after BC and 8 DAgger rounds in 30 CPU minutes (better on ``validation-16`` than the
 #: BC-only ``greedy-sweep`` student, ``docs/training/dagger-sweep/``, and the ``greedy-team``
 #: student before it, ``docs/training/dagger-team/``).
@@ -71,9 +72,12 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
     ),
     "learned-32": ShippedModel(
         "mappo",
-        "docs/training/dagger-32/model.zip",
-        "the 16 x 16 greedy-team student + BC and 3 DAgger rounds of greedy-team on six 32 x 32 families, 4 robots "
-        "(benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team)",
+        "docs/training/dagger-32-relative/model.zip",
+        "a fresh actor, BC + 5 DAgger rounds of greedy-sweep with the work_distance / work_relative / "
+        "region_distance / teammates / last_blocked channels, six 32 x 32 families (mazes twice), 4 robots, "
+        "35 CPU minutes "
+        "(benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-sweep --work-relative --init-from none; "
+        "see docs/training-32.md)",
     ),
     "learned-rl": ShippedModel(
         "mappo",
