@@ -125,14 +125,19 @@ def _robot_walks(
 
 
 def _speculative_states(
-    rng: np.random.Generator, cropped: list[CroppedTerritory], kinds: list[tuple[str, ...]], tree: str
+    rng: np.random.Generator,
+    cropped: list[CroppedTerritory],
+    kinds: list[tuple[str, ...]],
+    tree: str,
+    counted: list[RngState] | None = None,
 ) -> list[RngState] | None:
     """The generator's state at each robot's turn and after the last one (counted by
-    :func:`stc_draws`), or ``None`` when it is not a PCG64 generator."""
+    :func:`stc_draws`), or ``None`` when it is not a PCG64 generator; ``counted``: the first
+    states, counted already (extended in place)."""
     if not isinstance(rng.bit_generator, np.random.PCG64):
         return None
-    states: list[RngState] = [dict(rng.bit_generator.state)]
-    for crop, ks in zip(cropped, kinds, strict=True):
+    states: list[RngState] = counted if counted is not None else [dict(rng.bit_generator.state)]
+    for crop, ks in list(zip(cropped, kinds, strict=True))[len(states) - 1 :]:
         states.append(_advanced(states[-1], sum(stc_draws(crop.local, k, tree) for k in ks if k in RANDOM_WALKS)))
     return states
 
@@ -160,9 +165,9 @@ class _Walks:
         robots: Sequence[int] | None,
     ) -> _Walks:
         chosen = list(range(len(starts)) if robots is None else robots)
-        territories = [labels == i for i in chosen]
-        kinds = [kinds_for(t) if kinds_for else base_kinds(t, fast) for t in territories]
-        cropped = [CroppedTerritory.of(t, starts[i]) for t, i in zip(territories, chosen, strict=True)]
+        cropped = [CroppedTerritory.of(labels == i, starts[i]) for i in chosen]
+        # Of the cropped territory (aligned to the mega cells): the same kinds, a fraction of the work.
+        kinds = [kinds_for(c.local) if kinds_for else base_kinds(c.local, fast) for c in cropped]
         hits: list[dict[str, Hit]] = [{} for _ in chosen]
         for i, crop in enumerate(cropped):
             for kind in kinds[i]:
@@ -229,7 +234,9 @@ def walk_territories(
     """Robot ``i``'s fastest walk of its territory ``labels == i`` for every robot, of the walks
     ``kinds_for(territory)`` (default :func:`planners.walks.portfolio.base_kinds` with ``fast``):
     the same as :func:`planners.walks.portfolio.best_walk` robot by robot with ``rng`` and
-    ``cache``, in worker processes on large maps (see the module docstring). With ``robots``,
+    ``cache``, in worker processes on large maps (see the module docstring); ``kinds_for`` gets
+    the territory cropped to its bounding box on the mega-cell grid (:class:`CroppedTerritory`),
+    so it must not depend on where the territory lies. With ``robots``,
     only those robots' walks, in that order. With ``progress``, on large maps (from
     :data:`PROGRESS_MIN_CELLS` cells) ``progress(format, *args)`` is called as each robot's walks
     are done."""
@@ -239,11 +246,13 @@ def walk_territories(
     with _pool(pool_workers(cells)) as pool:
         if pool is None:
             return walks.gather(None, None, rng, settings, cache, tell)
-        states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree)
-        jobs = [
-            pool.submit(_robot_walks, crop, todo, settings, states[i] if states else None)
-            for i, (crop, todo) in enumerate(zip(walks.cropped, walks.todo, strict=True))
-        ]
+        # Each robot's walks start as soon as its state is counted (the counting overlaps them).
+        jobs = []
+        states: list[RngState] | None = None
+        for i, (crop, todo) in enumerate(zip(walks.cropped, walks.todo, strict=True)):
+            states = _speculative_states(rng, walks.cropped[:i], walks.kinds[:i], settings.tree, states)
+            jobs.append(pool.submit(_robot_walks, crop, todo, settings, states[i] if states else None))
+        states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree, states)
         return walks.gather(lambda i: jobs[i].result(), states, rng, settings, cache, tell)
 
 
@@ -356,7 +365,8 @@ def walk_in_turn(
     handed to ``take(robot, walk)``, until ``take`` returns ``False``: the same as the serial loop
     ``for robot in robots: if not take(robot, improve_walk(best_walk(territory, start, rng,
     kinds=kinds_for(territory), cache=cache))): break`` (the same walks, ``rng`` left in the same
-    state, the same walks cached). On large maps (:data:`POOL_MIN_CELLS` cells in the territories
+    state, the same walks cached; ``kinds_for`` gets the cropped territory, as in
+    :func:`walk_territories`). On large maps (:data:`POOL_MIN_CELLS` cells in the territories
     of ``robots``) the walks run ahead of need in worker processes, each from the generator's
     state at its robot's turn (counted ahead by :func:`stc_draws`); the walks made for robots after
     the last one taken are dropped. Where a counted state misses, the robots from there on are
@@ -368,8 +378,8 @@ def walk_in_turn(
     states: list[RngState] = [dict(rng.bit_generator.state)] if ahead else []
 
     def prepare() -> None:  # the next robot's job (and, walking ahead, the state after its walks)
-        territory = labels == robots[len(jobs)]
-        crop, kinds = CroppedTerritory.of(territory, starts[robots[len(jobs)]]), kinds_for(territory)
+        crop = CroppedTerritory.of(labels == robots[len(jobs)], starts[robots[len(jobs)]])
+        kinds = kinds_for(crop.local)
         keys = {kind: settings.cache_key(kind, crop) for kind in kinds if kind not in RANDOM_WALKS}
         jobs.append((crop, kinds, {kind: cache[key] for kind, key in keys.items() if key in cache}))
         if ahead:
