@@ -64,10 +64,10 @@ class ShippedModel:
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
-        "docs/training/dagger-sweep-relative/model.zip",
-        "BC + 8 DAgger rounds of greedy-sweep with the work_distance / region_distance / work_relative / teammates / "
-        "last_blocked channels, four 16 x 16 families, 2-4 robots, 30 CPU minutes (benchmarks/train_dagger_recipe.py "
-        "--teacher greedy-sweep --work-relative --budget-clock cpu --minutes 30 --epochs 4 --dagger-epochs 2 "
+        "docs/training/dagger-corridor-relative/model.zip",
+        "BC + 8 DAgger rounds of greedy-corridor with the work_distance / region_distance / work_relative / teammates "
+        "/ last_blocked channels, four 16 x 16 families, 2-4 robots, 30 CPU minutes (benchmarks/train_dagger_recipe.py "
+        "--teacher greedy-corridor --work-relative --budget-clock cpu --minutes 30 --epochs 4 --dagger-epochs 2 "
         "--dagger-episodes 64)",
     ),
     "learned-32": ShippedModel(
