@@ -58,10 +58,10 @@ class ShippedModel:
 #: baseline without knowing its path or kind. ``learned-32`` is the 32 x 32 DAgger model (the
 #: ``greedy-sweep`` student with the ``work_relative`` channel, a fresh actor trained on 32 x 32
 #: maps, 4 robots; better on ``validation-32`` than the ``greedy-team`` student before it,
-#: ``docs/training/dagger-32/``); ``learned`` is the student of the ``greedy-sweep``
-#: teacher after BC and 8 DAgger rounds in 30 CPU minutes (better on ``validation-16`` than the
-#: BC-only ``greedy-sweep`` student, ``docs/training/dagger-sweep/``, and the ``greedy-team``
-#: student before it, ``docs/training/dagger-team/``).
+#: ``docs/training/dagger-32/``); ``learned`` is the student of the ``greedy-corridor``
+#: teacher with the ``work_relative`` channel after BC and 8 DAgger rounds in 30 CPU minutes
+#: (better on ``validation-16`` than the ``greedy-sweep`` students with and without the channel,
+#: ``docs/training/dagger-sweep-relative/`` and ``docs/training/dagger-sweep-rounds/``).
 LEARNED_MODELS: dict[str, ShippedModel] = {
     "learned": ShippedModel(
         "mappo",
