@@ -29,7 +29,7 @@ class PaddedGrid:
         """The padded grid of the ``(rows, cols)`` bool mask ``territory``."""
         territory = np.asarray(territory, dtype=bool)
         rows, cols = territory.shape
-        return cls(rows, cols, np.pad(territory, 1))
+        return cls(rows, cols, framed(territory))
 
     @property
     def width(self) -> int:
@@ -61,3 +61,10 @@ class PaddedGrid:
         """The ``(row, col)`` cells of flat padded ``indices``."""
         w = self.width
         return [(i // w - 1, i % w - 1) for i in indices]
+
+
+def framed(mask: np.ndarray) -> np.ndarray:
+    """``np.pad(mask, 1)`` (a frame of zeros / ``False``), without np.pad's set-up cost."""
+    out = np.zeros((mask.shape[0] + 2, mask.shape[1] + 2), dtype=mask.dtype)
+    out[1:-1, 1:-1] = mask
+    return out

@@ -68,8 +68,9 @@ from planners.walks.portfolio import (
 )
 from planners.walks.shortcuts import shorten_returns
 from planners.walks.territory_pool import (
+    count_walks,
     improve_walks,
-    state_after_walks,
+    plan_pool,
     walk_in_turn,
     walk_territories,
     walk_territories_within,
@@ -256,8 +257,18 @@ def run_stages(
     if darp_options is not None and not isinstance(darp_options, DarpOptions):
         raise ValueError(f"darp_options must be a planners.DarpOptions (or None), got {type(darp_options).__name__}")
     context = WalkContext(problem, np.random.default_rng(options.seed), options, began=began)
-    reachable = np.count_nonzero(problem.reachable)
+    reachable = int(np.count_nonzero(problem.reachable))
     context.progress("%d reachable cells, %d robots, %s", reachable, problem.n, options.method)
+    # On large maps one pool of walk workers serves every stage (they load the kernels meanwhile).
+    with plan_pool(reachable if context.pools_walks else 0, context.walk_settings):
+        return _divide_walk_and_score(context, darp_options, certify=bool(certify), began=began)
+
+
+def _divide_walk_and_score(
+    context: WalkContext, darp_options: DarpOptions | None, *, certify: bool, began: float
+) -> Plan:
+    """:func:`run_stages` from the division's set-up on."""
+    problem = context.problem
     weight = None if problem.remaining is None else problem.remaining.cell_weight(problem.reachable)
     setup = prepare_division(problem.reachable, problem.cells, weight)
     context.progress("division set up: %d mega cells", int(np.count_nonzero(setup.divided)))
@@ -269,7 +280,7 @@ def run_stages(
     context.progress("refinement done: makespan %.0f (%s, %d moves)", chosen.makespan, chosen.kind, moves_kept)
     chosen, moves_kept = polish(context, chosen, moves_kept)
     context.progress("polish done: makespan %.0f; scoring", chosen.makespan)
-    return score(context, setup, stage, chosen, moves_kept, began=began, certify=bool(certify))
+    return score(context, setup, stage, chosen, moves_kept, began=began, certify=certify)
 
 
 def reachable_space(grid_map: GridMap, starts: Sequence[Sequence[int]], capacities: Sequence[float] | None) -> Problem:
@@ -421,9 +432,9 @@ def _darp_walks_unless_hopeless(
     DARP's walks (counted ahead), so either way the plan is the one :func:`_hopeless_darp` makes."""
     problem, rng, settings = context.problem, context.rng, context.walk_settings
     state, fast = rng.bit_generator.state, context.options.fast
-    after = state_after_walks(labels, problem.cells, rng, settings, fast=fast)
-    if after is not None:
-        rng.bit_generator.state = after
+    counted = count_walks(labels, problem.cells, rng, settings, fast=fast)
+    if counted.end is not None:
+        rng.bit_generator.state = counted.end
     rival = _bisection_candidate(context, setup)
     rival_end = rng.bit_generator.state
     rng.bit_generator.state = state
@@ -437,6 +448,7 @@ def _darp_walks_unless_hopeless(
         limit=slack * rival.makespan,
         fast=fast,
         progress=context.progress,
+        counted=counted,
     )
     if walks is None:
         context.progress("DARP's re-runs skipped: its first division is over %.2f x slower", slack)

@@ -2,10 +2,18 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from test_evaluate_cli import _alive
 from test_planner_refine import SETTINGS, territories
 
 from coverage_envs.map_io import load_map
@@ -16,6 +24,7 @@ from planners.walks.portfolio import RANDOM_WALKS, WalkSettings, best_walk, cand
 from planners.walks.territory_pool import (
     WORKERS_ENV,
     improve_walks,
+    plan_pool,
     pool_workers,
     stc_draws,
     walk_in_turn,
@@ -145,3 +154,71 @@ def test_pool_workers(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(WORKERS_ENV, "two")
     with pytest.raises(ValueError, match=WORKERS_ENV):
         pool_workers(territory_pool.POOL_MIN_CELLS)
+
+
+def _outliving(pids: list[int], seconds: float = 20.0) -> list[int]:
+    """Those of ``pids`` still alive after up to ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while (alive := [p for p in pids if _alive(p)]) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return alive
+
+
+def _workers() -> list[int]:
+    pool = territory_pool._PLAN_POOL
+    assert pool is not None
+    return sorted(pool._processes)  # type: ignore[attr-defined]
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_the_plan_pool_serves_every_call_and_stops_its_workers(monkeypatch: pytest.MonkeyPatch) -> None:
+    labels, starts = _division()
+    settings = WalkSettings()
+    monkeypatch.setattr(territory_pool, "POOL_MIN_CELLS", 0)
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    serial = walk_territories(labels, starts, np.random.default_rng(3), settings, {})
+    with plan_pool(1, settings):
+        workers = _workers()
+        assert len(workers) == 2
+        pooled = walk_territories(labels, starts, np.random.default_rng(3), settings, {})
+        assert improve_walks(pooled, settings) == improve_walks(serial, settings)
+        assert _workers() == workers  # the same two workers served both calls
+    assert pooled == serial
+    assert territory_pool._PLAN_POOL is None
+    assert not _outliving(workers), "plan pool workers outlived the plan"
+    with pytest.raises(RuntimeError, match="stop"), plan_pool(1, settings):
+        workers = _workers()
+        raise RuntimeError("stop")
+    assert territory_pool._PLAN_POOL is None
+    assert not _outliving(workers)
+
+
+_POOL_SCRIPT = """
+import signal, time
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal (a background job ignores it)
+from planners.walks import territory_pool
+from planners.walks.portfolio import WalkSettings
+territory_pool.POOL_MIN_CELLS = 0
+with territory_pool.plan_pool(1, WalkSettings()):
+    print(*sorted(territory_pool._PLAN_POOL._processes), flush=True)
+    time.sleep(120)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm", "parent-killed"])
+def test_plan_pool_workers_die_with_the_planner(how: str, request: pytest.FixtureRequest) -> None:
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1]), WORKERS_ENV: "2"}
+    process = subprocess.Popen(
+        [sys.executable, "-c", _POOL_SCRIPT], env=env, stdout=subprocess.PIPE, text=True, start_new_session=True
+    )
+    request.addfinalizer(process.kill)
+    assert process.stdout is not None
+    workers = [int(w) for w in process.stdout.readline().split()]
+    assert len(workers) == 2 and all(_alive(w) for w in workers)
+    if how == "ctrl-c":  # the terminal's Ctrl-C reaches the whole process group
+        os.killpg(process.pid, signal.SIGINT)
+    else:
+        process.send_signal(signal.SIGTERM if how == "sigterm" else signal.SIGKILL)
+    process.wait(timeout=60)
+    assert not _outliving(workers), "plan pool workers outlived the planner"

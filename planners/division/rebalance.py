@@ -192,8 +192,10 @@ def _try_move(
             chunk[box] = make(own[box], theirs[box], local_start, size)
             if not chunk.any():
                 continue
-            parts, _ = ndimage.label(own & ~chunk, structure=FOUR_CONNECTED)
-            new_i = parts == parts[starts[i]]
+            # i's part still connected to its start (inside the box, which holds all of i's cells).
+            parts, _ = ndimage.label(own[box] & ~chunk[box], structure=FOUR_CONNECTED)
+            new_i = np.zeros_like(own)
+            new_i[box] = parts == parts[local_start]
             moved = own & ~new_i
             if any(np.array_equal(moved, other) for other in seen):
                 continue

@@ -19,7 +19,10 @@ import numpy as np
 def pad_even(mask: np.ndarray, value: bool) -> np.ndarray:
     """Pad a ``(rows, cols)`` mask at the bottom / right to even sizes with ``value``."""
     rows, cols = mask.shape
-    return np.pad(mask, ((0, rows % 2), (0, cols % 2)), constant_values=value)
+    # np.pad's set-up costs more than the copy on the small crops this is called for (thousands per plan).
+    padded = np.full((rows + rows % 2, cols + cols % 2), value, dtype=mask.dtype)
+    padded[:rows, :cols] = mask
+    return padded
 
 
 def mega_free_mask(free: np.ndarray) -> np.ndarray:

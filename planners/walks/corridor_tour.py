@@ -33,6 +33,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 
 from coverage_envs.grid_map import FOUR_CONNECTED, Cell
+from planners.padded_grid import framed
 
 #: Odd nodes beyond which :func:`corridor_tour` gives up (returns ``None``).
 MAX_ODD = 600
@@ -43,7 +44,7 @@ UNREACHED = 1e9
 
 
 def _degrees(territory: np.ndarray) -> np.ndarray:
-    t = np.pad(territory, 1).astype(np.int8)
+    t = framed(np.asarray(territory, dtype=np.int8))
     deg = t[:-2, 1:-1] + t[2:, 1:-1] + t[1:-1, :-2] + t[1:-1, 2:]
     return np.where(territory, deg, 0)
 

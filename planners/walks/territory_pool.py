@@ -14,7 +14,9 @@ every walk, in the pool too.
 
 The pool is used from :data:`POOL_MIN_CELLS` territory cells on (forked workers, one per core;
 the environment variable ``COVERAGE_ENVS_WALK_WORKERS`` sets their number, ``0`` or ``1``:
-serial), where a walk takes far longer than starting a worker.
+serial), where a walk takes far longer than starting a worker. Inside :func:`plan_pool` (one
+plan) every function here uses the plan's one pool, whose workers load the compiled kernels
+as they start, while the main process divides; outside it each call forks its own.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from __future__ import annotations
 import functools
 import multiprocessing
 import os
+import signal
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -31,9 +35,11 @@ from typing import Any
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from planners.paper.distances import set_distance
 from planners.paper.uf_compensation import LoopUnits
 from planners.walks.portfolio import (
     RANDOM_WALKS,
+    WALK_KINDS,
     CroppedTerritory,
     Hit,
     ScoredWalk,
@@ -69,13 +75,84 @@ def pool_workers(cells: int) -> int:
     return workers if workers > 1 else 0
 
 
+#: The pool of the plan being made (:func:`plan_pool`), else ``None``.
+_PLAN_POOL: ProcessPoolExecutor | None = None
+
+
 @contextmanager
 def _pool(workers: int) -> Iterator[Executor | None]:
+    """``None`` (serial) for 0 ``workers``; else the plan's pool inside :func:`plan_pool`, or a
+    pool of this call."""
     if workers == 0:
         yield None
+    elif _PLAN_POOL is not None:
+        yield _PLAN_POOL
+    else:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            yield pool
+
+
+@contextmanager
+def plan_pool(cells: int, settings: WalkSettings) -> Iterator[None]:
+    """One pool of walk workers (:func:`pool_workers` of ``cells``, the plan's reachable cells)
+    for every call of this module inside, instead of a pool per call: the workers are forked at
+    once, after the first kernel is loaded here, and load the compiled walk kernels (every walk
+    of :data:`WALK_KINDS` on a small territory with ``settings``, :func:`_start_worker`) while
+    the caller goes on. Each worker
+    ignores Ctrl-C (the caller's to handle) and dies with the calling process; on leaving, the
+    workers are stopped at once (the walks still running were dropped by their callers). The
+    results are those without it: only where the walks run changes."""
+    global _PLAN_POOL
+    workers = pool_workers(cells)
+    if workers == 0 or _PLAN_POOL is not None:
+        yield
         return
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-        yield pool
+    # numba's first kernel load in a process sets up its compiler (about half a second); done
+    # here (the division needs this kernel anyway), the workers inherit it instead of each doing it.
+    set_distance(np.ones((1, 2), dtype=bool), np.array([[True, False]]))
+    context = multiprocessing.get_context("fork")
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker, initargs=(os.getpid(), settings))
+    pool.submit(int)  # with fork, the first job starts every worker
+    _PLAN_POOL = pool
+    try:
+        yield
+    finally:
+        _PLAN_POOL = None
+        _stop(pool)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Shut ``pool`` down without waiting for its running jobs: its workers are terminated."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public handle in Python 3.11
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join()
+
+
+def _start_worker(parent: int, settings: WalkSettings) -> None:
+    """A plan pool worker's start: Ctrl-C ignored, death with ``parent`` (Linux), and every walk
+    kernel loaded (from numba's cache) by the walks of a small territory."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died already
+        os._exit(1)
+    territory = np.ones((12, 14), dtype=bool)
+    territory[3:9:2, 2:12] = False  # corridors, so the corridor tours walk too
+    territory[10, 5] = False
+    cropped = CroppedTerritory.of(territory, (0, 0))
+    rng = np.random.default_rng(0)
+    for kind in WALK_KINDS:
+        walk = fastest(cropped, (kind,), [settings.scored(cropped, kind, rng)])
+        improve_walk(walk, return_to_start=settings.return_to_start, t_s=settings.t_s, t_t=settings.t_t)
 
 
 #: A progress hook: ``progress(format, *args)`` (:meth:`planners.pipeline.WalkContext.progress`).
@@ -124,28 +201,43 @@ def _robot_walks(
     return hits, dict(rng.bit_generator.state) if state is not None else None
 
 
+def _robot_draws(cropped: CroppedTerritory, kinds: tuple[str, ...], tree: str) -> int:
+    """The draws of a robot's walks ``kinds`` of ``cropped`` (its STC walks', :func:`stc_draws`)."""
+    return sum(stc_draws(cropped.local, kind, tree) for kind in kinds if kind in RANDOM_WALKS)
+
+
+def _cached_hits(
+    settings: WalkSettings, cache: WalkCache, cropped: CroppedTerritory, kinds: tuple[str, ...]
+) -> dict[str, Hit]:
+    """The deterministic walks of ``kinds`` of ``cropped`` found in ``cache``."""
+    keys = {kind: settings.cache_key(kind, cropped) for kind in kinds if kind not in RANDOM_WALKS}
+    return {kind: cache[key] for kind, key in keys.items() if key in cache}
+
+
 def _speculative_states(
-    rng: np.random.Generator,
-    cropped: list[CroppedTerritory],
-    kinds: list[tuple[str, ...]],
-    tree: str,
-    counted: list[RngState] | None = None,
-) -> list[RngState] | None:
+    rng: np.random.Generator, cropped: list[CroppedTerritory], kinds: list[tuple[str, ...]], tree: str
+) -> Iterator[RngState] | None:
     """The generator's state at each robot's turn and after the last one (counted by
-    :func:`stc_draws`), or ``None`` when it is not a PCG64 generator; ``counted``: the first
-    states, counted already (extended in place)."""
+    :func:`stc_draws`, one robot at a time as they are taken), or ``None`` when it is not a
+    PCG64 generator."""
     if not isinstance(rng.bit_generator, np.random.PCG64):
         return None
-    states: list[RngState] = counted if counted is not None else [dict(rng.bit_generator.state)]
-    for crop, ks in list(zip(cropped, kinds, strict=True))[len(states) - 1 :]:
-        states.append(_advanced(states[-1], sum(stc_draws(crop.local, k, tree) for k in ks if k in RANDOM_WALKS)))
-    return states
+
+    def states() -> Iterator[RngState]:
+        state: RngState = dict(rng.bit_generator.state)
+        yield state
+        for crop, ks in zip(cropped, kinds, strict=True):
+            state = _advanced(state, _robot_draws(crop, ks, tree))
+            yield state
+
+    return states()
 
 
 @dataclass
 class _Walks:
     """What :func:`walk_territories` and :func:`walk_territories_within` prepare: each robot's
-    territory cropped, its kinds of walk, the hits found in the cache and the walks still to do."""
+    territory cropped, its kinds of walk, the hits found in the cache and the walks still to do
+    (:meth:`look_up`)."""
 
     robots: list[int]
     cropped: list[CroppedTerritory]
@@ -158,8 +250,6 @@ class _Walks:
         cls,
         labels: np.ndarray,
         starts: Sequence[Cell],
-        settings: WalkSettings,
-        cache: WalkCache,
         kinds_for: Callable[[np.ndarray], tuple[str, ...]] | None,
         fast: bool,
         robots: Sequence[int] | None,
@@ -168,14 +258,13 @@ class _Walks:
         cropped = [CroppedTerritory.of(labels == i, starts[i]) for i in chosen]
         # Of the cropped territory (aligned to the mega cells): the same kinds, a fraction of the work.
         kinds = [kinds_for(c.local) if kinds_for else base_kinds(c.local, fast) for c in cropped]
-        hits: list[dict[str, Hit]] = [{} for _ in chosen]
-        for i, crop in enumerate(cropped):
-            for kind in kinds[i]:
-                hit = cache.get(settings.cache_key(kind, crop)) if kind not in RANDOM_WALKS else None
-                if hit is not None:
-                    hits[i][kind] = hit
-        todo = [tuple(k for k in ks if k not in h) for ks, h in zip(kinds, hits, strict=True)]
-        return cls(chosen, cropped, kinds, hits, todo)
+        return cls(chosen, cropped, kinds, [{} for _ in chosen], list(kinds))
+
+    def look_up(self, settings: WalkSettings, cache: WalkCache) -> _Walks:
+        """The hits of ``cache`` taken, the rest left to do (``self``)."""
+        self.hits = [_cached_hits(settings, cache, c, ks) for c, ks in zip(self.cropped, self.kinds, strict=True)]
+        self.todo = [tuple(k for k in ks if k not in h) for ks, h in zip(self.kinds, self.hits, strict=True)]
+        return self
 
     @property
     def cells(self) -> int:
@@ -240,31 +329,53 @@ def walk_territories(
     only those robots' walks, in that order. With ``progress``, on large maps (from
     :data:`PROGRESS_MIN_CELLS` cells) ``progress(format, *args)`` is called as each robot's walks
     are done."""
-    walks = _Walks.of(labels, starts, settings, cache, kinds_for, fast, robots)
+    walks = _Walks.of(labels, starts, kinds_for, fast, robots).look_up(settings, cache)
     cells = walks.cells
     tell = progress if progress is not None and cells >= PROGRESS_MIN_CELLS else None
     with _pool(pool_workers(cells)) as pool:
         if pool is None:
             return walks.gather(None, None, rng, settings, cache, tell)
         # Each robot's walks start as soon as its state is counted (the counting overlaps them).
+        counting = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree)
+        states: list[RngState] = []
         jobs = []
-        states: list[RngState] | None = None
-        for i, (crop, todo) in enumerate(zip(walks.cropped, walks.todo, strict=True)):
-            states = _speculative_states(rng, walks.cropped[:i], walks.kinds[:i], settings.tree, states)
-            jobs.append(pool.submit(_robot_walks, crop, todo, settings, states[i] if states else None))
-        states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree, states)
-        return walks.gather(lambda i: jobs[i].result(), states, rng, settings, cache, tell)
+        for crop, todo in zip(walks.cropped, walks.todo, strict=True):
+            state = next(counting) if counting is not None else None
+            if state is not None:
+                states.append(state)
+            jobs.append(pool.submit(_robot_walks, crop, todo, settings, state))
+        if counting is not None:
+            states.extend(counting)
+        return walks.gather(lambda i: jobs[i].result(), states or None, rng, settings, cache, tell)
 
 
-def state_after_walks(
+@dataclass(frozen=True)
+class CountedWalks:
+    """A division's walks prepared and counted (:func:`count_walks`): each robot's territory
+    cropped with its kinds of walk, and the generator's state at each robot's turn and after
+    the last one (``None`` for a generator that is not PCG64)."""
+
+    labels: np.ndarray
+    walks: _Walks
+    #: The generator's state the draws were counted from.
+    start: RngState
+    states: list[RngState] | None
+
+    @property
+    def end(self) -> RngState | None:
+        """The state the generator is left in by :func:`walk_territories` of the division."""
+        return None if self.states is None else self.states[-1]
+
+
+def count_walks(
     labels: np.ndarray, starts: Sequence[Cell], rng: np.random.Generator, settings: WalkSettings, *, fast: bool = False
-) -> RngState | None:
-    """The state ``rng`` would be in after :func:`walk_territories` of ``labels`` (its STC walks'
-    draws counted by :func:`stc_draws`; nothing is walked), or ``None`` for a generator that is
-    not PCG64."""
-    walks = _Walks.of(labels, starts, settings, {}, None, fast, None)
+) -> CountedWalks:
+    """The walks of :func:`walk_territories` of ``labels`` prepared, their STC walks' draws counted
+    from ``rng``'s state (:func:`stc_draws`; nothing is walked), for
+    :func:`walk_territories_within`."""
+    walks = _Walks.of(labels, starts, None, fast, None)
     states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree)
-    return None if states is None else states[-1]
+    return CountedWalks(labels, walks, dict(rng.bit_generator.state), None if states is None else list(states))
 
 
 def walk_territories_within(
@@ -277,14 +388,18 @@ def walk_territories_within(
     limit: float,
     fast: bool = False,
     progress: Progress | None = None,
+    counted: CountedWalks | None = None,
 ) -> list[ScoredWalk] | None:
     """:func:`walk_territories` (the same walks, ``rng`` left in the same state), or ``None`` as
     soon as one robot's fastest walk takes longer than ``limit`` (``rng`` then unchanged and
     nothing cached): the robots are walked largest territory first, each from the generator's
     state at its turn (:func:`stc_draws`), in worker processes on large maps, so a division
-    whose makespan is over ``limit`` is given up after few of its walks."""
-    walks = _Walks.of(labels, starts, settings, cache, None, fast, None)
-    states = _speculative_states(rng, walks.cropped, walks.kinds, settings.tree)
+    whose makespan is over ``limit`` is given up after few of its walks. ``counted``:
+    :func:`count_walks` of ``labels`` from ``rng``'s present state, made already (else, or when it
+    was counted from another state, counted here)."""
+    if counted is None or counted.labels is not labels or counted.start != rng.bit_generator.state:
+        counted = count_walks(labels, starts, rng, settings, fast=fast)
+    walks, states = counted.walks.look_up(settings, cache), counted.states
     if states is None:  # not a PCG64 generator: every walk in order
         walked = walk_territories(labels, starts, rng, settings, cache, fast=fast, progress=progress)
         return walked if max(w.time for w in walked) <= limit else None
@@ -380,11 +495,9 @@ def walk_in_turn(
     def prepare() -> None:  # the next robot's job (and, walking ahead, the state after its walks)
         crop = CroppedTerritory.of(labels == robots[len(jobs)], starts[robots[len(jobs)]])
         kinds = kinds_for(crop.local)
-        keys = {kind: settings.cache_key(kind, crop) for kind in kinds if kind not in RANDOM_WALKS}
-        jobs.append((crop, kinds, {kind: cache[key] for kind, key in keys.items() if key in cache}))
+        jobs.append((crop, kinds, _cached_hits(settings, cache, crop, kinds)))
         if ahead:
-            draws = sum(stc_draws(crop.local, kind, settings.tree) for kind in kinds if kind in RANDOM_WALKS)
-            states.append(_advanced(states[-1], draws))
+            states.append(_advanced(states[-1], _robot_draws(crop, kinds, settings.tree)))
 
     with _pool(workers if ahead else 0) as pool:
         pending: dict[int, Future[tuple[dict[str, Hit], ScoredWalk, RngState]]] = {}
