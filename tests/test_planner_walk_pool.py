@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -154,6 +155,11 @@ def test_pool_workers(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(WORKERS_ENV, "two")
     with pytest.raises(ValueError, match=WORKERS_ENV):
         pool_workers(territory_pool.POOL_MIN_CELLS)
+    monkeypatch.setenv(WORKERS_ENV, "2")
+    assert pool_workers(territory_pool.POOL_MIN_CELLS) == 2
+    # A multiprocessing.Pool worker (daemonic) may not fork: its walks run serially.
+    monkeypatch.setitem(multiprocessing.current_process()._config, "daemon", True)  # type: ignore[attr-defined]
+    assert pool_workers(territory_pool.POOL_MIN_CELLS) == 0
 
 
 def _outliving(pids: list[int], seconds: float = 20.0) -> list[int]:

@@ -61,9 +61,12 @@ WORKERS_ENV = "COVERAGE_ENVS_WALK_WORKERS"
 
 def pool_workers(cells: int) -> int:
     """Worker processes for walks over ``cells`` territory cells in all: 0 (serial) below
-    :data:`POOL_MIN_CELLS`, without the ``fork`` start method or on one core; else
+    :data:`POOL_MIN_CELLS`, without the ``fork`` start method, in a daemonic process (a worker
+    of ``multiprocessing.Pool``, which may not have children) or on one core; else
     ``COVERAGE_ENVS_WALK_WORKERS`` or the number of usable cores."""
     if cells < POOL_MIN_CELLS or "fork" not in multiprocessing.get_all_start_methods():
+        return 0
+    if multiprocessing.current_process().daemon:
         return 0
     text = os.environ.get(WORKERS_ENV, "").strip()
     if text:
