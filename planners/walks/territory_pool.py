@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import multiprocessing
+import multiprocessing.connection
 import os
 import signal
 import sys
@@ -78,6 +79,8 @@ def pool_workers(cells: int) -> int:
     return workers if workers > 1 else 0
 
 
+#: Seconds the workers of a plan's pool get to finish their jobs in hand when the plan ends.
+STOP_SECONDS = 1.0
 #: The pool of the plan being made (:func:`plan_pool`), else ``None``.
 _PLAN_POOL: ProcessPoolExecutor | None = None
 
@@ -103,7 +106,8 @@ def plan_pool(cells: int, settings: WalkSettings) -> Iterator[None]:
     of :data:`WALK_KINDS` on a small territory with ``settings``, :func:`_start_worker`) while
     the caller goes on. Each worker
     ignores Ctrl-C (the caller's to handle) and dies with the calling process; on leaving, the
-    workers are stopped at once (the walks still running were dropped by their callers). The
+    workers are stopped without waiting for long (:func:`_stop`; the walks still running were
+    dropped by their callers). The
     results are those without it: only where the walks run changes."""
     global _PLAN_POOL
     workers = pool_workers(cells)
@@ -125,11 +129,16 @@ def plan_pool(cells: int, settings: WalkSettings) -> Iterator[None]:
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
-    """Shut ``pool`` down without waiting for its running jobs: its workers are terminated."""
+    """Shut ``pool`` down without waiting for long: its workers end after the job in hand (walks
+    their callers dropped), given :data:`STOP_SECONDS`; those still walking then are terminated
+    (not at once: a worker killed while it writes a result would leave the pool's reader waiting
+    for the rest of it forever)."""
     processes = list((getattr(pool, "_processes", None) or {}).values())  # no public handle in Python 3.11
     pool.shutdown(wait=False, cancel_futures=True)
+    multiprocessing.connection.wait([process.sentinel for process in processes], timeout=STOP_SECONDS)
     for process in processes:
-        process.terminate()
+        if process.is_alive():
+            process.terminate()
     for process in processes:
         process.join()
 
