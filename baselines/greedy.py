@@ -11,6 +11,8 @@ move into a free, unoccupied cell, which breaks face-to-face deadlocks in corrid
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.sparse import csgraph
 
@@ -39,6 +41,31 @@ class GreedyPolicy(ScriptedPolicy):
         self._last_positions = view.positions.copy()
         self._last_actions = np.zeros(n, dtype=np.int64)
         self._stalled = np.zeros(n, dtype=np.int64)
+
+    def memory(self) -> tuple[Any, ...]:
+        """A copy of what this walker carries from step to step (routes, targets, headings, stall
+        counts, its random generator's state): :meth:`restore` of it replays the same moves from
+        the same state (a rollout plays the walker ahead from a copy, :mod:`baselines.greedy_rollout`)."""
+        return (
+            [list(route) for route in self._route],
+            self._target.copy(),
+            self._heading.copy(),
+            self._last_positions.copy(),
+            self._last_actions.copy(),
+            self._stalled.copy(),
+            self.rng.bit_generator.state,
+        )
+
+    def restore(self, memory: tuple[Any, ...]) -> None:
+        """Take back a :meth:`memory` (copied again, so one memory can be restored many times)."""
+        routes, target, heading, last_positions, last_actions, stalled, rng_state = memory
+        self._route = [list(route) for route in routes]
+        self._target = target.copy()
+        self._heading = heading.copy()
+        self._last_positions = last_positions.copy()
+        self._last_actions = last_actions.copy()
+        self._stalled = stalled.copy()
+        self.rng.bit_generator.state = rng_state  # type: ignore[assignment]
 
     def _read_executed_moves(self, view: EnvView) -> None:
         """Take the robots' last moves from the env (its headings: the last move's action), not

@@ -44,7 +44,7 @@ from scipy import ndimage
 from baselines.greedy_team import GreedyTeamPolicy
 from baselines.policy import EnvView
 from coverage_envs.actions import ACTION_DELTAS
-from coverage_envs.work_regions import balanced_owner
+from coverage_envs.work_regions import TravelTimeCache, owner_from_times
 
 #: Neighbour offsets (row, col) of the four moves, in action order 1..4.
 _STEPS = [(int(ACTION_DELTAS[a, 0]), int(ACTION_DELTAS[a, 1])) for a in (1, 2, 3, 4)]
@@ -106,6 +106,7 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         super().on_reset(view)
         self._t_turn = view.t_t - view.t_s
         self._nearby_obstacles = nearby_obstacles(view.grid_map.free)
+        self._travel_times = TravelTimeCache(self._states)
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """As :meth:`GreedyTeamPolicy.robot_actions`, with balanced regions when ``balance``."""
@@ -116,7 +117,7 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         cells = positions[:, 0] * view.grid_map.cols + positions[:, 1]
         headings = np.asarray(view.env.core.headings, dtype=np.int64)
         uncovered = (self._reachable & ~view.covered).ravel()[self._cell_of]
-        self._owner = balanced_owner(self._states, self._node_of[cells], headings, uncovered)
+        self._owner = owner_from_times(self._travel_times(self._node_of[cells], headings), uncovered)
         self._cells_now = cells
         return super(GreedyTeamPolicy, self).robot_actions(view)
 

@@ -35,6 +35,9 @@ class GreedyTeamPolicy(GreedyPolicy):
         super().on_reset(view)
         self._states = heading_graph(view.grid_map.free, view.t_s, view.t_t)
         self._owner = np.full(self._cell_of.size, -1, dtype=np.int64)
+        self._route_trees: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        # Enough trees for a rollout's many plays of one episode, at most about 64 MB of them.
+        self._max_route_trees = max(16, 64_000_000 // (16 * self._states.shape[0]))
 
     def _robot_states(self, robot: int, cell: int) -> np.ndarray:
         """The states a robot starts from: its cell with its heading (every heading before it moved)."""
@@ -61,9 +64,18 @@ class GreedyTeamPolicy(GreedyPolicy):
         return super().robot_actions(view)
 
     def _state_times(self, sources: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Turn-weighted time to every state from the nearest of ``sources``, and predecessors."""
-        times, pred, _ = csgraph.dijkstra(self._states, indices=sources, min_only=True, return_predecessors=True)
-        return times, pred
+        """Turn-weighted time to every state from the nearest of ``sources``, and predecessors
+        (kept per ``sources``: a rollout replays the walker from the same cells many times)."""
+        key = tuple(sources.tolist())
+        tree = self._route_trees.get(key)
+        if tree is None:
+            if len(self._route_trees) >= self._max_route_trees:
+                self._route_trees.clear()
+            times, pred, _ = csgraph.dijkstra(self._states, indices=sources, min_only=True, return_predecessors=True)
+            times.flags.writeable = False
+            pred.flags.writeable = False
+            tree = self._route_trees[key] = (times, pred)
+        return tree
 
     def _plan_route(self, source_cell: int, uncovered: np.ndarray, claimed: set[int]) -> list[int]:
         """Fastest turn-weighted route (flat cells, source first) to the nearest unclaimed

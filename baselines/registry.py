@@ -4,7 +4,9 @@ Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, 
 :class:`~baselines.expert.ExpertPolicy`; ``expert-replan``, the closed-loop expert
 (``ExpertPolicy(replan=True)``: it replans on breakdowns); ``greedy``;
 ``greedy-team`` (each robot in its own Voronoi region); ``greedy-sweep`` (balanced regions,
-hole-avoiding sweeps); ``greedy-corridor`` (greedy-sweep with its hand rule only in corridors);
+hole-avoiding sweeps); ``greedy-corridor`` (greedy-sweep with its hand rule only in corridors); ``greedy-rollout``
+(greedy-corridor improved by multi-agent rollout: each robot's move chosen by playing
+greedy-corridor to the end of the episode from each candidate);
 ``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
 trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
@@ -94,6 +96,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from baselines.boustrophedon import BoustrophedonPolicy
     from baselines.expert import ExpertPolicy
     from baselines.greedy import GreedyPolicy
+    from baselines.greedy_rollout import GreedyRolloutPolicy
     from baselines.greedy_sweep import GreedyCorridorPolicy, GreedySweepPolicy
     from baselines.greedy_team import GreedyTeamPolicy
     from baselines.random_policy import RandomPolicy
@@ -105,6 +108,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     table["greedy-team"] = GreedyTeamPolicy
     table["greedy-sweep"] = GreedySweepPolicy
     table["greedy-corridor"] = GreedyCorridorPolicy
+    table["greedy-rollout"] = GreedyRolloutPolicy
     return table
 
 

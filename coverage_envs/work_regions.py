@@ -23,6 +23,7 @@ the state: no memory between steps.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -92,20 +93,32 @@ def travel_times(
 
 def balance_offsets(times: np.ndarray, uncovered: np.ndarray) -> np.ndarray:
     """``(n_robots,)`` additive offsets that split the ``uncovered`` free cells (a bool mask over
-    the columns of ``times``) about evenly (see the module docstring)."""
+    the columns of ``times``) about evenly (see the module docstring).
+
+    The updates stop early once a split is as even as integer counts can be (``|count - share|``
+    at most the distance of ``share`` to the farther of its neighbouring integers): no later
+    split could be kept, so the offsets are those of all the updates.
+    """
     n = times.shape[0]
     offsets = np.zeros(n)
     work = times[:, uncovered & np.isfinite(times).any(axis=0)]
     if n < 2 or work.shape[1] == 0:
         return offsets
     share = work.shape[1] / n
+    fraction = share - math.floor(share)
+    evenest = max(fraction, 1.0 - fraction) if fraction else 0.0
     best, best_spread = offsets, np.inf
+    shifted = np.empty_like(work)
     for _ in range(BALANCE_ITERATIONS + 1):
-        counts = np.bincount(np.argmin(work + offsets[:, None], axis=0), minlength=n)
-        spread = float(np.abs(counts - share).max())
+        # Python floats on the n counts (a few): the same float operations as on arrays, faster.
+        np.add(work, offsets[:, None], out=shifted)
+        counts = np.bincount(shifted.argmin(axis=0), minlength=n).tolist()
+        spread = max(abs(count - share) for count in counts)
         if spread < best_spread:
             best, best_spread = offsets, spread
-        offsets = offsets + BALANCE_STEP * (counts - share) / share
+            if spread <= evenest:
+                break
+        offsets = offsets + np.array([BALANCE_STEP * (count - share) / share for count in counts])
     return best
 
 
@@ -123,8 +136,37 @@ def balanced_owner(
         headings: Each robot's heading (0 none, 1..4 up, left, down, right).
         uncovered: ``(n_free,)`` bool, the free cells still to cover.
     """
-    times = travel_times(graph, nodes, headings)
+    return owner_from_times(travel_times(graph, nodes, headings), uncovered)
+
+
+def owner_from_times(times: np.ndarray, uncovered: np.ndarray) -> np.ndarray:
+    """:func:`balanced_owner` from the robots' :func:`travel_times`."""
     offsets = balance_offsets(times, np.asarray(uncovered, dtype=bool))
     owner = np.argmin(times + offsets[:, None], axis=0)
     owner[~np.isfinite(times).any(axis=0)] = -1
     return owner.astype(np.int64)
+
+
+class TravelTimeCache:
+    """:func:`travel_times` of one graph, each robot's row kept per (free-cell index, heading):
+    a walker that is played ahead many times from the same cells (a rollout) computes each
+    Dijkstra once. Identical results; the cache is emptied when it holds ``max_rows`` rows."""
+
+    def __init__(self, graph: sparse.csr_matrix, max_rows: int = 4096) -> None:
+        self.graph = graph
+        self.max_rows = max_rows
+        self._rows: dict[tuple[int, int], np.ndarray] = {}
+
+    def __call__(self, nodes: Sequence[int] | np.ndarray, headings: Sequence[int] | np.ndarray) -> np.ndarray:
+        rows = []
+        for node, heading in zip(nodes, headings):
+            key = (int(node), int(heading))
+            row = self._rows.get(key)
+            if row is None:
+                if len(self._rows) >= self.max_rows:
+                    self._rows.clear()
+                row = travel_times(self.graph, [key[0]], [key[1]])[0]
+                row.flags.writeable = False
+                self._rows[key] = row
+            rows.append(row)
+        return np.stack(rows)

@@ -1,0 +1,159 @@
+"""Rollout: a greedy walker improved by playing it to the end of the episode from each move it could make.
+
+:class:`GreedyRolloutPolicy` is Bertsekas' rollout algorithm (policy improvement by simulation)
+on a scripted base policy (``greedy-corridor`` by default), in its multi-agent form that
+decides one robot at a time, so the cost grows linearly in the robots and not exponentially:
+
+1. the base policy gives a joint action ``mu(x)`` at the state ``x``;
+2. for robot 0, 1, ... in turn, each candidate move ``u`` of that robot (its masked-valid moves
+   and its base move) is tried with the moves already chosen for the robots before it and the
+   base moves for the robots after it; the joint move is played on a copy of the state
+   (:class:`~baselines.rollout_sim.RolloutSim`, the env's own step rules) and the base policy is
+   played from there to the end of the episode; the robot keeps the move whose rollout ends
+   with the least (incomplete, makespan ``max T_i``, total time ``sum T_i``) in that order;
+3. the chosen joint move is the policy's action.
+
+The base policy carries memory between steps (routes, stall counts, its random generator), so
+every rollout starts from the memory the base had after computing ``mu(x)``, and the policy
+keeps that memory for the next step. Then the base's continuation from the next state is exactly
+the rollout that chose the move, the candidates at every step include that continuation (the
+base moves), and the episode the rollout policy plays is never worse (by the key above) than the
+one its base plays from the same state: the rollout's cost-improvement property, for a
+deterministic environment (no ``breakdowns`` / ``slip``). ``tests/test_greedy_rollout.py``
+checks it on random maps.
+
+Every decision is a function of the state (the cells, headings and covered set, which the
+robots' observations show) and of the base's memory, so the policy can label any state a
+student reaches (a DAgger teacher). Its labels say which move leaves no pocket to come back to,
+something a one-step rule does not see.
+
+Cost: a team step plays up to ``1 + n_robots * (candidates - 1)`` rollouts of the base policy
+(rollouts leading to the same cells and headings are played once); ``horizon`` cuts each rollout
+after that many steps and estimates the rest (:meth:`GreedyRolloutPolicy._tail`), which is
+cheaper and no longer guaranteed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from baselines.greedy import GreedyPolicy
+from baselines.greedy_sweep import GreedyCorridorPolicy
+from baselines.policy import EnvView, ScriptedPolicy
+from baselines.rollout_sim import RolloutSim
+
+#: A rollout's score: (1 if the episode did not complete, makespan, total time); least is best.
+Score = tuple[int, float, float]
+
+
+class GreedyRolloutPolicy(ScriptedPolicy):
+    """Multi-agent rollout of a greedy walker (module docstring).
+
+    Args:
+        base: Makes the base policy (a :class:`~baselines.greedy.GreedyPolicy`, which can copy
+            its memory).
+        horizon: Steps of each rollout before the rest is estimated (``None``: to the end of the
+            episode, which keeps the cost-improvement guarantee).
+        adjacent_only: Candidate moves of a robot are its base move and the moves onto adjacent
+            uncovered cells (else every masked-valid move).
+
+    Attributes:
+        rollouts: Rollouts played since construction; ``rollout_steps`` their base steps.
+    """
+
+    name = "greedy-rollout"
+
+    def __init__(
+        self,
+        base: Callable[[], GreedyPolicy] = GreedyCorridorPolicy,
+        horizon: int | None = None,
+        adjacent_only: bool = False,
+    ) -> None:
+        super().__init__()
+        if horizon is not None and int(horizon) < 1:
+            raise ValueError(f"horizon must be a positive number of steps or None, got {horizon!r}")
+        self.base = base()
+        self.horizon = None if horizon is None else int(horizon)
+        self.adjacent_only = adjacent_only
+        self.rollouts = 0
+        self.rollout_steps = 0
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        super().reset(env, seed)
+        self.base.reset(env, seed=seed)
+        self._sim = RolloutSim.from_env(env)
+        self._sim_view = EnvView(env)  # its env is swapped for a sim before every base call
+
+    def robot_actions(self, view: EnvView) -> np.ndarray:
+        """The rollout's joint action at the env's current state (module docstring)."""
+        sim = self._sim
+        sim.sync(view.env.core)
+        base_actions = self._base_actions(sim)
+        memory = self.base.memory()
+        if sim.done:
+            return base_actions
+        scores: dict[tuple[tuple[int, ...], tuple[int, ...]], Score] = {}
+
+        def score(actions: np.ndarray) -> Score:
+            after = sim.copy()
+            after.step(actions)
+            key = after.state_key
+            if key not in scores:
+                self.base.restore(memory)
+                scores[key] = self._play(after)
+            return scores[key]
+
+        chosen = base_actions.copy()
+        best = score(chosen)
+        masks = sim.action_masks()
+        uncovered = ~sim.covered
+        positions = sim.positions
+        for robot in range(len(chosen)):
+            for action in self._candidates(masks[robot], positions[robot], uncovered):
+                if action == chosen[robot]:
+                    continue
+                trial = chosen.copy()
+                trial[robot] = action
+                value = score(trial)
+                if value < best:
+                    best, chosen = value, trial
+        self.base.restore(memory)
+        return chosen
+
+    def _candidates(self, mask: np.ndarray, position: np.ndarray, uncovered: np.ndarray) -> list[int]:
+        """A robot's candidate moves besides its base move."""
+        moves = [a for a in (1, 2, 3, 4) if mask[a]]
+        if not self.adjacent_only:
+            return moves
+        r, c = int(position[0]), int(position[1])
+        steps = {1: (-1, 0), 2: (0, -1), 3: (1, 0), 4: (0, 1)}
+        return [a for a in moves if uncovered[r + steps[a][0], c + steps[a][1]]]
+
+    def _base_actions(self, sim: RolloutSim) -> np.ndarray:
+        self._sim_view.env = sim
+        return np.asarray(self.base.robot_actions(self._sim_view), dtype=np.int64)
+
+    def _play(self, sim: RolloutSim) -> Score:
+        """Play the base policy on ``sim`` to the end (or ``horizon`` steps); its score."""
+        self.rollouts += 1
+        steps = 0
+        while not sim.done and (self.horizon is None or steps < self.horizon):
+            sim.step(self._base_actions(sim))
+            steps += 1
+        self.rollout_steps += steps
+        if sim.done:
+            times = sim.times
+            return (0 if sim.complete else 1, max(times), math.fsum(times))
+        return self._tail(sim)
+
+    @staticmethod
+    def _tail(sim: RolloutSim) -> Score:
+        """Score of a cut rollout: each robot's time so far plus an even share of the uncovered
+        cells at ``t_s`` each (an estimate: it ignores the way to the cells and the turns)."""
+        left = sim.uncovered_count * sim.config.t_s / len(sim.times)
+        times = [t + left for t in sim.times]
+        return (0, max(times), math.fsum(times))

@@ -1,0 +1,132 @@
+"""The rollout teacher and its light env copy: the copy steps as the env does, a walker's memory
+replays, and the rollout policy moves validly, replays, labels any state and is never worse
+than its base (the rollout's cost-improvement property)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_greedy_team import play
+
+from baselines.greedy_rollout import GreedyRolloutPolicy
+from baselines.greedy_sweep import GreedyCorridorPolicy
+from baselines.policy import EnvView
+from baselines.registry import make_policy
+from baselines.rollout_sim import RolloutSim
+from coverage_envs.grid_coverage_v0 import parallel_env
+from coverage_envs.map_generators import generator_from_spec
+from coverage_envs.work_regions import TravelTimeCache, heading_graph, travel_times
+
+SMALL_MAPS = ["random-6-7-15", "maze-7-9-1", "blobs-8-7-20", "rooms-9-8-3"]
+
+
+def _env(kind: str, seed: int, n_robots: int, **kwargs):  # type: ignore[no-untyped-def]
+    grid = generator_from_spec(kind)(np.random.default_rng(seed))
+    return parallel_env(map=grid, n_robots=n_robots, starts="random", max_cycles=400, **kwargs)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    kind=st.sampled_from([*SMALL_MAPS, "random-9-14-20"]),
+    n_robots=st.integers(1, 4),
+    t_t=st.sampled_from([1.0, 1.5, 3.0]),
+)
+def test_the_light_copy_steps_as_the_env_does(seed, kind, n_robots, t_t):
+    env = _env(kind, seed, n_robots, t_t=t_t)
+    env.reset(seed=seed)
+    core = env.unwrapped.core
+    sim = RolloutSim.from_env(env)
+    rng = np.random.default_rng(seed)
+    while env.agents:
+        actions = rng.integers(0, 5, size=n_robots)
+        copy = sim.copy()
+        env.step(dict(zip(env.possible_agents, actions.tolist())))
+        sim.step(actions)
+        assert np.array_equal(sim.positions, core.positions)
+        assert np.array_equal(sim.headings, core.headings)
+        assert np.array_equal(sim.covered, core.covered)
+        assert np.array_equal(sim.action_masks(), core.action_masks())
+        assert sim.times == pytest.approx(core.metrics()["times"])
+        assert sim.done == core.done and sim.complete == (core.n_covered >= core.n_reachable)
+        assert sim.uncovered_count == core.n_reachable - core.n_covered
+        assert copy.steps == sim.steps - 1  # a copy does not move with its original
+        synced = RolloutSim.from_env(env)
+        assert synced.state_key == sim.state_key and synced._clock == sim._clock
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10_000), kind=st.sampled_from(SMALL_MAPS), n_robots=st.integers(1, 4))
+def test_a_walkers_memory_replays_its_moves(seed, kind, n_robots):
+    env = _env(kind, seed, n_robots)
+    env.reset(seed=seed)
+    walker = GreedyCorridorPolicy()
+    walker.reset(env, seed=seed)
+    view = EnvView(env)
+    sim = RolloutSim.from_env(env)
+    view.env = sim
+    for _ in range(5):  # some memory first: routes, headings
+        if not sim.done:
+            sim.step(walker.robot_actions(view))
+    memory = walker.memory()
+    runs = []
+    for _ in range(2):
+        walker.restore(memory)
+        copy = sim.copy()
+        view.env = copy
+        moves = []
+        while not copy.done:
+            moves.append(walker.robot_actions(view).tolist())
+            copy.step(moves[-1])
+        runs.append((moves, copy.times))
+    assert runs[0] == runs[1]
+
+
+def test_the_travel_time_cache_gives_travel_times():
+    free = generator_from_spec("rooms-9-8-3")(np.random.default_rng(3)).free
+    graph = heading_graph(free, 1.0, 1.5)
+    cache = TravelTimeCache(graph, max_rows=3)
+    for nodes, headings in [([0, 5], [0, 2]), ([5, 0], [2, 0]), ([7, 1, 5], [4, 1, 2]), ([0, 5], [0, 2])]:
+        assert np.array_equal(cache(nodes, headings), travel_times(graph, nodes, headings))
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), kind=st.sampled_from(SMALL_MAPS), n_robots=st.integers(1, 3))
+def test_rollout_is_never_worse_than_its_base_and_replays(seed, kind, n_robots):
+    env = _env(kind, seed, n_robots)
+    base, _ = play(GreedyCorridorPolicy(), env, seed=seed)
+    rollout, actions = play(GreedyRolloutPolicy(), env, seed=seed)  # play checks the action masks
+    assert rollout["coverage_rate"] == 1.0
+    assert rollout["makespan"] <= base["makespan"]
+    if rollout["makespan"] == base["makespan"]:
+        assert sum(rollout["times"]) <= sum(base["times"]) + 1e-9
+    again, actions_again = play(GreedyRolloutPolicy(), env, seed=seed)
+    assert actions_again == actions and again == rollout
+
+
+@pytest.mark.parametrize("options", [{"horizon": 4}, {"adjacent_only": True}])
+def test_the_cheaper_variants_cover_the_map(options):
+    env = _env("rooms-9-8-3", 4, 3)
+    metrics, _ = play(GreedyRolloutPolicy(**options), env, seed=4)
+    assert metrics["coverage_rate"] == 1.0
+
+
+def test_rollout_labels_states_a_student_reaches():
+    env = _env("blobs-8-7-20", 2, 3)
+    observations, infos = env.reset(seed=2)
+    teacher = make_policy("greedy-rollout")
+    teacher.reset(env, seed=2)
+    rng = np.random.default_rng(2)
+    while env.agents:
+        labels = teacher.act(observations, infos)
+        for agent, label in labels.items():
+            assert infos[agent]["action_mask"][label] == 1
+        student = {agent: int(rng.choice(np.flatnonzero(infos[agent]["action_mask"]))) for agent in env.agents}
+        observations, _, _, _, infos = env.step(student)
+
+
+def test_bad_horizon_is_an_error_naming_it():
+    with pytest.raises(ValueError, match="horizon"):
+        GreedyRolloutPolicy(horizon=0)
