@@ -12,12 +12,14 @@ uncovered cell of the robot's own Voronoi region) or ``replan``
 observation settings stored in it), so ``mappo:OUT/model.zip`` is a policy for
 ``coverage-envs evaluate`` and ``--init-from`` for MAPPO fine-tuning.
 
-``--size 32`` (the 32 x 32 recipe, ``docs/training-32.md``): the six families of
-:data:`train.dagger.FAMILIES_32` (the 32 x 32 suites' generators and two like their bundled
-maps), 4 robots; the actor starts from the shipped 16 x 16 model (``--init-from``, default
-:data:`INIT_32`; ``--init-from none``: a fresh actor), so the run is the second stage of a
-curriculum 16 -> 32; 120 teacher-driven episodes (6 epochs), then DAgger rounds of 36 episodes
-(2 epochs each) within 55 minutes.
+``--size 32`` (the 32 x 32 recipe, ``docs/training-32.md``): the defaults are the flags of the
+shipped ``learned-32`` (``docs/training/dagger-32-relative/``): the ``greedy-sweep`` teacher, the
+``work_relative`` channel, the families of :data:`RECIPE_FAMILIES_32` (the 32 x 32 suites'
+generators and two like their bundled maps, the corridor mazes twice), 4 robots, a fresh actor;
+84 teacher-driven episodes (6 epochs), then DAgger rounds of 28 episodes (2 epochs each) within
+50 CPU minutes. That run was stopped by hand after DAgger round 5: ``--dagger-rounds 5`` reruns it.
+``--init-from PATH`` starts the actor from a 16 x 16 model with the same observation settings
+(a curriculum 16 -> 32).
 
 Variants for the ablations: ``--teacher greedy-team``, ``--teacher replan``, ``--no-channels`` (the default
 observation),
@@ -30,7 +32,7 @@ Usage::
     python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--budget-clock wall|cpu]
         [--teacher greedy|greedy-team|greedy-sweep|replan] [--no-channels] [--work-relative]
         [--dagger-rounds N] [--seed 0]
-    python benchmarks/train_dagger_recipe.py --size 32 --teacher greedy-team --out runs/dagger-32 [--minutes 55]
+    python benchmarks/train_dagger_recipe.py --size 32 --dagger-rounds 5 --out runs/dagger-32 [--minutes 50]
         [--init-from PATH|none]
 
 Writes ``OUT/model.zip``, ``OUT/progress.csv``, ``OUT/learning_curve.png``, ``OUT/recipe.md`` and
@@ -53,22 +55,36 @@ from train.budget_clock import BUDGET_CLOCKS
 from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
 from train.teachers import DAGGER_TEACHERS, teacher_channels
 
-#: The model a 32 x 32 run starts from by default: the shipped 16 x 16 student of greedy-team.
-INIT_32 = Path(__file__).resolve().parents[1] / "docs" / "training" / "dagger-team" / "model.zip"
+#: The source checkout (the shipped models live under its ``docs/training/``).
+REPO_ROOT = Path(__file__).resolve().parents[1]
 
-#: Per map size: the families, robot counts and the defaults of the size-dependent options.
+#: The model a 32 x 32 run starts from by default: none, a fresh actor (the shipped ``learned-32``,
+#: ``docs/training/dagger-32-relative/``, was trained from scratch: ``--init-from none``). A 16 x 16
+#: model with the same observation settings can start one (``--init-from PATH``, a curriculum 16 -> 32).
+INIT_32: Path | None = None
+
+#: The families of the 32 x 32 recipe: :data:`train.dagger.FAMILIES_32` with the corridor mazes
+#: twice (the shipped ``learned-32``'s ``--families``).
+RECIPE_FAMILIES_32: tuple[str, ...] = (*FAMILIES_32, "maze-32-32-2")
+
+#: Per map size: the families, robot counts and the defaults of the size-dependent options. The
+#: ``--size 32`` defaults are the flags of the shipped ``learned-32`` (``docs/training/dagger-32-relative/
+#: recipe.json``, ``docs/training-32.md``), whose run was stopped by hand after DAgger round 5
+#: (``--dagger-rounds 5`` reruns that).
 SIZES: dict[int, dict[str, Any]] = {
     16: {
         "families": FAMILIES_16,
         "robots": (2, 3, 4),
         "defaults": {"minutes": 25.0, "episodes": 240, "dagger_rounds": 12, "dagger_episodes": 96, "epochs": 8,
-                     "dagger_epochs": 3, "init_from": None},
+                     "dagger_epochs": 3, "init_from": None, "teacher": "greedy", "work_relative": False,
+                     "budget_clock": "wall"},
     },
     32: {
-        "families": FAMILIES_32,
+        "families": RECIPE_FAMILIES_32,
         "robots": (4,),
-        "defaults": {"minutes": 55.0, "episodes": 120, "dagger_rounds": 30, "dagger_episodes": 36, "epochs": 6,
-                     "dagger_epochs": 2, "init_from": str(INIT_32)},
+        "defaults": {"minutes": 50.0, "episodes": 84, "dagger_rounds": 30, "dagger_episodes": 28, "epochs": 6,
+                     "dagger_epochs": 2, "init_from": INIT_32, "teacher": "greedy-sweep", "work_relative": True,
+                     "budget_clock": "cpu"},
     },
 }  # fmt: skip
 
@@ -77,33 +93,33 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path("runs/dagger"))
     parser.add_argument("--size", type=int, choices=sorted(SIZES), default=16, help="map side (default: %(default)s)")
-    parser.add_argument("--minutes", type=float, help="training budget (default: 25; --size 32: 55)")
+    parser.add_argument("--minutes", type=float, help="training budget (default: 25; --size 32: 50)")
     parser.add_argument(
         "--budget-clock",
         choices=sorted(BUDGET_CLOCKS),
-        default="wall",
-        help="count --minutes on the wall clock or on this process's CPU time (default: %(default)s)",
+        help="count --minutes on the wall clock or on this process's CPU time (default: wall; --size 32: cpu)",
     )
-    parser.add_argument("--teacher", choices=DAGGER_TEACHERS, default="greedy")
+    parser.add_argument(
+        "--teacher", choices=DAGGER_TEACHERS, help="the DAgger teacher (default: greedy; --size 32: greedy-sweep)"
+    )
     parser.add_argument(
         "--families",
         help="comma-separated generator specs the episodes cycle through; a spec given twice gets twice the episodes "
-        "(default: the four 16 x 16 suite families; --size 32: train.dagger.FAMILIES_32)",
+        "(default: the four 16 x 16 suite families; --size 32: RECIPE_FAMILIES_32, the mazes twice)",
     )
     parser.add_argument("--no-channels", action="store_true", help="the default observation (ablation)")
     parser.add_argument(
         "--work-relative",
-        action="store_true",
-        help="add the work_relative channel (the distance to work relative to the robot's own cell)",
+        action=argparse.BooleanOptionalAction,
+        help="add the work_relative channel (the distance to work relative to the robot's own cell; "
+        "default: off; --size 32: on)",
     )
-    parser.add_argument("--episodes", type=int, help="teacher-driven episodes (default: 240; --size 32: 120)")
+    parser.add_argument("--episodes", type=int, help="teacher-driven episodes (default: 240; --size 32: 84)")
     parser.add_argument("--dagger-rounds", type=int, help="at most, the budget stops them first (default: 12; 32: 30)")
-    parser.add_argument("--dagger-episodes", type=int, help="per round (default: 96; --size 32: 36)")
+    parser.add_argument("--dagger-episodes", type=int, help="per round (default: 96; --size 32: 28)")
     parser.add_argument("--epochs", type=int, help="on the teacher's data (default: 8; --size 32: 6)")
     parser.add_argument("--dagger-epochs", type=int, help="after each round (default: 3; --size 32: 2)")
-    parser.add_argument(
-        "--init-from", help="a MAPPO model zip to start from, or 'none' (default: none; --size 32: the 16 x 16 model)"
-    )
+    parser.add_argument("--init-from", help="a MAPPO model zip to start from, or 'none' (default: none, a fresh actor)")
     parser.add_argument("--max-samples", type=int, default=400_000, help="robot-steps kept at most")
     parser.add_argument("--arch", choices=("cnn", "mlp"), default="cnn")
     parser.add_argument("--keep-rounds", action="store_true", help="also save OUT/round-K.zip after each round")
@@ -116,6 +132,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for name, value in SIZES[args.size]["defaults"].items():
         if getattr(args, name) is None:
             setattr(args, name, value)
+    if isinstance(args.init_from, Path):
+        args.init_from = str(args.init_from)
     if args.init_from is not None and args.init_from.lower() == "none":
         args.init_from = None
     if args.init_from is not None and not Path(args.init_from).is_file():

@@ -149,19 +149,22 @@ def test_recipe_smoke_run_trains_saves_reloads_and_evaluates(tmp_path: Path, mon
     assert again[0]["makespan"] == rows[0]["makespan"]
 
 
-def test_recipe_32_smoke_run_starts_from_the_16_model_and_trains_on_4_robots(
+def test_recipe_32_smoke_run_starts_from_a_16_model_and_trains_on_4_robots(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import torch
 
     recipe = _recipe_module(monkeypatch)
     out = tmp_path / "dagger-32"
-    result = recipe.main(["--size", "32", "--smoke", "--teacher", "greedy-team", "--out", str(out), "--minutes", "10"])
+    start_model = recipe.REPO_ROOT / "docs" / "training" / "dagger-team" / "model.zip"  # no work_relative
+    argv = ["--size", "32", "--smoke", "--teacher", "greedy-team", "--no-work-relative"]
+    argv += ["--init-from", str(start_model)]
+    result = recipe.main([*argv, "--out", str(out), "--minutes", "10"])
     assert len(result["rows"]) == 2  # BC, then one DAgger round
     meta, actor, _ = read_model(out / "model.zip")
-    start, start_actor, _ = read_model(recipe.INIT_32)
+    start, start_actor, _ = read_model(start_model)
     assert meta["observation"] == start["observation"]
-    assert meta["info"]["config"]["init_from"] == str(recipe.INIT_32)
+    assert meta["info"]["config"]["init_from"] == str(start_model)
     assert meta["info"]["config"]["robots"] == "(4,)"
     moved = [not torch.equal(a, b) for a, b in zip(actor.state_dict().values(), start_actor.state_dict().values())]
     assert any(moved)  # trained from the start model, not saved unchanged
@@ -170,24 +173,28 @@ def test_recipe_32_smoke_run_starts_from_the_16_model_and_trains_on_4_robots(
     assert 0 < rows[0]["coverage_rate"] <= 1
 
 
-def test_recipe_size_sets_the_families_robots_and_start_model(monkeypatch: pytest.MonkeyPatch) -> None:
-    from train.dagger import FAMILIES_16, FAMILIES_32
+def test_recipe_size_32_defaults_are_the_shipped_learned_32_flags(monkeypatch: pytest.MonkeyPatch) -> None:
+    from train.dagger import FAMILIES_32
 
     recipe = _recipe_module(monkeypatch)
-    config = recipe.recipe_config(recipe.parse_args(["--size", "32", "--teacher", "greedy-team"]))
-    assert config.families == FAMILIES_32 and config.robots == (4,) and config.init_from == recipe.INIT_32
+    shipped = json.loads((recipe.REPO_ROOT / "docs" / "training" / "dagger-32-relative" / "recipe.json").read_text())
+    flags = shipped["args"]
+    args = recipe.parse_args(["--size", "32"])
+    for name in ("minutes", "budget_clock", "teacher", "work_relative", "episodes", "dagger_episodes", "epochs",
+                 "dagger_epochs", "init_from", "max_samples", "arch", "max_replans", "seed"):  # fmt: skip
+        assert getattr(args, name) == flags[name], name
+    assert args.dagger_rounds >= flags["dagger_rounds"]  # the shipped run was stopped by hand after 5 rounds
+    config = recipe.recipe_config(args)
+    assert config.families == tuple(flags["families"].split(",")) == (*FAMILIES_32, "maze-32-32-2")
+    assert config.robots == (4,) and config.init_from is None and config.observation["work_relative"] is True
     assert all(family.split("-")[1:3] == ["32", "32"] for family in config.families)
-    assert recipe.recipe_config(recipe.parse_args(["--size", "32", "--init-from", "none"])).init_from is None
+    sixteen = recipe.parse_args([])
+    assert (sixteen.teacher, sixteen.work_relative, sixteen.budget_clock) == ("greedy", False, "wall")
     families = "maze-32-32-2,blobs-32-32-12,maze-32-32-2"
     mazes = recipe.recipe_config(recipe.parse_args(["--size", "32", "--families", families]))
     assert mazes.families == ("maze-32-32-2", "blobs-32-32-12", "maze-32-32-2") and mazes.robots == (4,)
     with pytest.raises(ValueError, match="no-such-family"):
         recipe.recipe_config(recipe.parse_args(["--families", "no-such-family"]))
-    sixteen = recipe.recipe_config(recipe.parse_args([]))
-    assert sixteen.families == FAMILIES_16 and sixteen.robots == (2, 3, 4) and sixteen.init_from is None
-    assert (sixteen.episodes, sixteen.dagger_episodes, sixteen.minutes) == (240, 96, 25.0)
-    with pytest.raises(SystemExit):
-        recipe.parse_args(["--size", "32", "--init-from", "no/such/model.zip"])
 
 
 def test_recipe_work_relative_adds_the_channel_to_the_teachers_observation(monkeypatch: pytest.MonkeyPatch) -> None:
