@@ -5,9 +5,10 @@ on a scripted base policy (``greedy-corridor`` by default), in its multi-agent f
 decides one robot at a time, so the cost grows linearly in the robots and not exponentially:
 
 1. the base policy gives a joint action ``mu(x)`` at the state ``x``;
-2. for robot 0, 1, ... in turn, each candidate move ``u`` of that robot (its masked-valid moves
-   and its base move) is tried with the moves already chosen for the robots before it and the
-   base moves for the robots after it; the joint move is played on a copy of the state
+2. for robot 0, 1, ... in turn, each candidate move ``u`` of that robot (its base move and its
+   moves onto adjacent uncovered cells; with ``adjacent_only=False`` every masked-valid move) is
+   tried with the moves already chosen for the robots before it and the base moves for the
+   robots after it; the joint move is played on a copy of the state
    (:class:`~baselines.rollout_sim.RolloutSim`, the env's own step rules) and the base policy is
    played from there to the end of the episode; the robot keeps the move whose rollout ends
    with the least (incomplete, makespan ``max T_i``, total time ``sum T_i``) in that order;
@@ -59,7 +60,9 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         horizon: Steps of each rollout before the rest is estimated (``None``: to the end of the
             episode, which keeps the cost-improvement guarantee).
         adjacent_only: Candidate moves of a robot are its base move and the moves onto adjacent
-            uncovered cells (else every masked-valid move).
+            uncovered cells (the default: about a third of the cost of every masked-valid move
+            and as good on a sample of ``validation-16``, ``docs/training-teacher.md``); else
+            every masked-valid move.
 
     Attributes:
         rollouts: Rollouts played since construction; ``rollout_steps`` their base steps.
@@ -71,7 +74,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         self,
         base: Callable[[], GreedyPolicy] = GreedyCorridorPolicy,
         horizon: int | None = None,
-        adjacent_only: bool = False,
+        adjacent_only: bool = True,
     ) -> None:
         super().__init__()
         if horizon is not None and int(horizon) < 1:
@@ -107,15 +110,19 @@ class GreedyRolloutPolicy(ScriptedPolicy):
                 scores[key] = self._play(after)
             return scores[key]
 
-        chosen = base_actions.copy()
-        best = score(chosen)
         masks = sim.action_masks()
         uncovered = ~sim.covered
         positions = sim.positions
-        for robot in range(len(chosen)):
-            for action in self._candidates(masks[robot], positions[robot], uncovered):
-                if action == chosen[robot]:
-                    continue
+        candidates = [
+            [a for a in self._candidates(masks[robot], positions[robot], uncovered) if a != base_actions[robot]]
+            for robot in range(len(base_actions))
+        ]
+        if not any(candidates):  # no robot has a move to compare: the base moves, no rollout needed
+            return base_actions
+        chosen = base_actions.copy()
+        best = score(chosen)
+        for robot, moves in enumerate(candidates):
+            for action in moves:
                 trial = chosen.copy()
                 trial[robot] = action
                 value = score(trial)

@@ -106,7 +106,7 @@ def test_rollout_is_never_worse_than_its_base_and_replays(seed, kind, n_robots):
     assert actions_again == actions and again == rollout
 
 
-@pytest.mark.parametrize("options", [{"horizon": 4}, {"adjacent_only": True}])
+@pytest.mark.parametrize("options", [{"horizon": 4}, {"adjacent_only": False}])
 def test_the_cheaper_variants_cover_the_map(options):
     env = _env("rooms-9-8-3", 4, 3)
     metrics, _ = play(GreedyRolloutPolicy(**options), env, seed=4)
@@ -130,3 +130,11 @@ def test_rollout_labels_states_a_student_reaches():
 def test_bad_horizon_is_an_error_naming_it():
     with pytest.raises(ValueError, match="horizon"):
         GreedyRolloutPolicy(horizon=0)
+
+
+def test_greedy_rollout_is_a_dagger_teacher_with_the_region_channel():
+    from benchmarks.train_dagger_recipe import parse_args, recipe_config
+    from train.teachers import DAGGER_TEACHERS, make_teacher
+
+    assert "greedy-rollout" in DAGGER_TEACHERS and isinstance(make_teacher("greedy-rollout"), GreedyRolloutPolicy)
+    assert recipe_config(parse_args(["--teacher", "greedy-rollout", "--out", "x"])).observation["region_distance"]

@@ -7,7 +7,10 @@ turn-weighted Voronoi region, which a student can see in its ``work_distance`` a
 balanced regions with hole-avoiding sweeps, and its student needs the ``region_distance``
 channel (:data:`TEACHER_CHANNELS`) to see its regions; ``greedy-corridor``
 (:class:`baselines.greedy_sweep.GreedyCorridorPolicy`) is greedy-sweep with its hand rule only in
-corridors (a local obstacle count the robot's window shows).
+corridors (a local obstacle count the robot's window shows); ``greedy-rollout``
+(:class:`baselines.greedy_rollout.GreedyRolloutPolicy`) improves greedy-corridor by rollout (each
+robot's move chosen by playing greedy-corridor to the end of the episode from each candidate): a
+better teacher, at about 0.1-0.2 CPU s a team step on 16 x 16 maps.
 
 :class:`ReplanTeacher` labels each robot with the first move of an expert plan of the rest of
 the coverage from the current state (:func:`planners.replan.replan`: the robots' cells and
@@ -106,7 +109,7 @@ class ReplanTeacher(ScriptedPolicy):
 
 def make_teacher(name: str, **options: Any) -> Any:
     """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"``, ``"greedy-team"``,
-    ``"greedy-sweep"``, ``"greedy-corridor"`` or ``"replan"``."""
+    ``"greedy-sweep"``, ``"greedy-corridor"``, ``"greedy-rollout"`` or ``"replan"``."""
     if name == "expert":
         from baselines.expert import ExpertPolicy
 
@@ -127,22 +130,27 @@ def make_teacher(name: str, **options: Any) -> Any:
         from baselines.greedy_sweep import GreedyCorridorPolicy
 
         return GreedyCorridorPolicy(**options)
+    if name == "greedy-rollout":
+        from baselines.greedy_rollout import GreedyRolloutPolicy
+
+        return GreedyRolloutPolicy(**options)
     if name == "replan":
         return ReplanTeacher(**options)
     raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
 
 
 #: Teachers :func:`make_teacher` knows.
-TEACHERS = ("expert", "greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "replan")
+TEACHERS = ("expert", "greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "greedy-rollout", "replan")
 
 #: Teachers that label any state (DAgger needs one): the expert's open-loop plan cannot.
-DAGGER_TEACHERS = ("greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "replan")
+DAGGER_TEACHERS = ("greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "greedy-rollout", "replan")
 
 #: Observation keywords a teacher's student needs besides the recipes' channels: what the
 #: teacher's decisions depend on that the other channels do not show.
 TEACHER_CHANNELS: dict[str, dict[str, Any]] = {
     "greedy-sweep": {"region_distance": True},
     "greedy-corridor": {"region_distance": True},
+    "greedy-rollout": {"region_distance": True},
 }
 
 
