@@ -109,10 +109,15 @@ def balance_offsets(times: np.ndarray, uncovered: np.ndarray) -> np.ndarray:
     evenest = max(fraction, 1.0 - fraction) if fraction else 0.0
     best, best_spread = offsets, np.inf
     shifted = np.empty_like(work)
+    first, second = work[0], work[-1]
     for _ in range(BALANCE_ITERATIONS + 1):
         # Python floats on the n counts (a few): the same float operations as on arrays, faster.
-        np.add(work, offsets[:, None], out=shifted)
-        counts = np.bincount(shifted.argmin(axis=0), minlength=n).tolist()
+        if n == 2:  # argmin of two: the second robot where it is strictly less (ties to the first)
+            taken = int(np.count_nonzero(second + offsets[1] < first + offsets[0]))
+            counts = [work.shape[1] - taken, taken]
+        else:
+            np.add(work, offsets[:, None], out=shifted)
+            counts = np.bincount(shifted.argmin(axis=0), minlength=n).tolist()
         spread = max(abs(count - share) for count in counts)
         if spread < best_spread:
             best, best_spread = offsets, spread

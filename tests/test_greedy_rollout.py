@@ -17,7 +17,14 @@ from baselines.registry import make_policy
 from baselines.rollout_sim import RolloutSim
 from coverage_envs.grid_coverage_v0 import parallel_env
 from coverage_envs.map_generators import generator_from_spec
-from coverage_envs.work_regions import TravelTimeCache, heading_graph, travel_times
+from coverage_envs.work_regions import (
+    BALANCE_ITERATIONS,
+    BALANCE_STEP,
+    TravelTimeCache,
+    balance_offsets,
+    heading_graph,
+    travel_times,
+)
 
 SMALL_MAPS = ["random-6-7-15", "maze-7-9-1", "blobs-8-7-20", "rooms-9-8-3"]
 
@@ -138,3 +145,31 @@ def test_greedy_rollout_is_a_dagger_teacher_with_the_region_channel():
 
     assert "greedy-rollout" in DAGGER_TEACHERS and isinstance(make_teacher("greedy-rollout"), GreedyRolloutPolicy)
     assert recipe_config(parse_args(["--teacher", "greedy-rollout", "--out", "x"])).observation["region_distance"]
+
+
+def _documented_offsets(times: np.ndarray, uncovered: np.ndarray) -> np.ndarray:
+    """The balance loop as the module docstring of coverage_envs.work_regions states it (every update)."""
+    n = times.shape[0]
+    offsets = np.zeros(n)
+    work = times[:, uncovered & np.isfinite(times).any(axis=0)]
+    if n < 2 or work.shape[1] == 0:
+        return offsets
+    share = work.shape[1] / n
+    best, best_spread = offsets, np.inf
+    for _ in range(BALANCE_ITERATIONS + 1):
+        counts = np.bincount(np.argmin(work + offsets[:, None], axis=0), minlength=n)
+        spread = float(np.abs(counts - share).max())
+        if spread < best_spread:
+            best, best_spread = offsets, spread
+        offsets = offsets + BALANCE_STEP * (counts - share) / share
+    return best
+
+
+@settings(max_examples=300, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n_robots=st.integers(1, 4), cells=st.integers(1, 60))
+def test_the_balance_loop_with_its_early_stop_gives_the_documented_offsets(seed, n_robots, cells):
+    rng = np.random.default_rng(seed)
+    times = np.round(rng.uniform(0, 20, (n_robots, cells)) * 2) / 2  # half steps: many ties
+    times[rng.random((n_robots, cells)) < 0.1] = np.inf
+    uncovered = rng.random(cells) < 0.7
+    assert np.array_equal(balance_offsets(times, uncovered), _documented_offsets(times, uncovered))
