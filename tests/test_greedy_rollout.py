@@ -147,22 +147,26 @@ def test_greedy_rollout_is_a_dagger_teacher_with_the_region_channel():
     assert recipe_config(parse_args(["--teacher", "greedy-rollout", "--out", "x"])).observation["region_distance"]
 
 
-def _documented_offsets(times: np.ndarray, uncovered: np.ndarray) -> np.ndarray:
-    """The balance loop as the module docstring of coverage_envs.work_regions states it (every update)."""
+def _documented_offsets(times: np.ndarray, uncovered: np.ndarray) -> list[float]:
+    """The balance loop as the module docstring of coverage_envs.work_regions states it, every
+    update, by hand: each cell to the first robot of least time + offset."""
     n = times.shape[0]
-    offsets = np.zeros(n)
-    work = times[:, uncovered & np.isfinite(times).any(axis=0)]
-    if n < 2 or work.shape[1] == 0:
+    columns = [j for j in range(times.shape[1]) if uncovered[j] and np.isfinite(times[:, j]).any()]
+    offsets = [0.0] * n
+    if n < 2 or not columns:
         return offsets
-    share = work.shape[1] / n
-    best, best_spread = offsets, np.inf
+    share = len(columns) / n
+    kept, kept_spread = offsets, np.inf
     for _ in range(BALANCE_ITERATIONS + 1):
-        counts = np.bincount(np.argmin(work + offsets[:, None], axis=0), minlength=n)
-        spread = float(np.abs(counts - share).max())
-        if spread < best_spread:
-            best, best_spread = offsets, spread
-        offsets = offsets + BALANCE_STEP * (counts - share) / share
-    return best
+        counts = [0] * n
+        for j in columns:
+            values = [float(times[k, j]) + offsets[k] for k in range(n)]
+            counts[values.index(min(values))] += 1
+        spread = max(abs(count - share) for count in counts)
+        if spread < kept_spread:
+            kept, kept_spread = offsets, spread
+        offsets = [o + BALANCE_STEP * (count - share) / share for o, count in zip(offsets, counts)]
+    return kept
 
 
 @settings(max_examples=300, deadline=None)
@@ -172,4 +176,4 @@ def test_the_balance_loop_with_its_early_stop_gives_the_documented_offsets(seed,
     times = np.round(rng.uniform(0, 20, (n_robots, cells)) * 2) / 2  # half steps: many ties
     times[rng.random((n_robots, cells)) < 0.1] = np.inf
     uncovered = rng.random(cells) < 0.7
-    assert np.array_equal(balance_offsets(times, uncovered), _documented_offsets(times, uncovered))
+    assert balance_offsets(times, uncovered).tolist() == _documented_offsets(times, uncovered)
