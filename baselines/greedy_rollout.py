@@ -86,6 +86,12 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         self.rollout_steps = 0
 
     def reset(self, env: Any, seed: int | None = None) -> None:
+        core = getattr(getattr(env, "unwrapped", env), "core", env)
+        if getattr(core.config, "faults", False):
+            raise ValueError(
+                "greedy-rollout plays the episode ahead on a copy without faults: it needs an env without "
+                "breakdowns / slip"
+            )
         super().reset(env, seed)
         self.base.reset(env, seed=seed)
         self._sim = RolloutSim.from_env(env)

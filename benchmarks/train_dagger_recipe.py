@@ -30,7 +30,8 @@ observation),
 Usage::
 
     python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--budget-clock wall|cpu]
-        [--teacher greedy|greedy-team|greedy-sweep|replan] [--no-channels] [--work-relative]
+        [--teacher greedy|greedy-team|greedy-sweep|greedy-corridor|greedy-rollout|replan]
+        [--no-channels] [--work-relative]
         [--dagger-rounds N] [--seed 0]
     python benchmarks/train_dagger_recipe.py --size 32 --dagger-rounds 5 --out runs/dagger-32 [--minutes 50]
         [--init-from PATH|none]

@@ -134,9 +134,13 @@ def test_rollout_labels_states_a_student_reaches():
         observations, _, _, _, infos = env.step(student)
 
 
-def test_bad_horizon_is_an_error_naming_it():
+def test_bad_horizon_and_a_faulty_env_are_errors_naming_them():
     with pytest.raises(ValueError, match="horizon"):
         GreedyRolloutPolicy(horizon=0)
+    env = _env("rooms-9-8-3", 1, 2, slip=0.1)
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="breakdowns / slip"):
+        GreedyRolloutPolicy().reset(env, seed=1)
 
 
 def test_greedy_rollout_is_a_dagger_teacher_with_the_region_channel():
