@@ -15,10 +15,10 @@ if TYPE_CHECKING:
 #: ``plan`` says on stderr how long it expects to take on maps of more reachable cells than this.
 LARGE_MAP_CELLS = 100_000
 #: The planning time that estimate scales from: a 1024 x 1024 map with 10 % single-cell obstacles
-#: (943,718 cells), 16 robots, the expert preset, 32.6 s with the compiled kernels on the quiet
+#: (943,718 cells), 16 robots, the expert preset, 27.6 s with the compiled kernels on the quiet
 #: 2-core development machine (``benchmarks/planner_scale.py``, December 2026), scaled linearly
 #: (the measured growth from 512 x 512 up).
-REFERENCE_PLAN = (943_718, 32.6)
+REFERENCE_PLAN = (943_718, 27.6)
 #: The same plan without the kernels (pure-Python walks, ``COVERAGE_ENVS_NUMBA=0`` or no numba).
 REFERENCE_PLAN_PYTHON = (943_718, 97.7)
 
