@@ -298,6 +298,39 @@ def test_pool_workers_die_with_evaluate(how: str, tmp_path: Path) -> None:
             process.wait()
 
 
+@pytest.mark.parametrize("how", ["sigint", "sigterm"])
+def test_a_stop_lost_where_python_drops_exceptions_still_stops(
+    how: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A Ctrl-C or SIGTERM whose exception Python drops (raised inside a __del__ or a weakref
+    callback) still stops the run at the next finished episode, with the rows kept."""
+    real = evaluation.evaluate_episodes
+    number = {"sigint": signal.SIGINT, "sigterm": signal.SIGTERM}[how]
+
+    def with_a_dropped_stop(*args: Any, on_row: Any, **kwargs: Any) -> Any:
+        def row_then_dropped_signal(row: dict[str, Any]) -> None:
+            try:
+                signal.raise_signal(number)  # the handler raises here ...
+            except BaseException:  # ... and, as in a __del__, the exception goes nowhere
+                pass
+            on_row(row)
+
+        return real(*args, on_row=row_then_dropped_signal, **kwargs)
+
+    monkeypatch.setattr(evaluation, "evaluate_episodes", with_a_dropped_stop)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal
+    try:
+        code = main(["evaluate", "--policies", "random", "--maps", "gen:random-8-8-10", "--robots", "1",
+                     "--seeds", "0-3", "--quiet", "--out", str(tmp_path / "o")])
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert code == {"sigint": 130, "sigterm": 143}[how]
+    assert "kept 1 episodes of this run" in capsys.readouterr().err
+    with (tmp_path / "o" / "episodes.csv").open() as handle:
+        assert len(list(csv.DictReader(handle))) == 1
+
+
 def test_model_policies_load_once_per_file_version(tmp_path: Path) -> None:
     shipped = ROOT / LEARNED_MODELS["learned"].path
     if not shipped.is_file():

@@ -344,12 +344,25 @@ def _play(args: argparse.Namespace, run: _Run, kept: list[dict[str, Any]]) -> li
 
     csv_path = args.out / "episodes.csv"
     progress, bar = _progress_bar(args.quiet)
-    previous = signal.getsignal(signal.SIGTERM)
+    previous_term = signal.getsignal(signal.SIGTERM)
+    previous_int = signal.getsignal(signal.SIGINT)
+    # The stop a signal asked for, kept: Python drops an exception raised while it runs a
+    # __del__ or a weakref callback ("Exception ignored in ..."), so a Ctrl-C or SIGTERM landing
+    # there would be lost and the run would go on to the end; the next finished episode raises it.
+    stops: list[BaseException] = []
 
-    def on_sigterm(signum: int, frame: Any) -> None:
-        raise Terminated
+    def on_signal(signum: int, frame: Any) -> None:
+        stops.append(KeyboardInterrupt() if signum == signal.SIGINT else Terminated())
+        raise stops[-1]
 
-    signal.signal(signal.SIGTERM, on_sigterm)
+    def on_row(row: dict[str, Any]) -> None:
+        log.append(row)
+        if stops:
+            raise stops[0]
+
+    signal.signal(signal.SIGTERM, on_signal)
+    if previous_int is signal.default_int_handler:  # not where Ctrl-C is ignored (a background job)
+        signal.signal(signal.SIGINT, on_signal)
     log = EpisodeLog(csv_path, append=args.resume)
     try:
         return evaluate_episodes(
@@ -358,7 +371,7 @@ def _play(args: argparse.Namespace, run: _Run, kept: list[dict[str, Any]]) -> li
             run.env_kwargs,
             workers=args.workers,
             progress=progress,
-            on_row=log.append,
+            on_row=on_row,
             skip={row_key(row) for row in kept},
         )
     except (KeyboardInterrupt, Terminated) as stop:
@@ -374,7 +387,8 @@ def _play(args: argparse.Namespace, run: _Run, kept: list[dict[str, Any]]) -> li
         )
         return 130 if isinstance(stop, KeyboardInterrupt) else 143
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, previous_term)
+        signal.signal(signal.SIGINT, previous_int)
         if bar is not None:
             bar.close()
         log.close()
