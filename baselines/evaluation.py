@@ -11,9 +11,7 @@ import contextlib
 import math
 import multiprocessing
 import os
-import signal
 import sys
-import threading
 import time
 from collections.abc import Callable, Collection, Generator, Iterable, Sequence
 from typing import Any
@@ -23,6 +21,7 @@ from baselines.registry import is_model_spec, make_policy, model_file
 from coverage_envs.grid_map import GridMap
 from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.map_io import load_map
+from coverage_envs.worker_processes import start_pool_worker
 
 #: Column order of :func:`evaluate` rows (and of ``episodes.csv``).
 ROW_KEYS = (
@@ -342,36 +341,10 @@ def _run_indexed_job(item: tuple[int, Job]) -> tuple[int, dict[str, Any]]:
 
 def _init_worker(parent_pid: int) -> None:
     """Pool worker set-up: Ctrl-C is the parent's to handle, SIGTERM kills, and the worker dies
-    with its parent."""
+    with its parent (:func:`~coverage_envs.worker_processes.start_pool_worker`)."""
     global _IN_WORKER
     _IN_WORKER = True
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    die_with_parent(parent_pid)
-
-
-def die_with_parent(parent_pid: int) -> None:
-    """End this process when ``parent_pid`` (its parent) dies: ``prctl(PR_SET_PDEATHSIG,
-    SIGTERM)`` on Linux, otherwise a daemon thread that polls the parent id every second."""
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            pr_set_pdeathsig = 1
-            if libc.prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0) == 0:
-                if os.getppid() != parent_pid:  # the parent died before prctl took effect
-                    os._exit(1)
-                return
-        except (OSError, AttributeError):
-            pass
-
-    def watch() -> None:
-        while os.getppid() == parent_pid:
-            time.sleep(1.0)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+    start_pool_worker(parent_pid)
 
 
 def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -25,8 +25,6 @@ import functools
 import multiprocessing
 import multiprocessing.connection
 import os
-import signal
-import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from contextlib import contextmanager
@@ -36,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from coverage_envs.grid_map import Cell
+from coverage_envs.worker_processes import start_pool_worker
 from planners.paper.distances import set_distance
 from planners.paper.uf_compensation import LoopUnits
 from planners.walks.portfolio import (
@@ -144,19 +143,9 @@ def _stop(pool: ProcessPoolExecutor) -> None:
 
 
 def _start_worker(parent: int, settings: WalkSettings) -> None:
-    """A plan pool worker's start: Ctrl-C ignored, death with ``parent`` (Linux), and every walk
+    """A plan pool worker's start: Ctrl-C ignored, death with ``parent``, and every walk
     kernel loaded (from numba's cache) by the walks of a small territory."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            ctypes.CDLL(None).prctl(1, int(signal.SIGTERM), 0, 0, 0)  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died already
-        os._exit(1)
+    start_pool_worker(parent)
     territory = np.ones((12, 14), dtype=bool)
     territory[3:9:2, 2:12] = False  # corridors, so the corridor tours walk too
     territory[10, 5] = False
