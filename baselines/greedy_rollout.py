@@ -46,6 +46,10 @@ from baselines.greedy import GreedyPolicy
 from baselines.greedy_sweep import GreedyCorridorPolicy
 from baselines.policy import EnvView, ScriptedPolicy
 from baselines.rollout_sim import RolloutSim
+from coverage_envs.actions import ACTION_DELTAS
+
+#: Each action's (row, col) step, as Python ints (read per candidate move).
+_DELTAS: list[list[int]] = ACTION_DELTAS.tolist()
 
 #: A rollout's score: (1 if the episode did not complete, makespan, total time); least is best.
 Score = tuple[int, float, float]
@@ -143,8 +147,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         if not self.adjacent_only:
             return moves
         r, c = int(position[0]), int(position[1])
-        steps = {1: (-1, 0), 2: (0, -1), 3: (1, 0), 4: (0, 1)}
-        return [a for a in moves if uncovered[r + steps[a][0], c + steps[a][1]]]
+        return [a for a in moves if uncovered[r + _DELTAS[a][0], c + _DELTAS[a][1]]]
 
     def _base_actions(self, sim: RolloutSim) -> np.ndarray:
         self._sim_view.env = sim
