@@ -54,7 +54,7 @@ import torch
 
 from train.budget_clock import BUDGET_CLOCKS
 from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
-from train.teachers import DAGGER_TEACHERS, teacher_channels
+from train.teachers import DAGGER_TEACHERS, TEACHERS, teacher_channels
 
 #: The source checkout (the shipped models live under its ``docs/training/``).
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -108,6 +108,21 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="comma-separated generator specs the episodes cycle through; a spec given twice gets twice the episodes "
         "(default: the four 16 x 16 suite families; --size 32: RECIPE_FAMILIES_32, the mazes twice)",
     )
+    parser.add_argument(
+        "--second-teacher",
+        choices=TEACHERS,
+        help="a second, costlier teacher (greedy-rollout) whose own episodes a second process plays during the run; "
+        "every refit takes those finished so far (default: none)",
+    )
+    parser.add_argument(
+        "--second-weight", type=float, default=1.0, help="weight of a second-teacher robot-step (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--final-epochs",
+        type=int,
+        default=0,
+        help="passes over all the data after the second teacher stopped (default: %(default)s, no final fit)",
+    )
     parser.add_argument("--no-channels", action="store_true", help="the default observation (ablation)")
     parser.add_argument(
         "--work-relative",
@@ -144,7 +159,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def observation_keywords(args: argparse.Namespace) -> dict[str, Any]:
     """The observation keywords of the run: the recipe's channels and the teacher's, or none."""
-    observation: dict[str, Any] = {} if args.no_channels else {**CHANNELS, **teacher_channels(args.teacher)}
+    teachers = [args.teacher] + ([args.second_teacher] if getattr(args, "second_teacher", None) else [])
+    observation: dict[str, Any] = {}
+    if not args.no_channels:
+        observation.update(CHANNELS)
+        for teacher in teachers:
+            observation.update(teacher_channels(teacher))
     if args.work_relative:
         observation["work_relative"] = True
     return observation
@@ -171,6 +191,9 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "keep_rounds": args.keep_rounds,
         "max_samples": args.max_samples,
         "init_from": None if args.init_from is None else Path(args.init_from),
+        "second_teacher": args.second_teacher,
+        "second_weight": args.second_weight,
+        "final_epochs": args.final_epochs,
     }
     if args.smoke:
         options.update(
@@ -193,6 +216,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     result = train_dagger(config)
     rows = result["rows"]
     last, clock = rows[-1], config.budget_clock
+    dagger_rounds = len(rows) - 1 - sum(int(row.get("final", 0)) for row in rows)
     lines = [
         f"# DAgger recipe ({args.size} x {args.size}): {config.teacher} teacher, "
         f"{'default observation' if args.no_channels else 'channels on'}",
@@ -200,8 +224,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"- families {', '.join(config.families)}; robots {', '.join(map(str, config.robots))}; "
         f"observation keywords {config.observation or 'none (defaults)'}",
         f"- actor initialised from {config.init_from}" if config.init_from else "- a fresh actor",
-        f"- {len(rows) - 1} DAgger rounds after {config.episodes} teacher episodes; {result['samples']:,} robot-steps; "
+        f"- {dagger_rounds} DAgger rounds after {config.episodes} teacher episodes; {result['samples']:,} robot-steps; "
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %",
+        *(
+            [
+                f"- second teacher {config.second_teacher}: {result['second_samples']:,} robot-steps of its own "
+                f"episodes, played by a second process, weight {config.second_weight}; "
+                f"{config.final_epochs} final epochs on all the data (the last row when > 0)"
+            ]
+            if config.second_teacher
+            else []
+        ),
         f"- {result['minutes']:.1f} {clock}-clock min (budget {config.minutes} {clock} min), "
         f"{result['wall_minutes']:.1f} min of wall-clock (data, fitting and the per-round curve episodes)",
         "",
@@ -224,6 +257,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "minutes": result["minutes"],
         "wall_minutes": result["wall_minutes"],
         "samples": result["samples"],
+        "second_samples": result["second_samples"],
         "progress": rows,
     }
     (config.out / "recipe.json").write_text(json.dumps(record, indent=2, default=str) + "\n")

@@ -302,3 +302,37 @@ def test_mappo_recipe_fine_tunes_a_dagger_model(tmp_path: Path, monkeypatch: pyt
     assert "MAPPO fine-tuning" in (out / "recipe.md").read_text()
     with pytest.raises(SystemExit):
         mappo.parse_args(["--variant", "finetune"])
+
+
+def test_recipe_with_a_second_teacher_fits_its_episodes_and_ends_with_a_final_fit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    recipe = _recipe_module(monkeypatch)
+    out = tmp_path / "second"
+    # greedy-corridor as the second teacher: fast enough that its process finishes episodes in a smoke run
+    flags = ["--smoke", "--out", str(out), "--teacher", "greedy", "--second-teacher", "greedy-corridor"]
+    recipe.main([*flags, "--second-weight", "2", "--final-epochs", "1", "--budget-clock", "cpu", "--minutes", "10"])
+    record = json.loads((out / "recipe.json").read_text())
+    rows = record["progress"]
+    assert [row["final"] for row in rows] == [0.0] * (len(rows) - 1) + [1.0]
+    assert rows[-1]["second_samples"] == record["second_samples"] > 0
+    assert rows[-1]["samples"] == rows[-2]["samples"] - rows[-2]["second_samples"] + rows[-1]["second_samples"]
+    shards = list((out / "second-teacher").glob("run-*/shard-*.npz"))
+    assert shards and not list((out / "second-teacher").glob("run-*/*.part"))
+    meta, _, _ = read_model(out / "model.zip")
+    assert meta["observation"]["region_distance"]  # both teachers' channels
+    assert "second teacher greedy-corridor" in (out / "recipe.md").read_text()
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"second_teacher": "nobody"}, "second_teacher"),
+        ({"second_weight": 0.0}, "second_weight"),
+        ({"second_weight": float("nan")}, "second_weight"),
+        ({"final_epochs": -1}, "final_epochs"),
+    ],
+)
+def test_dagger_config_checks_the_second_teacher_options(tmp_path: Path, options: dict[str, Any], message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        DaggerConfig(out=tmp_path, **options)

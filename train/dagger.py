@@ -27,6 +27,8 @@ so the same ones its mirror core would build, at half the cost on 32 x 32 maps).
 from __future__ import annotations
 
 import csv
+import math
+import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -38,11 +40,12 @@ import torch
 from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
+from train.background_episodes import BackgroundEpisodes
 from train.bc import Dataset, collect
 from train.budget_clock import Budget, budget_clock
 from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, read_model, save_model
 from train.sb3_policy import SB3Policy
-from train.teachers import DAGGER_TEACHERS
+from train.teachers import DAGGER_TEACHERS, TEACHERS
 from train.vec_env import MapSource
 
 #: The observation channels the recipes add to the default observation.
@@ -65,6 +68,10 @@ FAMILIES_32: tuple[str, ...] = (
 #: Training episodes use seeds from here on (``+ 10_000 * seed``): disjoint from the suites'
 #: reserved ranges (10M-11M, 20M-21M) and from the other trainers' defaults.
 DAGGER_SEED_OFFSET = 300_000
+
+#: The second teacher's episodes use seeds from ``DAGGER_SEED_OFFSET + 10_000 * seed`` plus this
+#: (past the DAgger teacher's: 240 + 12 x 96 episodes at the recipe's most).
+SECOND_SEED_OFFSET = 5_000
 
 #: Seeds of the per-round learning-curve episodes: validation seeds (``baselines.suites``),
 #: past the ones the validation suites use.
@@ -102,6 +109,16 @@ class DaggerConfig:
         keep_rounds: Also save the actor after each round (``OUT/round-K.zip``, for ablations).
         init_from: A MAPPO model zip whose actor the run starts from (its observation settings
             must be the run's; ``None``: a fresh actor of ``arch``).
+        second_teacher: A second teacher whose own episodes are played in a second process
+            during the run (:class:`train.background_episodes.BackgroundEpisodes`, seeds from
+            ``DAGGER_SEED_OFFSET + 10_000 * seed + SECOND_SEED_OFFSET``): a better, costlier one
+            (``greedy-rollout``) than :attr:`teacher`; every refit takes the episodes it finished
+            so far, and the run stops it when the budget is spent (``None``: none). Its shards
+            are kept in ``OUT/second-teacher/``.
+        second_weight: Weight of a second-teacher robot-step in the cross-entropy (the
+            :attr:`teacher`'s weigh 1).
+        final_epochs: Passes over all the data (both teachers') after the second teacher
+            stopped (0: no final fit); the budget keeps room for them.
         env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
     """
 
@@ -126,11 +143,20 @@ class DaggerConfig:
     curve_episodes: int = 1
     keep_rounds: bool = False
     init_from: Path | None = None
+    second_teacher: str | None = None
+    second_weight: float = 1.0
+    final_epochs: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.teacher not in DAGGER_TEACHERS:
             raise ValueError(f"teacher must label any state: one of {', '.join(DAGGER_TEACHERS)}, got {self.teacher!r}")
+        if self.second_teacher is not None and self.second_teacher not in TEACHERS:
+            raise ValueError(f"second_teacher must be one of {', '.join(TEACHERS)}, got {self.second_teacher!r}")
+        if not (math.isfinite(self.second_weight) and self.second_weight > 0):
+            raise ValueError(f"second_weight must be a positive number, got {self.second_weight!r}")
+        if self.final_epochs < 0:
+            raise ValueError(f"final_epochs must be 0 or more, got {self.final_epochs!r}")
         if not self.families or not self.robots:
             raise ValueError("families and robots must not be empty")
         for spec in self.families:
@@ -203,9 +229,24 @@ def collect_mixture(
 
 
 def fit_actor(
-    actor: Actor, data: Dataset, epochs: int, *, batch_size: int, learning_rate: float, seed: int
+    actor: Actor,
+    data: Dataset,
+    epochs: int,
+    *,
+    batch_size: int,
+    learning_rate: float,
+    seed: int,
+    weights: np.ndarray | None = None,
 ) -> list[dict[str, float]]:
-    """Masked cross-entropy of the teacher's actions; per epoch mean ``loss`` and ``accuracy``."""
+    """Masked cross-entropy of the teacher's actions; per epoch mean ``loss`` and ``accuracy``.
+
+    ``weights`` (one per robot-step, ``None``: all 1) weigh each robot-step's cross-entropy: a
+    batch's loss is their weighted mean.
+    """
+    if weights is not None:
+        weights = np.asarray(weights, dtype=np.float32)
+        if weights.shape != (len(data),) or not np.all(np.isfinite(weights)) or np.any(weights < 0):
+            raise ValueError(f"weights must be {len(data)} finite non-negative numbers, one per robot-step")
     optimizer = torch.optim.Adam(actor.parameters(), lr=learning_rate)
     rng = np.random.default_rng(seed)
     actor.train()
@@ -219,7 +260,12 @@ def fit_actor(
             masks = torch.as_tensor(data.masks[idx])
             actions = torch.as_tensor(data.actions[idx])
             logits = actor(obs, masks)
-            loss = torch.nn.functional.cross_entropy(logits, actions)
+            if weights is None:
+                loss = torch.nn.functional.cross_entropy(logits, actions)
+            else:
+                batch_weights = torch.as_tensor(weights[idx])
+                losses = torch.nn.functional.cross_entropy(logits, actions, reduction="none")
+                loss = (losses * batch_weights).sum() / batch_weights.sum().clamp_min(1e-12)
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(actor.parameters(), 1.0)
@@ -270,11 +316,14 @@ class _Run:
     actor: Actor
     observation: dict[str, Any]
     data: Dataset | None = None
+    second: Dataset | None = None
+    background: BackgroundEpisodes | None = None
     next_seed: int = 0
     rows: list[dict[str, float]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self._budget = Budget(self.config.budget_clock, None)  # the rounds' own rule checks the minutes
+        self._fit_speed = 0.0
 
     def minutes(self) -> float:
         """Minutes since the start on the run's budget clock."""
@@ -309,22 +358,68 @@ class _Run:
         self.next_seed += count
         data = fresh if self.data is None else Dataset.concatenate([self.data, fresh])
         self.data = _subsample(data, config.max_samples, np.random.default_rng(config.seed + index))
+        if self.background is not None:
+            self.add_second(self.background.take())
+        self.fit_and_record(index, epochs, fresh.coverage)
+
+    def add_second(self, part: Dataset | None) -> None:
+        """Add the second teacher's finished episodes (kept whole: not subsampled)."""
+        if part is not None:
+            self.second = part if self.second is None else Dataset.concatenate([self.second, part])
+
+    def final_round(self, index: int) -> None:
+        """Stop the second teacher, take its last episodes, refit on all the data for
+        ``final_epochs`` (a progress row like a round's, its driver coverage the second
+        teacher's episodes', NaN when it finished none)."""
+        if self.background is not None:
+            self.add_second(self.background.stop())
+            self.background = None
+        if self.config.final_epochs:
+            coverage = self.second.coverage if self.second is not None else float("nan")
+            self.fit_and_record(index, self.config.final_epochs, coverage, final=True)
+
+    def training_data(self) -> tuple[Dataset, np.ndarray | None]:
+        """The data the actor is fitted on and the robot-steps' weights (``None``: all 1)."""
+        assert self.data is not None
+        if self.second is None:
+            return self.data, None
+        weights = np.concatenate(
+            [np.ones(len(self.data), np.float32), np.full(len(self.second), self.config.second_weight, np.float32)]
+        )
+        return Dataset.concatenate([self.data, self.second]), weights
+
+    def fit_seconds(self, epochs: int) -> float:
+        """The expected seconds of ``epochs`` passes over today's data (both teachers'), at the
+        last fit's speed per robot-step and pass (0 before any fit)."""
+        samples = (0 if self.data is None else len(self.data)) + (0 if self.second is None else len(self.second))
+        return epochs * samples * self._fit_speed
+
+    def fit_and_record(self, index: int, epochs: int, driver_coverage: float, final: bool = False) -> None:
+        """Refit the actor on the training data, score it on the curve episodes, record a row."""
+        config = self.config
+        data, weights = self.training_data()
+        start = self._budget.seconds()
         fits = fit_actor(
             self.actor,
-            self.data,
+            data,
             epochs,
             batch_size=config.batch_size,
             learning_rate=config.learning_rate,
             seed=config.seed + index,
+            weights=weights,
         )
+        self._fit_speed = (self._budget.seconds() - start) / max(1, epochs * len(data))
         row = {
             "round": float(index),
             "minutes": self.minutes(),
-            "samples": float(len(self.data)),
-            "driver_coverage": fresh.coverage,
+            "samples": float(len(data)),
+            "driver_coverage": driver_coverage,
             "loss": fits[-1]["loss"],
             "accuracy": fits[-1]["accuracy"],
         }
+        if config.second_teacher is not None:
+            row["second_samples"] = float(0 if self.second is None else len(self.second))
+            row["final"] = float(final)
         if config.curve_episodes:
             row.update({f"curve_{k}": v for k, v in curve_point(config, self.policy()).items()})
         row["minutes_with_curve"] = self.minutes()
@@ -383,13 +478,30 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
     actor = config.initial_actor()
     run = _Run(config, actor, config.observation_settings())
     run.next_seed = DAGGER_SEED_OFFSET + 10_000 * config.seed
-    run.round(0, None, config.episodes, config.epochs)
-    budget = None if config.minutes is None else config.minutes * 60
-    for index in range(1, config.dagger_rounds + 1):
-        if budget is not None and (run.minutes() + run.next_round_minutes()) * 60 > budget:
-            print(f"budget: stopping before DAgger round {index} ({run.minutes():.1f} {config.budget_clock} min used)")
-            break
-        run.round(index, run.driver(), config.dagger_episodes, config.dagger_epochs)
+    if config.second_teacher is not None:
+        run.background = BackgroundEpisodes(
+            config.second_teacher,
+            [(family, n) for family in config.families for n in config.robots],
+            run.next_seed + SECOND_SEED_OFFSET,
+            {**config.env_kwargs, **config.observation},
+            config.out / "second-teacher" / time.strftime("run-%Y%m%d-%H%M%S"),
+        )
+    try:
+        run.round(0, None, config.episodes, config.epochs)
+        budget = None if config.minutes is None else config.minutes * 60
+        index = 1
+        while index <= config.dagger_rounds:
+            needed = run.next_round_minutes() * 60 + run.fit_seconds(config.final_epochs)
+            if budget is not None and run.minutes() * 60 + needed > budget:
+                used = f"{run.minutes():.1f} {config.budget_clock} min used"
+                print(f"budget: stopping before DAgger round {index} ({used})")
+                break
+            run.round(index, run.driver(), config.dagger_episodes, config.dagger_epochs)
+            index += 1
+        run.final_round(index)
+    finally:
+        if run.background is not None:
+            run.background.stop()
     info = {"recipe": "dagger", "config": {k: str(v) for k, v in asdict(config).items()}, "progress": run.rows}
     model = save_model(config.out / "model.zip", actor, run.observation, info=info)
     _write_progress(run.rows, config.out)
@@ -401,4 +513,5 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
         "minutes": run.minutes(),
         "wall_minutes": run.wall_minutes(),
         "samples": len(run.data),
+        "second_samples": 0 if run.second is None else len(run.second),
     }

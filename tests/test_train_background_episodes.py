@@ -1,0 +1,112 @@
+"""The second teacher of a DAgger run: its episodes are played in a second process, written as
+whole shards, taken by the trainer and equal to the same episodes collected in the process;
+errors in the process reach the trainer; a weighted fit follows the heavier label."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from train.background_episodes import BackgroundEpisodes, read_shard, write_shard
+from train.bc import Dataset, collect
+from train.dagger import fit_actor
+from train.mappo_policy import Actor
+from train.vec_env import MapSource
+
+MIXTURE = [("random-8-8-10", 2), ("rooms-12-12-4", 3)]
+KWARGS = {"max_cycles": 40, "work_distance": True}
+
+
+def _wait_for(background: BackgroundEpisodes, episodes: int, seconds: float = 120.0) -> list[Dataset]:
+    parts, deadline = [], time.monotonic() + seconds
+    while sum(p.episodes for p in parts) < episodes:
+        assert time.monotonic() < deadline, "the background process finished too few episodes"
+        part = background.take()
+        if part is None:
+            time.sleep(0.2)
+        else:
+            parts.append(part)
+    return parts
+
+
+def test_shards_round_trip(tmp_path: Path) -> None:
+    data = collect("greedy", MapSource("generator", "random-8-8-10"), 2, [5], KWARGS)
+    back = read_shard(write_shard(data, tmp_path / "shard-00000.npz"))
+    for name in ("observations", "actions", "masks", "returns"):
+        assert np.array_equal(getattr(back, name), getattr(data, name)), name
+    assert back.episodes == 1 and back.coverage == data.coverage
+    assert not list(tmp_path.glob("*.part"))
+
+
+def test_background_episodes_are_the_teachers_own_episodes_in_order(tmp_path: Path) -> None:
+    with BackgroundEpisodes("greedy", MIXTURE, 700, KWARGS, tmp_path / "shards") as background:
+        parts = _wait_for(background, 3)
+        rest = background.stop()
+    taken = Dataset.concatenate(parts + ([rest] if rest is not None else []))
+    assert taken.episodes >= 3 and background.episodes == taken.episodes and background.samples == len(taken)
+    expected = Dataset.concatenate(
+        [
+            collect("greedy", MapSource("generator", MIXTURE[i % 2][0]), MIXTURE[i % 2][1], [700 + i], KWARGS)
+            for i in range(taken.episodes)
+        ]
+    )
+    assert np.array_equal(taken.actions, expected.actions)
+    assert np.array_equal(taken.observations, expected.observations)
+    assert background.take() is None  # nothing is taken twice
+    assert not list((tmp_path / "shards").glob("*.part"))
+
+
+def test_a_directory_with_an_earlier_runs_shards_is_refused(tmp_path: Path) -> None:
+    data = collect("greedy", MapSource("generator", "random-8-8-10"), 2, [5], KWARGS)
+    write_shard(data, tmp_path / "shard-00000.npz")
+    with pytest.raises(FileExistsError, match="earlier run"):
+        BackgroundEpisodes("greedy", MIXTURE, 0, KWARGS, tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("teacher", "mixture", "kwargs", "message"),
+    [
+        ("nobody", MIXTURE, KWARGS, "unknown teacher"),
+        ("greedy", [], KWARGS, "must not be empty"),
+        ("greedy", [("random-8-8", 2)], KWARGS, "random"),
+        ("greedy", MIXTURE, {"max_cycles": 0}, "max_cycles"),
+    ],
+)
+def test_bad_input_fails_before_the_process_starts(
+    tmp_path: Path, teacher: str, mixture: list[tuple[str, int]], kwargs: dict[str, object], message: str
+) -> None:
+    with pytest.raises(ValueError, match=message):
+        BackgroundEpisodes(teacher, mixture, 0, kwargs, tmp_path)
+
+
+def test_an_error_in_the_process_is_raised_in_the_trainer(tmp_path: Path) -> None:
+    # greedy-rollout refuses an env with faults when its episode starts, inside the process
+    with BackgroundEpisodes("greedy-rollout", MIXTURE, 0, {**KWARGS, "slip": 0.1}, tmp_path) as background:
+        deadline = time.monotonic() + 60
+        with pytest.raises(RuntimeError, match=r"(?s)background teacher's process failed.*slip"):
+            while time.monotonic() < deadline:
+                background.take()
+                time.sleep(0.2)
+
+
+def test_a_weighted_fit_follows_the_heavier_label() -> None:
+    rng = np.random.default_rng(0)
+    obs = np.repeat(rng.random((1, 3, 5, 5)).astype(np.float16), 200, axis=0)
+    actions = np.array([1] * 100 + [2] * 100)
+    data = Dataset(obs, actions, np.ones((200, 5), bool), np.zeros(200, np.float32), 1, 1.0)
+    for heavy in (1, 2):
+        actor = Actor((3, 5, 5), "mlp")
+        weights = np.where(actions == heavy, 3.0, 1.0)
+        fit_actor(actor, data, 20, batch_size=50, learning_rate=1e-2, seed=0, weights=weights)
+        import torch
+
+        with torch.no_grad():
+            logits = actor(torch.as_tensor(obs[:1].astype(np.float32)), torch.ones((1, 5), dtype=torch.bool))
+        assert int(logits.argmax()) == heavy
+    with pytest.raises(ValueError, match="one per robot-step"):
+        fit_actor(Actor((3, 5, 5), "mlp"), data, 1, batch_size=50, learning_rate=1e-2, seed=0, weights=np.ones(3))

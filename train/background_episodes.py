@@ -1,0 +1,178 @@
+"""A costly teacher's own episodes, played in a second process while the main process trains.
+
+A teacher that plays far better than the DAgger teacher but costs far more per label (the
+rollout teacher ``greedy-rollout``: about 0.1-0.2 CPU s a team step on 16 x 16 maps, 50 x
+``greedy-corridor``) cannot label the whole data set within a recipe's budget. On a machine with
+two cores it can still play its own episodes on the core the (single-threaded) trainer leaves
+idle: :class:`BackgroundEpisodes` starts one process that plays the teacher-driven episodes of
+a mixture (cycling through families x robot counts, seeds from ``first_seed``) and writes each
+finished episode's labelled robot-steps as a shard (``shard-NNNNN.npz``, written to a temporary
+name and renamed, so a shard on disk is always whole). The trainer takes the shards finished so
+far whenever it refits (:meth:`BackgroundEpisodes.take`) and stops the process when its budget
+is spent (:meth:`BackgroundEpisodes.stop`: the episode in play is dropped).
+
+The process ignores Ctrl-C (the trainer's to handle: it stops the process) and dies with the
+trainer; an error in it is raised in the trainer at the next :meth:`~BackgroundEpisodes.take`,
+with the process's traceback. The shards stay in their directory (a finished episode is kept);
+a new :class:`BackgroundEpisodes` refuses a directory that already holds shards, so two runs'
+episodes are never mixed.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from train.bc import Dataset
+
+#: Seconds :meth:`BackgroundEpisodes.stop` waits for the process to end after it was told to,
+#: before it terminates it.
+STOP_SECONDS = 2.0
+
+_FIELDS = ("observations", "actions", "masks", "returns")
+
+
+def write_shard(data: Dataset, path: Path) -> Path:
+    """``data`` as one ``.npz`` shard at ``path`` (a temporary name first, then renamed)."""
+    temporary = path.with_name(path.name + ".part")
+    with temporary.open("wb") as handle:
+        np.savez(handle, **{name: getattr(data, name) for name in _FIELDS}, coverage=np.float64(data.coverage))
+    os.replace(temporary, path)
+    return path
+
+
+def read_shard(path: Path) -> Dataset:
+    """One shard of :func:`write_shard` (one episode)."""
+    with np.load(path) as shard:
+        return Dataset(
+            shard["observations"], shard["actions"], shard["masks"], shard["returns"], 1, float(shard["coverage"])
+        )
+
+
+def _play(
+    teacher: str,
+    mixture: Sequence[tuple[str, int]],
+    first_seed: int,
+    env_kwargs: dict[str, Any],
+    directory: str,
+    stop: Any,
+    parent_pid: int,
+) -> None:
+    """The process: play teacher-driven episodes of the mixture until told to stop."""
+    from coverage_envs.worker_processes import start_pool_worker
+
+    start_pool_worker(parent_pid)
+    from train.bc import collect
+    from train.vec_env import MapSource
+
+    try:
+        index = 0
+        while not stop.is_set():
+            family, n = mixture[index % len(mixture)]
+            data = collect(teacher, MapSource("generator", family), n, [first_seed + index], env_kwargs)
+            write_shard(data, Path(directory) / f"shard-{index:05d}.npz")
+            index += 1
+    except BaseException:
+        (Path(directory) / "error.txt").write_text(traceback.format_exc())
+        raise
+
+
+class BackgroundEpisodes:
+    """Teacher-driven episodes of ``teacher`` played in a second process (module docstring).
+
+    Args:
+        teacher: A name of :data:`train.teachers.TEACHERS`.
+        mixture: ``(generator spec, robots)`` pairs the episodes cycle through.
+        first_seed: Seed of the first episode (then one more per episode).
+        env_kwargs: Env keywords of the episodes (the run's observation settings among them).
+        directory: Where the shards go (created; must hold no shards yet).
+
+    Attributes:
+        episodes: Episodes taken so far; ``samples`` their robot-steps.
+    """
+
+    def __init__(
+        self,
+        teacher: str,
+        mixture: Sequence[tuple[str, int]],
+        first_seed: int,
+        env_kwargs: dict[str, Any],
+        directory: Path,
+    ) -> None:
+        from train.teachers import TEACHERS
+
+        if teacher not in TEACHERS:
+            raise ValueError(f"unknown teacher {teacher!r}; choose from {', '.join(TEACHERS)}")
+        if not mixture:
+            raise ValueError("the mixture of (family, robots) must not be empty")
+        from coverage_envs.env_config import EnvConfig
+        from train.vec_env import MapSource
+
+        for family, n in mixture:  # a bad spec, robot count or env keyword fails here, not in the process
+            source = MapSource("generator", family).env_kwargs()
+            EnvConfig(**{"starts": "spread", **env_kwargs, **source, "n_robots": n})
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        if any(self.directory.glob("shard-*.npz")):
+            raise FileExistsError(
+                f"{self.directory} already holds episode shards of an earlier run: choose another directory "
+                "(the shards of two runs are not mixed)"
+            )
+        pid = os.getpid()
+        context = multiprocessing.get_context("spawn")  # the trainer holds torch's threads: no fork
+        self._stop = context.Event()
+        self._process = context.Process(
+            target=_play,
+            args=(teacher, list(mixture), int(first_seed), dict(env_kwargs), str(self.directory), self._stop, pid),
+            name=f"background-{teacher}",
+            daemon=True,
+        )
+        self._taken: set[str] = set()
+        self.episodes = 0
+        self.samples = 0
+        self._process.start()
+
+    def take(self) -> Dataset | None:
+        """The robot-steps of the episodes finished since the last call (``None``: none yet).
+
+        Raises:
+            RuntimeError: The process failed (its traceback in the message).
+        """
+        error = self.directory / "error.txt"
+        if error.exists():
+            raise RuntimeError(f"the background teacher's process failed:\n{error.read_text()}")
+        names = sorted(p.name for p in self.directory.glob("shard-*.npz") if p.name not in self._taken)
+        if not names:
+            return None
+        parts = [read_shard(self.directory / name) for name in names]
+        self._taken.update(names)
+        data = Dataset.concatenate(parts)
+        self.episodes += data.episodes
+        self.samples += len(data)
+        return data
+
+    def stop(self) -> Dataset | None:
+        """Stop the process (the episode in play is dropped) and take the episodes it finished."""
+        self._stop.set()
+        self._process.join(STOP_SECONDS)
+        if self._process.is_alive():
+            self._process.terminate()
+            self._process.join()
+        for part in self.directory.glob("shard-*.npz.part"):
+            part.unlink()
+        return self.take()
+
+    def __enter__(self) -> BackgroundEpisodes:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._process.is_alive():
+            self._stop.set()
+            self._process.terminate()
+            self._process.join()
