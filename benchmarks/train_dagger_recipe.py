@@ -52,6 +52,7 @@ from typing import Any
 
 import torch
 
+from train.background_episodes import DRIVERS
 from train.budget_clock import BUDGET_CLOCKS
 from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
 from train.teachers import DAGGER_TEACHERS, TEACHERS, teacher_channels
@@ -116,6 +117,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--second-weight", type=float, default=1.0, help="weight of a second-teacher robot-step (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--second-driver",
+        choices=DRIVERS,
+        default="teacher",
+        help="who drives the second teacher's episodes: the teacher, the student of the last refit (DAgger), "
+        "or every other one (default: %(default)s)",
     )
     parser.add_argument(
         "--final-epochs",
@@ -193,6 +201,7 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "init_from": None if args.init_from is None else Path(args.init_from),
         "second_teacher": args.second_teacher,
         "second_weight": args.second_weight,
+        "second_driver": args.second_driver,
         "final_epochs": args.final_epochs,
     }
     if args.smoke:
@@ -229,7 +238,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         *(
             [
                 f"- second teacher {config.second_teacher}: {result['second_samples']:,} robot-steps of its own "
-                f"episodes, played by a second process, weight {config.second_weight}; "
+                f"episodes ({config.second_driver}-driven), played by a second process, weight {config.second_weight}; "
                 f"{config.final_epochs} final epochs on all the data (the last row when > 0)"
             ]
             if config.second_teacher

@@ -12,10 +12,13 @@ import pytest
 
 pytest.importorskip("torch")
 
+import torch
+
+from coverage_envs.env_config import EnvConfig
 from train.background_episodes import BackgroundEpisodes, read_shard, write_shard
 from train.bc import Dataset, collect
-from train.dagger import fit_actor
-from train.mappo_policy import Actor
+from train.dagger import EnvObservationStudent, fit_actor
+from train.mappo_policy import Actor, observation_settings
 from train.vec_env import MapSource
 
 MIXTURE = [("random-8-8-10", 2), ("rooms-12-12-4", 3)]
@@ -103,10 +106,36 @@ def test_a_weighted_fit_follows_the_heavier_label() -> None:
         actor = Actor((3, 5, 5), "mlp")
         weights = np.where(actions == heavy, 3.0, 1.0)
         fit_actor(actor, data, 20, batch_size=50, learning_rate=1e-2, seed=0, weights=weights)
-        import torch
-
         with torch.no_grad():
             logits = actor(torch.as_tensor(obs[:1].astype(np.float32)), torch.ones((1, 5), dtype=torch.bool))
         assert int(logits.argmax()) == heavy
     with pytest.raises(ValueError, match="one per robot-step"):
         fit_actor(Actor((3, 5, 5), "mlp"), data, 1, batch_size=50, learning_rate=1e-2, seed=0, weights=np.ones(3))
+
+
+def test_a_published_student_drives_the_episodes_the_teacher_labels(tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    observation = observation_settings(EnvConfig(**KWARGS))
+    actor = Actor((12, 11, 11), "cnn")
+    with BackgroundEpisodes("greedy", MIXTURE, 900, KWARGS, tmp_path, driver="student") as background:
+        background.publish(actor, observation)  # long before the process has started its first episode
+        parts = _wait_for(background, 2)
+    taken = Dataset.concatenate(parts)
+    student = EnvObservationStudent(actor, observation, name="student", deterministic=False)
+    expected = Dataset.concatenate(
+        [
+            collect(
+                "greedy",
+                MapSource("generator", MIXTURE[i % 2][0]),
+                MIXTURE[i % 2][1],
+                [900 + i],
+                KWARGS,
+                student=student,
+            )
+            for i in range(taken.episodes)
+        ]
+    )
+    assert np.array_equal(taken.actions, expected.actions)  # the teacher's labels of the student's states
+    assert np.array_equal(taken.observations, expected.observations)
+    teacher_driven = collect("greedy", MapSource("generator", MIXTURE[0][0]), MIXTURE[0][1], [900], KWARGS)
+    assert not np.array_equal(taken.observations[: len(teacher_driven)], teacher_driven.observations)

@@ -37,6 +37,13 @@ STOP_SECONDS = 2.0
 
 _FIELDS = ("observations", "actions", "masks", "returns")
 
+#: Who drives the background episodes: the teacher; the trainer's latest student (labelled by
+#: the teacher, DAgger; the teacher until the first student is published); every other episode.
+DRIVERS = ("teacher", "student", "alternate")
+
+#: The file the trainer publishes its student in (in the shards' directory).
+STUDENT_FILE = "student.zip"
+
 
 def write_shard(data: Dataset, path: Path) -> Path:
     """``data`` as one ``.npz`` shard at ``path`` (a temporary name first, then renamed)."""
@@ -55,6 +62,30 @@ def read_shard(path: Path) -> Dataset:
         )
 
 
+class _LatestStudent:
+    """The student the trainer last published (:meth:`BackgroundEpisodes.publish`), reloaded
+    when its file changes; ``None`` before the first."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._stamp: int | None = None
+        self._student: Any = None
+
+    def get(self) -> Any:
+        try:
+            stamp = self.path.stat().st_mtime_ns
+        except FileNotFoundError:
+            return None
+        if stamp != self._stamp:
+            from train.dagger import EnvObservationStudent
+            from train.mappo_policy import read_model
+
+            meta, actor, _ = read_model(self.path)
+            self._student = EnvObservationStudent(actor, meta["observation"], name="student", deterministic=False)
+            self._stamp = stamp
+        return self._student
+
+
 def _play(
     teacher: str,
     mixture: Sequence[tuple[str, int]],
@@ -63,19 +94,27 @@ def _play(
     directory: str,
     stop: Any,
     parent_pid: int,
+    driver: str,
 ) -> None:
-    """The process: play teacher-driven episodes of the mixture until told to stop."""
+    """The process: play the mixture's episodes, labelled by the teacher, until told to stop."""
     from coverage_envs.worker_processes import start_pool_worker
 
     start_pool_worker(parent_pid)
+    import torch
+
+    torch.set_num_threads(1)
     from train.bc import collect
     from train.vec_env import MapSource
 
+    latest = _LatestStudent(Path(directory) / STUDENT_FILE)
     try:
         index = 0
         while not stop.is_set():
             family, n = mixture[index % len(mixture)]
-            data = collect(teacher, MapSource("generator", family), n, [first_seed + index], env_kwargs)
+            wants_student = driver == "student" or (driver == "alternate" and index % 2 == 1)
+            student = latest.get() if wants_student else None
+            source = MapSource("generator", family)
+            data = collect(teacher, source, n, [first_seed + index], env_kwargs, student=student)
             write_shard(data, Path(directory) / f"shard-{index:05d}.npz")
             index += 1
     except BaseException:
@@ -92,6 +131,7 @@ class BackgroundEpisodes:
         first_seed: Seed of the first episode (then one more per episode).
         env_kwargs: Env keywords of the episodes (the run's observation settings among them).
         directory: Where the shards go (created; must hold no shards yet).
+        driver: One of :data:`DRIVERS`: who chooses the executed actions while the teacher labels.
 
     Attributes:
         episodes: Episodes taken so far; ``samples`` their robot-steps.
@@ -104,11 +144,16 @@ class BackgroundEpisodes:
         first_seed: int,
         env_kwargs: dict[str, Any],
         directory: Path,
+        driver: str = "teacher",
     ) -> None:
-        from train.teachers import TEACHERS
+        from train.teachers import DAGGER_TEACHERS, TEACHERS
 
         if teacher not in TEACHERS:
             raise ValueError(f"unknown teacher {teacher!r}; choose from {', '.join(TEACHERS)}")
+        if driver not in DRIVERS:
+            raise ValueError(f"driver must be one of {', '.join(DRIVERS)}, got {driver!r}")
+        if driver != "teacher" and teacher not in DAGGER_TEACHERS:
+            raise ValueError(f"teacher {teacher!r} cannot label a student's states (driver {driver!r})")
         if not mixture:
             raise ValueError("the mixture of (family, robots) must not be empty")
         from coverage_envs.env_config import EnvConfig
@@ -129,7 +174,8 @@ class BackgroundEpisodes:
         self._stop = context.Event()
         self._process = context.Process(
             target=_play,
-            args=(teacher, list(mixture), int(first_seed), dict(env_kwargs), str(self.directory), self._stop, pid),
+            args=(teacher, list(mixture), int(first_seed), dict(env_kwargs), str(self.directory), self._stop, pid,
+                  driver),
             name=f"background-{teacher}",
             daemon=True,
         )
@@ -156,6 +202,16 @@ class BackgroundEpisodes:
         self.episodes += data.episodes
         self.samples += len(data)
         return data
+
+    def publish(self, actor: Any, observation: dict[str, Any]) -> Path:
+        """Make ``actor`` the student that drives the next student-driven episodes (a MAPPO zip
+        written to a temporary name and renamed, so the process never reads half a file)."""
+        from train.mappo_policy import save_model
+
+        path = self.directory / STUDENT_FILE
+        temporary = save_model(path.with_name(path.name + ".part"), actor, observation)
+        os.replace(temporary, path)
+        return path
 
     def stop(self) -> Dataset | None:
         """Stop the process (the episode in play is dropped) and take the episodes it finished."""

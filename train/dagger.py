@@ -40,7 +40,7 @@ import torch
 from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
-from train.background_episodes import BackgroundEpisodes
+from train.background_episodes import DRIVERS, BackgroundEpisodes
 from train.bc import Dataset, collect
 from train.budget_clock import Budget, budget_clock
 from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, read_model, save_model
@@ -117,6 +117,10 @@ class DaggerConfig:
             are kept in ``OUT/second-teacher/``.
         second_weight: Weight of a second-teacher robot-step in the cross-entropy (the
             :attr:`teacher`'s weigh 1).
+        second_driver: Who drives the second teacher's episodes
+            (:data:`train.background_episodes.DRIVERS`): ``"teacher"`` (its own episodes),
+            ``"student"`` (the student of the last refit, published to the process after each
+            one: DAgger with the second teacher's labels) or ``"alternate"`` (every other one).
         final_epochs: Passes over all the data (both teachers') after the second teacher
             stopped (0: no final fit); the budget keeps room for them.
         env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
@@ -145,6 +149,7 @@ class DaggerConfig:
     init_from: Path | None = None
     second_teacher: str | None = None
     second_weight: float = 1.0
+    second_driver: str = "teacher"
     final_epochs: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
@@ -155,6 +160,8 @@ class DaggerConfig:
             raise ValueError(f"second_teacher must be one of {', '.join(TEACHERS)}, got {self.second_teacher!r}")
         if not (math.isfinite(self.second_weight) and self.second_weight > 0):
             raise ValueError(f"second_weight must be a positive number, got {self.second_weight!r}")
+        if self.second_driver not in DRIVERS:
+            raise ValueError(f"second_driver must be one of {', '.join(DRIVERS)}, got {self.second_driver!r}")
         if self.final_epochs < 0:
             raise ValueError(f"final_epochs must be 0 or more, got {self.final_epochs!r}")
         if not self.families or not self.robots:
@@ -409,6 +416,8 @@ class _Run:
             weights=weights,
         )
         self._fit_speed = (self._budget.seconds() - start) / max(1, epochs * len(data))
+        if self.background is not None and config.second_driver != "teacher":
+            self.background.publish(self.actor, self.observation)
         row = {
             "round": float(index),
             "minutes": self.minutes(),
@@ -485,6 +494,7 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
             run.next_seed + SECOND_SEED_OFFSET,
             {**config.env_kwargs, **config.observation},
             config.out / "second-teacher" / time.strftime("run-%Y%m%d-%H%M%S"),
+            driver=config.second_driver,
         )
     try:
         run.round(0, None, config.episodes, config.epochs)
