@@ -1,0 +1,121 @@
+"""What a ``greedy-rollout`` label costs, and a digest of its decisions to compare revisions by.
+
+Plays :class:`baselines.greedy_rollout.GreedyRolloutPolicy` (the DAgger teacher) on one episode
+of each family x robot-count row of ``validation-16`` (the rows' first seed, 10,000,000; with
+``--episodes N`` the first ``N`` rows only), one episode after the other in this process, and
+prints a markdown table: per episode its team steps, rollouts and their base steps, CPU seconds
+(``time.process_time``: the whole episode, the env's steps and observations included) and CPU
+milliseconds per team step, makespan, and a digest of its action sequence (every team step's
+joint action); then the totals and one digest of all the episodes' digests. Two runs (before and
+after a change that must not change a decision) give the same digests, and their CPU figures
+say what the change bought. Run it under ``nice -n 5`` and note the load (``uptime``): CPU
+seconds move with the load less than wall seconds, but they still move.
+
+Usage::
+
+    python benchmarks/rollout_label_cost.py [--episodes 12] [--suite validation-16]
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import time
+from typing import Any
+
+import numpy as np
+
+from baselines.evaluation import evaluate_episodes
+from baselines.greedy_rollout import GreedyRolloutPolicy
+from baselines.policy import EnvView
+from baselines.suites import get_suite
+
+
+class RecordingRollout(GreedyRolloutPolicy):
+    """The rollout policy, keeping every joint action it returns."""
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        super().reset(env, seed)
+        self.actions: list[list[int]] = []
+
+    def robot_actions(self, view: EnvView) -> np.ndarray:
+        actions = super().robot_actions(view)
+        self.actions.append([int(a) for a in actions])
+        return actions
+
+
+def row_episodes(suite_name: str, count: int | None) -> list[tuple[str, int, int]]:
+    """One ``(map, robots, seed)`` per family x robot-count row of the suite (its first seed)."""
+    suite = get_suite(suite_name)
+    episodes = [(entry.map, n, entry.seeds.start) for entry in suite.entries for n in entry.robots]
+    return episodes if count is None else episodes[:count]
+
+
+def actions_digest(actions: list[list[int]]) -> str:
+    """A short hash of a sequence of joint actions."""
+    return hashlib.sha256(repr(actions).encode()).hexdigest()[:16]
+
+
+def play(episode: tuple[str, int, int]) -> dict[str, Any]:
+    """Play one episode with a fresh rollout policy: its cost figures and action digest."""
+    policy = RecordingRollout()
+    started = time.process_time()
+    (row,) = evaluate_episodes([policy], [episode], {})
+    cpu = time.process_time() - started
+    steps = len(policy.actions)
+    return {
+        "map": episode[0],
+        "robots": episode[1],
+        "seed": episode[2],
+        "steps": steps,
+        "rollouts": policy.rollouts,
+        "base_steps": policy.rollout_steps,
+        "cpu": cpu,
+        "makespan": float(row["makespan"]),
+        "digest": actions_digest(policy.actions),
+    }
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--suite", default="validation-16", help="suite whose rows to sample (default validation-16)")
+    parser.add_argument("--episodes", type=int, default=None, help="only the first N rows (default: every row)")
+    args = parser.parse_args(argv)
+    get_suite(args.suite)  # an unknown suite is an error naming the known ones, before any episode
+    if args.episodes is not None and args.episodes < 1:
+        parser.error(f"--episodes must be a positive number of rows, got {args.episodes}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    results = []
+    print(
+        "| map | robots | seed | team steps | rollouts | base steps | CPU s | CPU ms / team step | makespan "
+        "| actions digest |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for episode in row_episodes(args.suite, args.episodes):
+        r = play(episode)
+        results.append(r)
+        print(
+            f"| {r['map']} | {r['robots']} | {r['seed']} | {r['steps']} | {r['rollouts']} | {r['base_steps']} | "
+            f"{r['cpu']:.2f} | {1000 * r['cpu'] / max(1, r['steps']):.1f} | {r['makespan']:g} | {r['digest']} |",
+            flush=True,
+        )
+    steps = sum(r["steps"] for r in results)
+    cpu = sum(r["cpu"] for r in results)
+    base_steps = sum(r["base_steps"] for r in results)
+    overall = hashlib.sha256(" ".join(r["digest"] for r in results).encode()).hexdigest()[:16]
+    print()
+    print(
+        f"{len(results)} episodes: {cpu / len(results):.2f} CPU s an episode, "
+        f"{1000 * cpu / max(1, steps):.1f} CPU ms a team step, "
+        f"{1e6 * cpu / max(1, base_steps):.0f} CPU us a base step (whole cost over base steps); "
+        f"{steps} team steps, {sum(r['rollouts'] for r in results)} rollouts, {base_steps} base steps; "
+        f"all actions digest {overall}"
+    )
+
+
+if __name__ == "__main__":
+    main()
