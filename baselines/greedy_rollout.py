@@ -31,7 +31,12 @@ something a one-step rule does not see.
 Cost: a team step plays up to ``1 + n_robots * (candidates - 1)`` rollouts of the base policy
 (rollouts leading to the same cells and headings are played once); ``horizon`` cuts each rollout
 after that many steps and estimates the rest (:meth:`GreedyRolloutPolicy._tail`), which is
-cheaper and no longer guaranteed.
+cheaper and no longer guaranteed. By the argument above, the score of the next step's base moves
+is the score of the rollout that chose this step's move, so the policy keeps that score (``carry``)
+with the state the move leads to and the base's memory, and at the next step takes it instead of
+playing the base moves again when both match (else it plays them: a student drove elsewhere, or
+the env is not the policy's own); through steps where no robot has a candidate (the base moves,
+no rollout) the score is carried on. Identical decisions, one rollout less per team step.
 """
 
 from __future__ import annotations
@@ -67,6 +72,8 @@ class GreedyRolloutPolicy(ScriptedPolicy):
             uncovered cells (the default: about a third of the cost of every masked-valid move
             and as good on a sample of ``validation-16``, ``docs/training-teacher.md``); else
             every masked-valid move.
+        carry: Keep the chosen rollout's score for the next step's base moves (module docstring;
+            the same decisions either way, only with full rollouts: ``horizon=None``).
 
     Attributes:
         rollouts: Rollouts played since construction; ``rollout_steps`` their base steps.
@@ -79,6 +86,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         base: Callable[[], GreedyPolicy] = GreedyCorridorPolicy,
         horizon: int | None = None,
         adjacent_only: bool = True,
+        carry: bool = True,
     ) -> None:
         super().__init__()
         if horizon is not None and int(horizon) < 1:
@@ -86,6 +94,8 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         self.base = base()
         self.horizon = None if horizon is None else int(horizon)
         self.adjacent_only = adjacent_only
+        self.carry = bool(carry) and self.horizon is None
+        self._carried: tuple[tuple[Any, ...], tuple[Any, ...], Score] | None = None
         self.rollouts = 0
         self.rollout_steps = 0
 
@@ -100,11 +110,14 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         self.base.reset(env, seed=seed)
         self._sim = RolloutSim.from_env(env)
         self._sim_view = EnvView(env)  # its env is swapped for a sim before every base call
+        self._carried = None
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """The rollout's joint action at the env's current state (module docstring)."""
         sim = self._sim
         sim.sync(view.env.core)
+        carried = self._carried_score(sim)
+        self._carried = None
         base_actions = self._base_actions(sim)
         memory = self.base.memory()
         if sim.done:
@@ -128,9 +141,16 @@ class GreedyRolloutPolicy(ScriptedPolicy):
             for robot in range(len(base_actions))
         ]
         if not any(candidates):  # no robot has a move to compare: the base moves, no rollout needed
+            if carried is not None:  # the base plays on the rollout whose score is carried
+                self._keep_score(sim, base_actions, memory, carried)
             return base_actions
         chosen = base_actions.copy()
-        best = score(chosen)
+        if carried is None:
+            best = score(chosen)
+        else:
+            after = sim.copy()
+            after.step(chosen)
+            best = scores[after.state_key] = carried
         for robot, moves in enumerate(candidates):
             for action in moves:
                 trial = chosen.copy()
@@ -139,7 +159,25 @@ class GreedyRolloutPolicy(ScriptedPolicy):
                 if value < best:
                     best, chosen = value, trial
         self.base.restore(memory)
+        self._keep_score(sim, chosen, memory, best)
         return chosen
+
+    def _keep_score(self, sim: RolloutSim, actions: np.ndarray, memory: tuple[Any, ...], score: Score) -> None:
+        """Keep ``score``, the base's play from ``actions`` at ``sim`` with ``memory``, for the next step."""
+        if self.carry:
+            after = sim.copy()
+            after.step(actions)
+            self._carried = (after.snapshot, memory, score)
+
+    def _carried_score(self, sim: RolloutSim) -> Score | None:
+        """The carried score when ``sim`` is the state it was kept for and the base has the memory
+        it was kept with (then the base's play from here is the rollout it scores), else ``None``."""
+        if self._carried is None:
+            return None
+        snapshot, memory, score = self._carried
+        if sim.snapshot != snapshot or not _same(self.base.memory(), memory):
+            return None
+        return score
 
     def _candidates(self, mask: np.ndarray, position: np.ndarray, uncovered: np.ndarray) -> list[int]:
         """A robot's candidate moves besides its base move."""
@@ -173,3 +211,20 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         left = sim.uncovered_count * sim.config.t_s / len(sim.times)
         times = [t + left for t in sim.times]
         return (0, max(times), math.fsum(times))
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Whether two walker memories (nested tuples, lists, dicts, arrays, numbers) are equal."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (
+            isinstance(a, np.ndarray)
+            and isinstance(b, np.ndarray)
+            and a.dtype == b.dtype
+            and a.shape == b.shape
+            and bool(np.array_equal(a, b))
+        )
+    if isinstance(a, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    return type(a) is type(b) and bool(a == b)

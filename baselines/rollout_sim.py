@@ -157,6 +157,19 @@ class RolloutSim:
         """The robots' flat cells and headings (with the covered set, the state a move leads to)."""
         return tuple(self._pos), tuple(self._heading)
 
+    @property
+    def snapshot(self) -> tuple[Any, ...]:
+        """Everything a play from this state depends on (cells, headings, covered set, step count,
+        clocks and last-move times), hashable: equal snapshots play the same episode ahead."""
+        return (
+            tuple(self._pos),
+            tuple(self._heading),
+            self._covered.tobytes(),
+            self.steps,
+            tuple(self._clock),
+            tuple(self._last_move),
+        )
+
     def step(self, actions: Any) -> None:
         """Advance every robot by one action (``0..4`` each), by the env's rules."""
         layout = self._layout

@@ -9,18 +9,30 @@ milliseconds per team step, makespan, and a digest of its action sequence (every
 joint action); then the totals and one digest of all the episodes' digests. Two runs (before and
 after a change that must not change a decision) give the same digests, and their CPU figures
 say what the change bought. Run it under ``nice -n 5`` and note the load (``uptime``): CPU
-seconds move with the load less than wall seconds, but they still move.
+seconds move with the load less than wall seconds, but they still move (on the shared 2-core
+machine by up to a third).
+
+With ``--baseline DIR`` (another checkout of the project, e.g. ``git archive REV | tar -x -C DIR``)
+every episode is played twice, each time in a fresh process (its imports not counted): by that
+checkout's policy and by this one's, one after the other (in turn which first), so that both are
+measured under the same load; the table then gives both CPU figures, their ratio, and whether the
+two action sequences are the same (the run fails when one is not).
 
 Usage::
 
-    python benchmarks/rollout_label_cost.py [--episodes 12] [--suite validation-16]
+    python benchmarks/rollout_label_cost.py [--episodes 12] [--suite validation-16] [--baseline DIR]
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -29,6 +41,8 @@ from baselines.evaluation import evaluate_episodes
 from baselines.greedy_rollout import GreedyRolloutPolicy
 from baselines.policy import EnvView
 from baselines.suites import get_suite
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class RecordingRollout(GreedyRolloutPolicy):
@@ -80,15 +94,80 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--suite", default="validation-16", help="suite whose rows to sample (default validation-16)")
     parser.add_argument("--episodes", type=int, default=None, help="only the first N rows (default: every row)")
+    parser.add_argument("--baseline", type=Path, help="another checkout: play each episode with both, interleaved")
+    parser.add_argument("--row", type=int, help=argparse.SUPPRESS)  # one row, its figures as JSON (a --baseline run)
     args = parser.parse_args(argv)
     get_suite(args.suite)  # an unknown suite is an error naming the known ones, before any episode
     if args.episodes is not None and args.episodes < 1:
         parser.error(f"--episodes must be a positive number of rows, got {args.episodes}")
+    if args.baseline is not None and not (args.baseline / "baselines" / "greedy_rollout.py").is_file():
+        parser.error(f"--baseline {args.baseline}: not a checkout of the project (no baselines/greedy_rollout.py)")
     return args
+
+
+def play_in_process(checkout: Path, suite: str, row: int) -> dict[str, Any]:
+    """:func:`play` of the suite's ``row`` in a fresh process importing ``checkout``'s packages."""
+    result = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), "--suite", suite, "--row", str(row)],
+        env={**os.environ, "PYTHONPATH": str(checkout.resolve())},
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if result.returncode != 0:
+        raise RuntimeError(f"row {row} with {checkout} failed:\n{result.stderr}")
+    return dict(json.loads(result.stdout.strip().splitlines()[-1]))
+
+
+def compare(args: argparse.Namespace) -> None:
+    """Each row with ``--baseline`` and with this checkout, interleaved (module docstring)."""
+    print(
+        "| map | robots | team steps | rollouts (baseline / this) | CPU s (baseline / this) "
+        "| CPU ms a team step (baseline / this) | this / baseline | same actions |"
+    )
+    print("|---|---:|---:|---:|---:|---:|---:|---|")
+    totals = {"baseline": 0.0, "this": 0.0}
+    steps = 0
+    different = []
+    for row, episode in enumerate(row_episodes(args.suite, args.episodes)):
+        order = [("baseline", args.baseline), ("this", ROOT)]
+        if row % 2:  # in turn which first, so neither always meets the same moment of the load
+            order.reverse()
+        runs = {name: play_in_process(checkout, args.suite, row) for name, checkout in order}
+        before, after = runs["baseline"], runs["this"]
+        same = before["digest"] == after["digest"]
+        if not same:
+            different.append(episode)
+        totals["baseline"] += before["cpu"]
+        totals["this"] += after["cpu"]
+        steps += after["steps"]
+        print(
+            f"| {episode[0]} | {episode[1]} | {after['steps']} | {before['rollouts']} / {after['rollouts']} | "
+            f"{before['cpu']:.2f} / {after['cpu']:.2f} | {1000 * before['cpu'] / max(1, before['steps']):.1f} / "
+            f"{1000 * after['cpu'] / max(1, after['steps']):.1f} | {after['cpu'] / before['cpu']:.2f} | "
+            f"{'yes' if same else 'NO'} |",
+            flush=True,
+        )
+    n = row + 1
+    print()
+    print(
+        f"{n} episodes: baseline {totals['baseline'] / n:.2f} CPU s an episode, this {totals['this'] / n:.2f} "
+        f"({1000 * totals['this'] / max(1, steps):.1f} CPU ms a team step); this / baseline "
+        f"{totals['this'] / totals['baseline']:.3f}; "
+        + ("the same actions in every episode" if not different else f"DIFFERENT actions in {different}")
+    )
+    if different:
+        raise SystemExit(1)
 
 
 def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
+    if args.row is not None:
+        print(json.dumps(play(row_episodes(args.suite, None)[args.row])))
+        return
+    if args.baseline is not None:
+        compare(args)
+        return
     results = []
     print(
         "| map | robots | seed | team steps | rollouts | base steps | CPU s | CPU ms / team step | makespan "

@@ -113,6 +113,81 @@ def test_rollout_is_never_worse_than_its_base_and_replays(seed, kind, n_robots):
     assert actions_again == actions and again == rollout
 
 
+class _CountingRollout(GreedyRolloutPolicy):
+    """The rollout policy, counting the team steps at which it played a rollout."""
+
+    def reset(self, env, seed=None):  # type: ignore[no-untyped-def]
+        super().reset(env, seed)
+        self.rollout_team_steps = 0
+
+    def robot_actions(self, view):  # type: ignore[no-untyped-def]
+        before = self.rollouts
+        actions = super().robot_actions(view)
+        self.rollout_team_steps += self.rollouts > before
+        return actions
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 10_000),
+    kind=st.sampled_from([*SMALL_MAPS, "random-9-14-20"]),
+    n_robots=st.integers(1, 4),
+    t_t=st.sampled_from([1.5, 1.1]),
+)
+def test_the_carried_score_changes_no_decision_and_saves_a_rollout_per_step(seed, kind, n_robots, t_t):
+    env = _env(kind, seed, n_robots, t_t=t_t)
+    played = _CountingRollout(carry=False)
+    carried = _CountingRollout()
+    assert play(carried, env, seed=seed) == play(played, env, seed=seed)
+    saved = played.rollouts - carried.rollouts
+    if t_t == 1.5:  # clocks in halves: the env's clocks and the rollout's agree to the bit, every carry is taken
+        assert saved == max(0, played.rollout_team_steps - 1)
+    else:  # a clock that differs in its last bit makes the policy play the rollout again
+        assert 0 <= saved <= max(0, played.rollout_team_steps - 1)
+
+
+def test_the_carried_score_is_dropped_where_a_student_drove_elsewhere():
+    env = _env("rooms-9-8-3", 5, 3)
+    labels = {}
+    for carry in (True, False):
+        observations, infos = env.reset(seed=5)
+        teacher = GreedyRolloutPolicy(carry=carry)
+        teacher.reset(env, seed=5)
+        rng = np.random.default_rng(5)
+        labels[carry] = []
+        while env.agents:
+            label = teacher.act(observations, infos)
+            labels[carry].append(label)
+            # the student follows the teacher half of the time, else a random valid move
+            student = {
+                agent: action if rng.random() < 0.5 else int(rng.choice(np.flatnonzero(infos[agent]["action_mask"])))
+                for agent, action in label.items()
+            }
+            observations, _, _, _, infos = env.step(student)
+    assert labels[True] == labels[False]
+
+
+def test_the_carried_score_changes_no_decision_on_a_suite_episode():
+    from baselines.evaluation import evaluate_episodes
+
+    episode = ("gen:maze-16-16-2", 4, 10_000_000)  # the validation-16 row's first episode
+    recorded = {}
+    for carry in (True, False):
+        policy = _CountingRollout(carry=carry)
+        moves: list[list[int]] = []
+        act = policy.robot_actions
+
+        def recording(view, act=act, moves=moves):  # type: ignore[no-untyped-def]
+            moves.append(act(view).tolist())
+            return np.asarray(moves[-1])
+
+        policy.robot_actions = recording  # type: ignore[method-assign]
+        (row,) = evaluate_episodes([policy], [episode], {})
+        recorded[carry] = (moves, row["makespan"], policy.rollouts, policy.rollout_team_steps)
+    assert recorded[True][:2] == recorded[False][:2]
+    assert recorded[False][2] - recorded[True][2] == recorded[False][3] - 1
+
+
 @pytest.mark.parametrize("options", [{"horizon": 4}, {"adjacent_only": False}])
 def test_the_cheaper_variants_cover_the_map(options):
     env = _env("rooms-9-8-3", 4, 3)
