@@ -97,8 +97,26 @@ def balance_offsets(times: np.ndarray, uncovered: np.ndarray) -> np.ndarray:
 
     The updates stop early once a split is as even as integer counts can be (``|count - share|``
     at most the distance of ``share`` to the farther of its neighbouring integers): no later
-    split could be kept, so the offsets are those of all the updates.
+    split could be kept, so the offsets are those of all the updates. Compiled
+    (:mod:`coverage_envs.balance_kernel`, bit-identical) when :func:`coverage_envs.jit.enabled`,
+    else :func:`balance_offsets_numpy`.
     """
+    from coverage_envs import jit  # here, not at the top: numba is imported only where regions are balanced
+
+    if jit.enabled():
+        from coverage_envs.balance_kernel import balance_offsets_kernel
+
+        return balance_offsets_kernel(
+            np.ascontiguousarray(times, dtype=np.float64),
+            np.ascontiguousarray(uncovered, dtype=np.bool_),
+            BALANCE_ITERATIONS,
+            BALANCE_STEP,
+        )
+    return balance_offsets_numpy(times, uncovered)
+
+
+def balance_offsets_numpy(times: np.ndarray, uncovered: np.ndarray) -> np.ndarray:
+    """:func:`balance_offsets` with numpy (the reference of the compiled loop)."""
     n = times.shape[0]
     offsets = np.zeros(n)
     work = times[:, uncovered & np.isfinite(times).any(axis=0)]
