@@ -237,9 +237,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %",
         *(
             [
-                f"- second teacher {config.second_teacher}: {result['second_samples']:,} robot-steps of its own "
-                f"episodes ({config.second_driver}-driven), played by a second process, weight {config.second_weight}; "
-                f"{config.final_epochs} final epochs on all the data (the last row when > 0)"
+                f"- second teacher {config.second_teacher}: {result['second_samples']:,} robot-steps it labelled in "
+                f"{config.second_driver}-driven episodes of a second process, weight {config.second_weight}; "
+                + (
+                    f"a final fit of {config.final_epochs} epochs on all the data (the last row)"
+                    if config.final_epochs
+                    else "no final fit"
+                )
             ]
             if config.second_teacher
             else []
