@@ -4,6 +4,8 @@ errors in the process reach the trainer; a weighted fit follows the heavier labe
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 from pathlib import Path
 
@@ -139,3 +141,14 @@ def test_a_published_student_drives_the_episodes_the_teacher_labels(tmp_path: Pa
     assert np.array_equal(taken.observations, expected.observations)
     teacher_driven = collect("greedy", MapSource("generator", MIXTURE[0][0]), MIXTURE[0][1], [900], KWARGS)
     assert not np.array_equal(taken.observations[: len(teacher_driven)], teacher_driven.observations)
+
+
+def test_a_process_killed_from_outside_is_raised_in_the_trainer_not_ignored(tmp_path: Path) -> None:
+    with BackgroundEpisodes("greedy", MIXTURE, 0, KWARGS, tmp_path) as background:
+        _wait_for(background, 1)
+        os.kill(background._process.pid, signal.SIGKILL)
+        background._process.join()
+        with pytest.raises(RuntimeError, match=r"ended unexpectedly \(exit code -9\)"):
+            background.take()
+        with pytest.raises(RuntimeError, match="ended unexpectedly"):
+            background.stop()

@@ -188,11 +188,17 @@ class BackgroundEpisodes:
         """The robot-steps of the episodes finished since the last call (``None``: none yet).
 
         Raises:
-            RuntimeError: The process failed (its traceback in the message).
+            RuntimeError: The process failed (its traceback in the message) or ended before it
+                was told to stop (killed: its exit code in the message).
         """
         error = self.directory / "error.txt"
         if error.exists():
             raise RuntimeError(f"the background teacher's process failed:\n{error.read_text()}")
+        if not self._stop.is_set() and not self._process.is_alive():
+            raise RuntimeError(
+                f"the background teacher's process ended unexpectedly (exit code {self._process.exitcode}); "
+                f"the episodes it finished are in {self.directory}"
+            )
         names = sorted(p.name for p in self.directory.glob("shard-*.npz") if p.name not in self._taken)
         if not names:
             return None
@@ -215,6 +221,8 @@ class BackgroundEpisodes:
 
     def stop(self) -> Dataset | None:
         """Stop the process (the episode in play is dropped) and take the episodes it finished."""
+        if not self._stop.is_set() and not self._process.is_alive():
+            self.take()  # raises: the process failed or ended before it was told to stop
         self._stop.set()
         self._process.join(STOP_SECONDS)
         if self._process.is_alive():

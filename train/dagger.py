@@ -17,6 +17,12 @@ After each round the student is scored (most likely actions) on a few episodes p
 robot count from validation seeds outside the validation suites (:data:`CURVE_SEEDS`), beside
 greedy: ``progress.csv`` and ``learning_curve.png``.
 
+A second, costlier teacher (:attr:`DaggerConfig.second_teacher`, e.g. ``greedy-rollout``) can
+label episodes in a second process during the run
+(:class:`train.background_episodes.BackgroundEpisodes`: its own episodes, or the latest
+student's); every refit takes the episodes it finished and weighs its robot-steps by
+:attr:`DaggerConfig.second_weight`.
+
 A run can start from a trained actor (:attr:`DaggerConfig.init_from`, a MAPPO zip with the same
 observation settings): the 32 x 32 recipe starts from the 16 x 16 model (a curriculum 16 -> 32;
 the observation's shape does not depend on the map size). While it drives a DAgger round, the
@@ -28,6 +34,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -493,7 +500,7 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
             [(family, n) for family in config.families for n in config.robots],
             run.next_seed + SECOND_SEED_OFFSET,
             {**config.env_kwargs, **config.observation},
-            config.out / "second-teacher" / time.strftime("run-%Y%m%d-%H%M%S"),
+            config.out / "second-teacher" / f"run-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}",
             driver=config.second_driver,
         )
     try:
