@@ -152,3 +152,10 @@ def test_a_process_killed_from_outside_is_raised_in_the_trainer_not_ignored(tmp_
             background.take()
         with pytest.raises(RuntimeError, match="ended unexpectedly"):
             background.stop()
+
+
+def test_a_stop_that_waits_for_one_takes_the_first_episode_even_right_after_the_start(tmp_path: Path) -> None:
+    background = BackgroundEpisodes("greedy", MIXTURE, 0, KWARGS, tmp_path)
+    data = background.stop(wait_for_one=True)  # the process has not even imported its modules yet
+    assert data is not None and data.episodes >= 1
+    assert not background._process.is_alive()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -30,6 +31,9 @@ from typing import Any
 import numpy as np
 
 from train.bc import Dataset
+
+#: Seconds :meth:`BackgroundEpisodes.stop` waits at most for a first episode when asked to.
+FIRST_EPISODE_SECONDS = 600.0
 
 #: Seconds :meth:`BackgroundEpisodes.stop` waits for the process to end after it was told to,
 #: before it terminates it.
@@ -77,8 +81,7 @@ class _LatestStudent:
         except FileNotFoundError:
             return None
         if stamp != self._stamp:
-            from train.dagger import EnvObservationStudent
-            from train.mappo_policy import read_model
+            from train.mappo_policy import EnvObservationStudent, read_model
 
             meta, actor, _ = read_model(self.path)
             self._student = EnvObservationStudent(actor, meta["observation"], name="student", deterministic=False)
@@ -199,7 +202,7 @@ class BackgroundEpisodes:
                 f"the background teacher's process ended unexpectedly (exit code {self._process.exitcode}); "
                 f"the episodes it finished are in {self.directory}"
             )
-        names = sorted(p.name for p in self.directory.glob("shard-*.npz") if p.name not in self._taken)
+        names = self._finished_names()
         if not names:
             return None
         parts = [read_shard(self.directory / name) for name in names]
@@ -208,6 +211,10 @@ class BackgroundEpisodes:
         self.episodes += data.episodes
         self.samples += len(data)
         return data
+
+    def _finished_names(self) -> list[str]:
+        """The names of the shards on disk not taken yet, in episode order."""
+        return sorted(p.name for p in self.directory.glob("shard-*.npz") if p.name not in self._taken)
 
     def publish(self, actor: Any, observation: dict[str, Any]) -> Path:
         """Make ``actor`` the student that drives the next student-driven episodes (a MAPPO zip
@@ -219,10 +226,19 @@ class BackgroundEpisodes:
         os.replace(temporary, path)
         return path
 
-    def stop(self) -> Dataset | None:
-        """Stop the process (the episode in play is dropped) and take the episodes it finished."""
+    def stop(self, wait_for_one: bool = False) -> Dataset | None:
+        """Stop the process (the episode in play is dropped) and take the episodes it finished.
+
+        With ``wait_for_one``, when it has finished none yet, first wait (at most
+        :data:`FIRST_EPISODE_SECONDS`) for its first episode, so that a fit on its data has some.
+        """
         if not self._stop.is_set() and not self._process.is_alive():
             self.take()  # raises: the process failed or ended before it was told to stop
+        deadline = time.monotonic() + FIRST_EPISODE_SECONDS
+        while wait_for_one and self.episodes == 0 and not self._finished_names() and time.monotonic() < deadline:
+            if not self._process.is_alive():
+                self.take()  # raises
+            time.sleep(0.1)
         self._stop.set()
         self._process.join(STOP_SECONDS)
         if self._process.is_alive():

@@ -44,14 +44,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from train.background_episodes import DRIVERS, BackgroundEpisodes
 from train.bc import Dataset, collect
 from train.budget_clock import Budget, budget_clock
-from train.mappo_policy import Actor, MAPPOPolicy, observation_settings, read_model, save_model
-from train.sb3_policy import SB3Policy
+from train.mappo_policy import Actor, EnvObservationStudent, MAPPOPolicy, observation_settings, read_model, save_model
 from train.teachers import DAGGER_TEACHERS, TEACHERS
 from train.vec_env import MapSource
 
@@ -129,7 +127,8 @@ class DaggerConfig:
             ``"student"`` (the student of the last refit, published to the process after each
             one: DAgger with the second teacher's labels) or ``"alternate"`` (every other one).
         final_epochs: Passes over all the data (both teachers') after the second teacher
-            stopped (0: no final fit); the budget keeps room for them.
+            stopped (0: no final fit); the budget keeps room for them, and when the second
+            teacher has finished no episode yet, the final fit waits for its first.
         env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
     """
 
@@ -201,27 +200,6 @@ class DaggerConfig:
         """``count`` ``(family, robots, seed)`` episodes cycling through the mixture, seeds from ``first``."""
         combos = [(family, n) for family in self.families for n in self.robots]
         return [(*combos[i % len(combos)], first + i) for i in range(count)]
-
-
-class EnvObservationStudent(MAPPOPolicy):
-    """A DAgger round's student: the actor on the env's own observations, which
-    :func:`collect_mixture` builds with the run's observation settings (a :class:`MAPPOPolicy`
-    would build the same ones again in its mirror core); the same actions otherwise."""
-
-    def reset(self, env: Any, seed: int | None = None) -> None:
-        config = getattr(EnvView(env).env, "config", None)
-        settings = None if config is None else observation_settings(config)
-        if settings != self.observation:
-            raise ValueError(f"{self.name}: the env's observation settings {settings} are not the student's")
-        SB3Policy.reset(self, env, seed)
-
-    def act(self, observations: Any, infos: Any) -> Any:
-        view = self.view
-        if view is None or view.agents is None:
-            raise RuntimeError(f"{self.name}.act called before reset(env) on a PettingZoo env")
-        batch = np.stack([observations[agent] for agent in view.agents])
-        masks = np.stack([np.asarray(infos[agent]["action_mask"], dtype=bool) for agent in view.agents])
-        return view.format(self._actions_for(view, batch, masks))
 
 
 def collect_mixture(
@@ -385,8 +363,8 @@ class _Run:
         """Stop the second teacher, take its last episodes, refit on all the data for
         ``final_epochs`` (a progress row like a round's, its driver coverage the second
         teacher's episodes', NaN when it finished none)."""
-        if self.background is not None:
-            self.add_second(self.background.stop())
+        if self.background is not None:  # a final fit waits for the second teacher's first episode if need be
+            self.add_second(self.background.stop(wait_for_one=self.config.final_epochs > 0))
             self.background = None
         if self.config.final_epochs:
             coverage = self.second.coverage if self.second is not None else float("nan")

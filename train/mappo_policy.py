@@ -406,3 +406,25 @@ def load_policy(path: str | Path, kind: str = "mappo") -> MAPPOPolicy:
         deterministic=acting["deterministic"],
         temperature=acting["temperature"],
     )
+
+
+class EnvObservationStudent(MAPPOPolicy):
+    """A DAgger round's student: the actor on the env's own observations, which the DAgger
+    episodes (:func:`train.dagger.collect_mixture`, :mod:`train.background_episodes`) build with
+    the run's observation settings (a :class:`MAPPOPolicy` would build the same ones again in its
+    mirror core); the same actions otherwise."""
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        config = getattr(EnvView(env).env, "config", None)
+        settings = None if config is None else observation_settings(config)
+        if settings != self.observation:
+            raise ValueError(f"{self.name}: the env's observation settings {settings} are not the student's")
+        SB3Policy.reset(self, env, seed)
+
+    def act(self, observations: Any, infos: Any) -> Any:
+        view = self.view
+        if view is None or view.agents is None:
+            raise RuntimeError(f"{self.name}.act called before reset(env) on a PettingZoo env")
+        batch = np.stack([observations[agent] for agent in view.agents])
+        masks = np.stack([np.asarray(infos[agent]["action_mask"], dtype=bool) for agent in view.agents])
+        return view.format(self._actions_for(view, batch, masks))
