@@ -70,8 +70,8 @@ LEARNED_MODELS: dict[str, ShippedModel] = {
         "docs/training/dagger-corridor-relative/model.zip",
         "BC + 8 DAgger rounds of greedy-corridor with the work_distance / region_distance / work_relative / teammates "
         "/ last_blocked channels, four 16 x 16 families, 2-4 robots, 30 CPU minutes (benchmarks/train_dagger_recipe.py "
-        "--teacher greedy-corridor --work-relative --budget-clock cpu --minutes 30 --epochs 4 --dagger-epochs 2 "
-        "--dagger-episodes 64)",
+        "--teacher greedy-corridor --work-relative --budget-clock cpu --minutes 30 --dagger-rounds 8 --epochs 4 "
+        "--dagger-epochs 2 --dagger-episodes 64)",
     ),
     "learned-32": ShippedModel(
         "mappo",
