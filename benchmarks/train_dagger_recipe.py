@@ -52,6 +52,7 @@ from typing import Any
 
 import torch
 
+from coverage_envs.cli.args import non_negative_int, positive_float
 from train.background_episodes import DRIVERS
 from train.budget_clock import BUDGET_CLOCKS
 from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
@@ -116,7 +117,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "every refit takes those finished so far (default: none)",
     )
     parser.add_argument(
-        "--second-weight", type=float, default=1.0, help="weight of a second-teacher robot-step (default: %(default)s)"
+        "--second-weight",
+        type=positive_float,
+        default=1.0,
+        help="weight of a second-teacher robot-step (default: %(default)s)",
     )
     parser.add_argument(
         "--second-driver",
@@ -127,7 +131,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--final-epochs",
-        type=int,
+        type=non_negative_int,
         default=0,
         help="passes over all the data after the second teacher stopped (default: %(default)s, no final fit)",
     )

@@ -152,6 +152,7 @@ def test_a_process_killed_from_outside_is_raised_in_the_trainer_not_ignored(tmp_
             background.take()
         with pytest.raises(RuntimeError, match="ended unexpectedly"):
             background.stop()
+        background.close()  # the clean-up after such an error raises nothing
 
 
 def test_a_stop_that_waits_for_one_takes_the_first_episode_even_right_after_the_start(tmp_path: Path) -> None:

@@ -252,6 +252,11 @@ class BackgroundEpisodes:
         return self
 
     def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """End the process at once (the episode in play is dropped), taking nothing and raising
+        nothing: the clean-up after an error, where :meth:`stop` would raise again."""
         if self._process.is_alive():
             self._stop.set()
             self._process.terminate()

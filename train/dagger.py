@@ -495,8 +495,8 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
             index += 1
         run.final_round(index)
     finally:
-        if run.background is not None:
-            run.background.stop()
+        if run.background is not None:  # only after an error: final_round stopped it otherwise
+            run.background.close()
     info = {"recipe": "dagger", "config": {k: str(v) for k, v in asdict(config).items()}, "progress": run.rows}
     model = save_model(config.out / "model.zip", actor, run.observation, info=info)
     _write_progress(run.rows, config.out)
