@@ -74,9 +74,16 @@ class GreedyRolloutPolicy(ScriptedPolicy):
             every masked-valid move.
         carry: Keep the chosen rollout's score for the next step's base moves (module docstring;
             the same decisions either way, only with full rollouts: ``horizon=None``).
+        min_gain: A robot leaves the move chosen so far only for a candidate whose rollout
+            completes where that one does not, or ends with a makespan at least this much lower
+            (``0``: any better score, ties in makespan broken by total time). A margin keeps
+            the base's move unless the rollout sees a clear gain: fewer, larger corrections of
+            the base, still never worse than it.
 
     Attributes:
         rollouts: Rollouts played since construction; ``rollout_steps`` their base steps.
+        decisions: Robot-steps decided since construction; ``deviations`` those whose move is
+            not the base's.
     """
 
     name = "greedy-rollout"
@@ -87,10 +94,14 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         horizon: int | None = None,
         adjacent_only: bool = True,
         carry: bool = True,
+        min_gain: float = 0.0,
     ) -> None:
         super().__init__()
         if horizon is not None and int(horizon) < 1:
             raise ValueError(f"horizon must be a positive number of steps or None, got {horizon!r}")
+        if not (math.isfinite(min_gain) and min_gain >= 0):
+            raise ValueError(f"min_gain must be a finite makespan margin >= 0, got {min_gain!r}")
+        self.min_gain = float(min_gain)
         self.base = base()
         self.horizon = None if horizon is None else int(horizon)
         self.adjacent_only = adjacent_only
@@ -98,6 +109,8 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         self._carried: tuple[tuple[Any, ...], tuple[Any, ...], Score] | None = None
         self.rollouts = 0
         self.rollout_steps = 0
+        self.decisions = 0
+        self.deviations = 0
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         core = getattr(getattr(env, "unwrapped", env), "core", env)
@@ -122,6 +135,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         memory = self.base.memory()
         if sim.done:
             return base_actions
+        self.decisions += len(base_actions)
         scores: dict[tuple[tuple[int, ...], tuple[int, ...]], Score] = {}
 
         def score(actions: np.ndarray) -> Score:
@@ -156,11 +170,18 @@ class GreedyRolloutPolicy(ScriptedPolicy):
                 trial = chosen.copy()
                 trial[robot] = action
                 value = score(trial)
-                if value < best:
+                if self._better(value, best):
                     best, chosen = value, trial
+        self.deviations += int(np.count_nonzero(chosen != base_actions))
         self.base.restore(memory)
         self._keep_score(sim, chosen, memory, best)
         return chosen
+
+    def _better(self, value: Score, best: Score) -> bool:
+        """Whether a candidate's rollout score ``value`` replaces ``best`` (``min_gain``)."""
+        if self.min_gain == 0:
+            return value < best
+        return value[0] < best[0] or (value[0] == best[0] and value[1] <= best[1] - self.min_gain)
 
     def _keep_score(self, sim: RolloutSim, actions: np.ndarray, memory: tuple[Any, ...], score: Score) -> None:
         """Keep ``score``, the base's play from ``actions`` at ``sim`` with ``memory``, for the next step."""

@@ -113,6 +113,25 @@ def test_rollout_is_never_worse_than_its_base_and_replays(seed, kind, n_robots):
     assert actions_again == actions and again == rollout
 
 
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), kind=st.sampled_from(SMALL_MAPS), n_robots=st.integers(1, 3))
+def test_a_margin_keeps_the_base_unless_the_rollout_gains_at_least_the_margin(seed, kind, n_robots):
+    env = _env(kind, seed, n_robots)
+    base, base_actions = play(GreedyCorridorPolicy(), env, seed=seed)
+    assert base["coverage_rate"] == 1.0
+    never = GreedyRolloutPolicy(min_gain=1e9)
+    assert play(never, env, seed=seed) == (base, base_actions)
+    assert never.deviations == 0 and never.decisions == sum(len(a) for a in base_actions)
+    margin = GreedyRolloutPolicy(min_gain=2.0)
+    rollout, _ = play(margin, env, seed=seed)
+    assert rollout["coverage_rate"] == 1.0
+    # the first deviation gains at least the margin over the base's own episode; later ones never lose
+    if margin.deviations:
+        assert rollout["makespan"] <= base["makespan"] - 2.0
+    else:
+        assert rollout["makespan"] == base["makespan"]
+
+
 class _CountingRollout(GreedyRolloutPolicy):
     """The rollout policy, counting the team steps at which it played a rollout."""
 
@@ -212,6 +231,8 @@ def test_rollout_labels_states_a_student_reaches():
 def test_bad_horizon_and_a_faulty_env_are_errors_naming_them():
     with pytest.raises(ValueError, match="horizon"):
         GreedyRolloutPolicy(horizon=0)
+    with pytest.raises(ValueError, match="min_gain"):
+        GreedyRolloutPolicy(min_gain=-1.0)
     env = _env("rooms-9-8-3", 1, 2, slip=0.1)
     env.reset(seed=1)
     with pytest.raises(ValueError, match="breakdowns / slip"):
