@@ -79,11 +79,18 @@ class GreedyRolloutPolicy(ScriptedPolicy):
             (``0``: any better score, ties in makespan broken by total time). A margin keeps
             the base's move unless the rollout sees a clear gain: fewer, larger corrections of
             the base, still never worse than it.
+        first_steps: Decide by rollout only in the first this many team steps of an episode,
+            then play the base's moves (``None``: every step). The rollout's largest gains are
+            its first moves (which way each robot sets off), so a few steps keep most of them
+            at a small part of the cost; still never worse than the base.
 
     Attributes:
         rollouts: Rollouts played since construction; ``rollout_steps`` their base steps.
         decisions: Robot-steps decided since construction; ``deviations`` those whose move is
             not the base's.
+        last_base_actions: The base's joint action at the last state decided (``None`` before
+            the first), beside the policy's own; ``last_gain`` how much sooner (makespan) the
+            chosen move's rollout ends than the base moves' (``0.0`` where no rollout was played).
     """
 
     name = "greedy-rollout"
@@ -95,6 +102,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         adjacent_only: bool = True,
         carry: bool = True,
         min_gain: float = 0.0,
+        first_steps: int | None = None,
     ) -> None:
         super().__init__()
         if horizon is not None and int(horizon) < 1:
@@ -102,6 +110,9 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         if not (math.isfinite(min_gain) and min_gain >= 0):
             raise ValueError(f"min_gain must be a finite makespan margin >= 0, got {min_gain!r}")
         self.min_gain = float(min_gain)
+        if first_steps is not None and int(first_steps) < 0:
+            raise ValueError(f"first_steps must be a number of team steps >= 0 or None, got {first_steps!r}")
+        self.first_steps = None if first_steps is None else int(first_steps)
         self.base = base()
         self.horizon = None if horizon is None else int(horizon)
         self.adjacent_only = adjacent_only
@@ -111,6 +122,8 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         self.rollout_steps = 0
         self.decisions = 0
         self.deviations = 0
+        self.last_base_actions: np.ndarray | None = None
+        self.last_gain = 0.0
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         core = getattr(getattr(env, "unwrapped", env), "core", env)
@@ -132,9 +145,12 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         carried = self._carried_score(sim)
         self._carried = None
         base_actions = self._base_actions(sim)
+        self.last_base_actions, self.last_gain = base_actions, 0.0
         memory = self.base.memory()
         if sim.done:
             return base_actions
+        if self.first_steps is not None and view.env.core.steps >= self.first_steps:
+            return base_actions  # past the first steps (the env's step count): the base plays on
         self.decisions += len(base_actions)
         scores: dict[tuple[tuple[int, ...], tuple[int, ...]], Score] = {}
 
@@ -165,6 +181,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
             after = sim.copy()
             after.step(chosen)
             best = scores[after.state_key] = carried
+        base_score = best
         for robot, moves in enumerate(candidates):
             for action in moves:
                 trial = chosen.copy()
@@ -173,6 +190,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
                 if self._better(value, best):
                     best, chosen = value, trial
         self.deviations += int(np.count_nonzero(chosen != base_actions))
+        self.last_gain = base_score[1] - best[1]
         self.base.restore(memory)
         self._keep_score(sim, chosen, memory, best)
         return chosen

@@ -52,7 +52,7 @@ from typing import Any
 
 import torch
 
-from coverage_envs.cli.args import non_negative_int, positive_float
+from coverage_envs.cli.args import non_negative_float, non_negative_int, positive_float, positive_int
 from train.background_episodes import DRIVERS
 from train.budget_clock import BUDGET_CLOCKS
 from train.dagger import CHANNELS, FAMILIES_16, FAMILIES_32, DaggerConfig, train_dagger
@@ -130,6 +130,18 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "or every other one (default: %(default)s)",
     )
     parser.add_argument(
+        "--second-steps",
+        type=positive_int,
+        help="the second teacher labels only the first N team steps of each of its episodes (which way each "
+        "robot sets off: the rollout's largest gains; default: whole episodes)",
+    )
+    parser.add_argument(
+        "--second-min-gain",
+        type=non_negative_float,
+        help="greedy-rollout as second teacher: leave the base's move only for a rollout at least this much "
+        "shorter (makespan; default: 0, any gain)",
+    )
+    parser.add_argument(
         "--final-epochs",
         type=non_negative_int,
         default=0,
@@ -157,6 +169,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--smoke", action="store_true", help="tiny settings on 8 x 8 / 12 x 12 maps (tests: about a minute)"
     )
     args = parser.parse_args(argv)
+    if args.second_teacher is None and (args.second_steps is not None or args.second_min_gain is not None):
+        parser.error("--second-steps / --second-min-gain need --second-teacher")
+    if args.second_min_gain is not None and args.second_teacher != "greedy-rollout":
+        parser.error("--second-min-gain is an option of --second-teacher greedy-rollout")
     for name, value in SIZES[args.size]["defaults"].items():
         if getattr(args, name) is None:
             setattr(args, name, value)
@@ -206,6 +222,8 @@ def recipe_config(args: argparse.Namespace) -> DaggerConfig:
         "second_teacher": args.second_teacher,
         "second_weight": args.second_weight,
         "second_driver": args.second_driver,
+        "second_options": {} if args.second_min_gain is None else {"min_gain": args.second_min_gain},
+        "second_steps": args.second_steps,
         "final_epochs": args.final_epochs,
     }
     if args.smoke:
@@ -241,8 +259,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %",
         *(
             [
-                f"- second teacher {config.second_teacher}: {result['second_samples']:,} robot-steps it labelled in "
-                f"{config.second_driver}-driven episodes of a second process, weight {config.second_weight}; "
+                f"- second teacher {config.second_teacher}"
+                + (f" {config.second_options}" if config.second_options else "")
+                + f": {result['second_samples']:,} robot-steps it labelled in "
+                + (f"the first {config.second_steps} team steps of " if config.second_steps else "")
+                + f"{config.second_driver}-driven episodes of a second process, weight {config.second_weight}; "
                 + (
                     f"a final fit of {config.final_epochs} epochs on all the data (the last row)"
                     if config.final_epochs

@@ -132,6 +132,20 @@ def test_a_margin_keeps_the_base_unless_the_rollout_gains_at_least_the_margin(se
         assert rollout["makespan"] == base["makespan"]
 
 
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), kind=st.sampled_from(SMALL_MAPS), n_robots=st.integers(1, 3))
+def test_first_steps_decide_only_the_first_moves_and_never_lose_to_the_base(seed, kind, n_robots):
+    env = _env(kind, seed, n_robots)
+    base, base_actions = play(GreedyCorridorPolicy(), env, seed=seed)
+    assert play(GreedyRolloutPolicy(first_steps=0), env, seed=seed) == (base, base_actions)
+    _, full_actions = play(GreedyRolloutPolicy(), env, seed=seed)
+    first = GreedyRolloutPolicy(first_steps=2)
+    metrics, actions = play(first, env, seed=seed)
+    assert actions[:2] == full_actions[:2]  # the same first decisions as the full rollout
+    assert first.decisions == sum(len(a) for a in actions[:2])
+    assert metrics["coverage_rate"] == 1.0 and metrics["makespan"] <= base["makespan"]
+
+
 class _CountingRollout(GreedyRolloutPolicy):
     """The rollout policy, counting the team steps at which it played a rollout."""
 
@@ -233,6 +247,8 @@ def test_bad_horizon_and_a_faulty_env_are_errors_naming_them():
         GreedyRolloutPolicy(horizon=0)
     with pytest.raises(ValueError, match="min_gain"):
         GreedyRolloutPolicy(min_gain=-1.0)
+    with pytest.raises(ValueError, match="first_steps"):
+        GreedyRolloutPolicy(first_steps=-1)
     env = _env("rooms-9-8-3", 1, 2, slip=0.1)
     env.reset(seed=1)
     with pytest.raises(ValueError, match="breakdowns / slip"):

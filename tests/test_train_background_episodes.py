@@ -66,6 +66,49 @@ def test_background_episodes_are_the_teachers_own_episodes_in_order(tmp_path: Pa
     assert not list((tmp_path / "shards").glob("*.part"))
 
 
+def test_background_episodes_can_label_only_their_first_steps_with_teacher_options(tmp_path: Path) -> None:
+    options = {"min_gain": 1.0}
+    with BackgroundEpisodes(
+        "greedy-rollout", MIXTURE, 700, KWARGS, tmp_path / "shards", teacher_options=options, max_steps=3
+    ) as background:
+        parts = _wait_for(background, 2)
+        background.stop()
+    taken = Dataset.concatenate(parts)
+    # each episode contributes its robots' first 3 steps, the same as collect's
+    expected = Dataset.concatenate(
+        [
+            collect(
+                "greedy-rollout",
+                MapSource("generator", MIXTURE[i % 2][0]),
+                MIXTURE[i % 2][1],
+                [700 + i],
+                KWARGS,
+                teacher_options=options,
+                max_steps=3,
+            )
+            for i in range(taken.episodes)
+        ]
+    )
+    assert len(taken) == sum(3 * MIXTURE[i % 2][1] for i in range(taken.episodes))
+    assert np.array_equal(taken.actions, expected.actions)
+    assert np.array_equal(taken.observations, expected.observations)
+
+
+def test_collect_with_max_steps_records_the_first_steps_of_the_whole_episode() -> None:
+    source = MapSource("generator", "rooms-12-12-4")
+    whole = collect("greedy-corridor", source, 3, [9], KWARGS)
+    first = collect("greedy-corridor", source, 3, [9], KWARGS, max_steps=4)
+    assert len(first) == 3 * 4
+    # robot-major order: robot i's steps are whole's rows i * T ... i * T + 3
+    steps = len(whole) // 3
+    rows = np.concatenate([np.arange(4) + i * steps for i in range(3)])
+    assert np.array_equal(first.actions, whole.actions[rows])
+    assert np.array_equal(first.observations, whole.observations[rows])
+    for bad in (0, -2, 1.5, True):
+        with pytest.raises(ValueError, match="max_steps"):
+            collect("greedy", source, 2, [9], KWARGS, max_steps=bad)  # type: ignore[arg-type]
+
+
 def test_a_directory_with_an_earlier_runs_shards_is_refused(tmp_path: Path) -> None:
     data = collect("greedy", MapSource("generator", "random-8-8-10"), 2, [5], KWARGS)
     write_shard(data, tmp_path / "shard-00000.npz")
@@ -87,6 +130,23 @@ def test_bad_input_fails_before_the_process_starts(
 ) -> None:
     with pytest.raises(ValueError, match=message):
         BackgroundEpisodes(teacher, mixture, 0, kwargs, tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("teacher", "options", "max_steps", "message"),
+    [
+        ("greedy", {"min_gain": 1.0}, None, "teacher 'greedy' does not take the options"),
+        ("greedy-rollout", {"min_gains": 1.0}, None, "min_gains"),
+        ("greedy-rollout", {"min_gain": -1.0}, None, "min_gain"),
+        ("greedy-rollout", {}, 0, "max_steps"),
+    ],
+)
+def test_bad_teacher_options_and_steps_fail_before_the_process_starts(
+    tmp_path: Path, teacher: str, options: dict[str, object], max_steps: int | None, message: str
+) -> None:
+    with pytest.raises(ValueError, match=message):
+        BackgroundEpisodes(teacher, MIXTURE, 0, KWARGS, tmp_path, teacher_options=options, max_steps=max_steps)
+    assert not list(tmp_path.glob("shard-*"))
 
 
 def test_an_error_in_the_process_is_raised_in_the_trainer(tmp_path: Path) -> None:

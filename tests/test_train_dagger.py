@@ -197,6 +197,26 @@ def test_recipe_size_32_defaults_are_the_shipped_learned_32_flags(monkeypatch: p
         recipe.recipe_config(recipe.parse_args(["--families", "no-such-family"]))
 
 
+def test_recipe_second_teacher_step_and_gain_flags(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    recipe = _recipe_module(monkeypatch)
+    flags = ["--teacher", "greedy-corridor", "--second-teacher", "greedy-rollout"]
+    config = recipe.recipe_config(recipe.parse_args([*flags, "--second-steps", "3", "--second-min-gain", "2"]))
+    assert (config.second_steps, config.second_options) == (3, {"min_gain": 2.0})
+    plain = recipe.recipe_config(recipe.parse_args(flags))
+    assert (plain.second_steps, plain.second_options) == (None, {})
+    for bad, message in [
+        (["--second-steps", "3"], "need --second-teacher"),
+        (["--second-teacher", "greedy-corridor", "--second-min-gain", "2"], "option of --second-teacher"),
+        ([*flags, "--second-steps", "0"], "--second-steps"),
+        ([*flags, "--second-min-gain", "-1"], "--second-min-gain"),
+    ]:
+        with pytest.raises(SystemExit):
+            recipe.parse_args(bad)
+        assert message in capsys.readouterr().err
+
+
 def test_recipe_work_relative_adds_the_channel_to_the_teachers_observation(monkeypatch: pytest.MonkeyPatch) -> None:
     recipe = _recipe_module(monkeypatch)
     plain = recipe.recipe_config(recipe.parse_args(["--teacher", "greedy-sweep"])).observation
@@ -331,6 +351,10 @@ def test_recipe_with_a_second_teacher_fits_its_episodes_and_ends_with_a_final_fi
         ({"second_weight": 0.0}, "second_weight"),
         ({"second_weight": float("nan")}, "second_weight"),
         ({"final_epochs": -1}, "final_epochs"),
+        ({"second_steps": 3}, "need a second_teacher"),
+        ({"second_options": {"min_gain": 1.0}}, "need a second_teacher"),
+        ({"second_teacher": "greedy-rollout", "second_steps": 0}, "second_steps"),
+        ({"second_teacher": "greedy-corridor", "second_options": {"min_gain": 1.0}}, "does not take the options"),
     ],
 )
 def test_dagger_config_checks_the_second_teacher_options(tmp_path: Path, options: dict[str, Any], message: str) -> None:

@@ -98,6 +98,8 @@ def _play(
     stop: Any,
     parent_pid: int,
     driver: str,
+    teacher_options: dict[str, Any],
+    max_steps: int | None,
 ) -> None:
     """The process: play the mixture's episodes, labelled by the teacher, until told to stop."""
     from coverage_envs.worker_processes import start_pool_worker
@@ -117,7 +119,16 @@ def _play(
             wants_student = driver == "student" or (driver == "alternate" and index % 2 == 1)
             student = latest.get() if wants_student else None
             source = MapSource("generator", family)
-            data = collect(teacher, source, n, [first_seed + index], env_kwargs, student=student)
+            data = collect(
+                teacher,
+                source,
+                n,
+                [first_seed + index],
+                env_kwargs,
+                student=student,
+                teacher_options=teacher_options,
+                max_steps=max_steps,
+            )
             write_shard(data, Path(directory) / f"shard-{index:05d}.npz")
             index += 1
     except BaseException:
@@ -135,6 +146,10 @@ class BackgroundEpisodes:
         env_kwargs: Env keywords of the episodes (the run's observation settings among them).
         directory: Where the shards go (created; must hold no shards yet).
         driver: One of :data:`DRIVERS`: who chooses the executed actions while the teacher labels.
+        teacher_options: Keywords of the teacher (:func:`train.teachers.make_teacher`), e.g.
+            ``{"min_gain": 2.0}`` for ``greedy-rollout``.
+        max_steps: Label only the first this many team steps of each episode, which then ends
+            (``None``: whole episodes). The rollout teacher's largest gains are its first moves.
 
     Attributes:
         episodes: Episodes taken so far; ``samples`` their robot-steps.
@@ -148,8 +163,10 @@ class BackgroundEpisodes:
         env_kwargs: dict[str, Any],
         directory: Path,
         driver: str = "teacher",
+        teacher_options: dict[str, Any] | None = None,
+        max_steps: int | None = None,
     ) -> None:
-        from train.teachers import DAGGER_TEACHERS, TEACHERS
+        from train.teachers import DAGGER_TEACHERS, TEACHERS, check_teacher_options
 
         if teacher not in TEACHERS:
             raise ValueError(f"unknown teacher {teacher!r}; choose from {', '.join(TEACHERS)}")
@@ -159,6 +176,10 @@ class BackgroundEpisodes:
             raise ValueError(f"teacher {teacher!r} cannot label a student's states (driver {driver!r})")
         if not mixture:
             raise ValueError("the mixture of (family, robots) must not be empty")
+        if max_steps is not None and (isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1):
+            raise ValueError(f"max_steps must be a positive number of team steps or None, got {max_steps!r}")
+        teacher_options = dict(teacher_options or {})
+        check_teacher_options(teacher, teacher_options)  # a bad keyword fails here, not in the process
         from coverage_envs.env_config import EnvConfig
         from train.vec_env import MapSource
 
@@ -177,8 +198,18 @@ class BackgroundEpisodes:
         self._stop = context.Event()
         self._process = context.Process(
             target=_play,
-            args=(teacher, list(mixture), int(first_seed), dict(env_kwargs), str(self.directory), self._stop, pid,
-                  driver),
+            args=(
+                teacher,
+                list(mixture),
+                int(first_seed),
+                dict(env_kwargs),
+                str(self.directory),
+                self._stop,
+                pid,
+                driver,
+                teacher_options,
+                max_steps,
+            ),
             name=f"background-{teacher}",
             daemon=True,
         )

@@ -89,6 +89,7 @@ def collect(
     student: Any | None = None,
     gamma: float = 0.99,
     teacher_options: dict[str, Any] | None = None,
+    max_steps: int | None = None,
 ) -> Dataset:
     """Play one episode per seed in the env and record the teacher's labels.
 
@@ -102,18 +103,25 @@ def collect(
             (DAgger); the teacher only labels.
         gamma: Discount of the recorded returns.
         teacher_options: Keywords of the teacher (:func:`train.teachers.make_teacher`).
+        max_steps: Record only the first this many team steps of each episode and stop it there
+            (``None``: play it to the end); the recorded coverage is then the coverage so far.
     """
     from coverage_envs.grid_coverage_v0 import parallel_env
+
+    if max_steps is not None and (isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1):
+        raise ValueError(f"max_steps must be a positive number of team steps or None, got {max_steps!r}")
 
     kwargs = {"starts": "spread", **(env_kwargs or {}), **source.env_kwargs(), "n_robots": n_robots}
     env = parallel_env(**kwargs)
     labeller = make_teacher(teacher, **(teacher_options or {}))
-    parts = [_play_episode(env, labeller, student, seed, gamma) for seed in seeds]
+    parts = [_play_episode(env, labeller, student, seed, gamma, max_steps) for seed in seeds]
     env.close()
     return Dataset.concatenate(parts)
 
 
-def _play_episode(env: Any, labeller: Any, student: Any | None, seed: int, gamma: float) -> Dataset:
+def _play_episode(
+    env: Any, labeller: Any, student: Any | None, seed: int, gamma: float, max_steps: int | None = None
+) -> Dataset:
     """One episode of :func:`collect` (driven by ``student`` if given, else by ``labeller``)."""
     observations, infos = env.reset(seed=seed)
     labeller.reset(env, seed=seed)
@@ -124,7 +132,7 @@ def _play_episode(env: Any, labeller: Any, student: Any | None, seed: int, gamma
     episode_act: list[np.ndarray] = []
     episode_mask: list[np.ndarray] = []
     episode_rew: list[np.ndarray] = []
-    while env.agents:
+    while env.agents and (max_steps is None or len(episode_act) < max_steps):
         live = [a for a in agents if a in observations]
         labels = labeller.act(observations, infos)
         if getattr(labeller, "exhausted", False):

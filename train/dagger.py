@@ -50,7 +50,7 @@ from train.background_episodes import DRIVERS, BackgroundEpisodes
 from train.bc import Dataset, collect
 from train.budget_clock import Budget, budget_clock
 from train.mappo_policy import Actor, EnvObservationStudent, MAPPOPolicy, observation_settings, read_model, save_model
-from train.teachers import DAGGER_TEACHERS, TEACHERS
+from train.teachers import DAGGER_TEACHERS, TEACHERS, check_teacher_options
 from train.vec_env import MapSource
 
 #: The observation channels the recipes add to the default observation.
@@ -126,6 +126,11 @@ class DaggerConfig:
             (:data:`train.background_episodes.DRIVERS`): ``"teacher"`` (its own episodes),
             ``"student"`` (the student of the last refit, published to the process after each
             one: DAgger with the second teacher's labels) or ``"alternate"`` (every other one).
+        second_options: Keywords of the second teacher (:func:`train.teachers.make_teacher`),
+            e.g. ``{"min_gain": 2.0}`` for ``greedy-rollout``.
+        second_steps: The second teacher labels only the first this many team steps of each of
+            its episodes (``None``: whole episodes): the rollout's largest gains are the first
+            moves, which way each robot sets off, and a first step costs a few base episodes.
         final_epochs: Passes over all the data (both teachers') after the second teacher
             stopped (0: no final fit); the budget keeps room for them, and when the second
             teacher has finished no episode yet, the final fit waits for its first.
@@ -156,6 +161,8 @@ class DaggerConfig:
     second_teacher: str | None = None
     second_weight: float = 1.0
     second_driver: str = "teacher"
+    second_options: dict[str, Any] = field(default_factory=dict)
+    second_steps: int | None = None
     final_epochs: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
 
@@ -168,6 +175,12 @@ class DaggerConfig:
             raise ValueError(f"second_weight must be a positive number, got {self.second_weight!r}")
         if self.second_driver not in DRIVERS:
             raise ValueError(f"second_driver must be one of {', '.join(DRIVERS)}, got {self.second_driver!r}")
+        if self.second_steps is not None and self.second_steps < 1:
+            raise ValueError(f"second_steps must be a positive number of team steps or None, got {self.second_steps!r}")
+        if self.second_teacher is None and (self.second_options or self.second_steps is not None):
+            raise ValueError("second_options / second_steps need a second_teacher")
+        if self.second_teacher is not None and self.second_options:
+            check_teacher_options(self.second_teacher, self.second_options, "second_teacher")
         if self.final_epochs < 0:
             raise ValueError(f"final_epochs must be 0 or more, got {self.final_epochs!r}")
         if not self.families or not self.robots:
@@ -480,6 +493,8 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
             {**config.env_kwargs, **config.observation},
             config.out / "second-teacher" / f"run-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}",
             driver=config.second_driver,
+            teacher_options=config.second_options,
+            max_steps=config.second_steps,
         )
     try:
         run.round(0, None, config.episodes, config.epochs)

@@ -109,7 +109,12 @@ class ReplanTeacher(ScriptedPolicy):
 
 def make_teacher(name: str, **options: Any) -> Any:
     """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"``, ``"greedy-team"``,
-    ``"greedy-sweep"``, ``"greedy-corridor"``, ``"greedy-rollout"`` or ``"replan"``."""
+    ``"greedy-sweep"``, ``"greedy-corridor"``, ``"greedy-rollout"`` or ``"replan"``.
+
+    ``options`` are the teacher's keywords; a teacher that takes none refuses any (a
+    ``TypeError``, as a call with an unknown keyword)."""
+    if name in ("expert", "greedy", "greedy-team") and options:
+        raise TypeError(f"teacher {name!r} takes no options, got {sorted(options)}")
     if name == "expert":
         from baselines.expert import ExpertPolicy
 
@@ -137,6 +142,15 @@ def make_teacher(name: str, **options: Any) -> Any:
     if name == "replan":
         return ReplanTeacher(**options)
     raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
+
+
+def check_teacher_options(name: str, options: dict[str, Any], what: str = "teacher") -> None:
+    """Raise a ``ValueError`` naming ``what`` when teacher ``name`` does not take ``options``
+    (an unknown name or keyword, or a bad value), before any episode is played."""
+    try:
+        make_teacher(name, **options)
+    except TypeError as error:
+        raise ValueError(f"{what} {name!r} does not take the options {options}: {error}") from None
 
 
 #: Teachers :func:`make_teacher` knows.

@@ -56,6 +56,14 @@ def positive_float(text: str) -> float:
     return value
 
 
+def non_negative_float(text: str) -> float:
+    """A finite number >= 0."""
+    value = _parse_float(text, "a non-negative number")
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative number, got {text}")
+    return value
+
+
 def unit_interval(text: str) -> float:
     """A number in ``(0, 1]`` (e.g. a discount factor)."""
     value = _parse_float(text, "a number in (0, 1]")
