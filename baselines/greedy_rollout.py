@@ -267,3 +267,24 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, dict):
         return isinstance(b, dict) and a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
     return type(a) is type(b) and bool(a == b)
+
+
+#: Team steps ``greedy-rollout-start`` decides by rollout (chosen on a validation-16 sample:
+#: ``benchmarks/rollout_gain_sources.py``).
+START_STEPS = 6
+
+
+class GreedyRolloutStartPolicy(GreedyRolloutPolicy):
+    """``greedy-rollout`` deciding only an episode's first :data:`START_STEPS` team steps, then
+    greedy-corridor's moves: which way each robot sets off is where the rollout gains most (its
+    first step alone about half of its gain over the base), at a small part of its cost.
+
+    Args:
+        first_steps: Team steps decided by rollout.
+        **options: Further keywords of :class:`GreedyRolloutPolicy`.
+    """
+
+    name = "greedy-rollout-start"
+
+    def __init__(self, first_steps: int = START_STEPS, **options: Any) -> None:
+        super().__init__(first_steps=first_steps, **options)

@@ -6,7 +6,8 @@ Names: the planner presets (``expert``, ``expert-fast``, ``astar-darp-uf-stc``, 
 ``greedy-team`` (each robot in its own Voronoi region); ``greedy-sweep`` (balanced regions,
 hole-avoiding sweeps); ``greedy-corridor`` (greedy-sweep with its hand rule only in corridors); ``greedy-rollout``
 (greedy-corridor improved by multi-agent rollout: each robot's move chosen by playing
-greedy-corridor to the end of the episode from each candidate);
+greedy-corridor to the end of the episode from each candidate); ``greedy-rollout-start`` (the same
+rollout for an episode's first few team steps only: which way each robot sets off);
 ``random``; ``boustrophedon``; the shipped
 learned baselines of :data:`LEARNED_MODELS` (``learned``, ``learned-32``); and ``KIND:PATH`` for a
 trained model (``ppo``, ``maskable-ppo``, ``bc`` and ``mappo`` zips, loaded by
@@ -96,7 +97,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     from baselines.boustrophedon import BoustrophedonPolicy
     from baselines.expert import ExpertPolicy
     from baselines.greedy import GreedyPolicy
-    from baselines.greedy_rollout import GreedyRolloutPolicy
+    from baselines.greedy_rollout import GreedyRolloutPolicy, GreedyRolloutStartPolicy
     from baselines.greedy_sweep import GreedyCorridorPolicy, GreedySweepPolicy
     from baselines.greedy_team import GreedyTeamPolicy
     from baselines.random_policy import RandomPolicy
@@ -109,6 +110,7 @@ def _scripted() -> dict[str, Callable[[], Policy]]:
     table["greedy-sweep"] = GreedySweepPolicy
     table["greedy-corridor"] = GreedyCorridorPolicy
     table["greedy-rollout"] = GreedyRolloutPolicy
+    table["greedy-rollout-start"] = GreedyRolloutStartPolicy
     return table
 
 

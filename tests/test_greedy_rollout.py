@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_greedy_team import play
 
-from baselines.greedy_rollout import GreedyRolloutPolicy
+from baselines.greedy_rollout import START_STEPS, GreedyRolloutPolicy, GreedyRolloutStartPolicy
 from baselines.greedy_sweep import GreedyCorridorPolicy
 from baselines.policy import EnvView
 from baselines.registry import make_policy
@@ -261,6 +261,19 @@ def test_greedy_rollout_is_a_dagger_teacher_with_the_region_channel():
 
     assert "greedy-rollout" in DAGGER_TEACHERS and isinstance(make_teacher("greedy-rollout"), GreedyRolloutPolicy)
     assert recipe_config(parse_args(["--teacher", "greedy-rollout", "--out", "x"])).observation["region_distance"]
+    start = make_teacher("greedy-rollout-start")
+    assert "greedy-rollout-start" in DAGGER_TEACHERS and isinstance(start, GreedyRolloutStartPolicy)
+    assert start.first_steps == START_STEPS and make_policy("greedy-rollout-start").name == "greedy-rollout-start"
+    assert recipe_config(parse_args(["--teacher", "greedy-rollout-start", "--out", "x"])).observation["region_distance"]
+
+
+def test_greedy_rollout_start_is_the_rollout_for_its_first_steps_then_the_base():
+    env = _env("rooms-9-8-3", 6, 3)
+    _, base_actions = play(GreedyCorridorPolicy(), env, seed=6)
+    _, full_actions = play(GreedyRolloutPolicy(), env, seed=6)
+    metrics, actions = play(GreedyRolloutStartPolicy(first_steps=3), env, seed=6)
+    assert actions[:3] == full_actions[:3] and metrics["coverage_rate"] == 1.0
+    assert play(GreedyRolloutStartPolicy(first_steps=0), env, seed=6)[1] == base_actions
 
 
 def _documented_offsets(times: np.ndarray, uncovered: np.ndarray) -> list[float]:

@@ -10,7 +10,10 @@ channel (:data:`TEACHER_CHANNELS`) to see its regions; ``greedy-corridor``
 corridors (a local obstacle count the robot's window shows); ``greedy-rollout``
 (:class:`baselines.greedy_rollout.GreedyRolloutPolicy`) improves greedy-corridor by rollout (each
 robot's move chosen by playing greedy-corridor to the end of the episode from each candidate): a
-better teacher, at about 0.1-0.2 CPU s a team step on 16 x 16 maps.
+better teacher, at about 0.1-0.2 CPU s a team step on 16 x 16 maps; ``greedy-rollout-start``
+(:class:`baselines.greedy_rollout.GreedyRolloutStartPolicy`) decides only the first few team
+steps by rollout (which way each robot sets off, where the rollout gains most), then
+greedy-corridor's: about a second more per episode than greedy-corridor.
 
 :class:`ReplanTeacher` labels each robot with the first move of an expert plan of the rest of
 the coverage from the current state (:func:`planners.replan.replan`: the robots' cells and
@@ -109,7 +112,7 @@ class ReplanTeacher(ScriptedPolicy):
 
 def make_teacher(name: str, **options: Any) -> Any:
     """A fresh teacher policy: ``"expert"`` (its open-loop plan), ``"greedy"``, ``"greedy-team"``,
-    ``"greedy-sweep"``, ``"greedy-corridor"``, ``"greedy-rollout"`` or ``"replan"``.
+    ``"greedy-sweep"``, ``"greedy-corridor"``, ``"greedy-rollout"``, ``"greedy-rollout-start"`` or ``"replan"``.
 
     ``options`` are the teacher's keywords; a teacher that takes none refuses any (a
     ``TypeError``, as a call with an unknown keyword)."""
@@ -139,6 +142,10 @@ def make_teacher(name: str, **options: Any) -> Any:
         from baselines.greedy_rollout import GreedyRolloutPolicy
 
         return GreedyRolloutPolicy(**options)
+    if name == "greedy-rollout-start":
+        from baselines.greedy_rollout import GreedyRolloutStartPolicy
+
+        return GreedyRolloutStartPolicy(**options)
     if name == "replan":
         return ReplanTeacher(**options)
     raise ValueError(f"unknown teacher {name!r}; choose from {', '.join(TEACHERS)}")
@@ -154,10 +161,19 @@ def check_teacher_options(name: str, options: dict[str, Any], what: str = "teach
 
 
 #: Teachers :func:`make_teacher` knows.
-TEACHERS = ("expert", "greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "greedy-rollout", "replan")
+TEACHERS = (
+    "expert",
+    "greedy",
+    "greedy-team",
+    "greedy-sweep",
+    "greedy-corridor",
+    "greedy-rollout",
+    "greedy-rollout-start",
+    "replan",
+)
 
 #: Teachers that label any state (DAgger needs one): the expert's open-loop plan cannot.
-DAGGER_TEACHERS = ("greedy", "greedy-team", "greedy-sweep", "greedy-corridor", "greedy-rollout", "replan")
+DAGGER_TEACHERS = TEACHERS[1:]
 
 #: Observation keywords a teacher's student needs besides the recipes' channels: what the
 #: teacher's decisions depend on that the other channels do not show.
@@ -165,6 +181,7 @@ TEACHER_CHANNELS: dict[str, dict[str, Any]] = {
     "greedy-sweep": {"region_distance": True},
     "greedy-corridor": {"region_distance": True},
     "greedy-rollout": {"region_distance": True},
+    "greedy-rollout-start": {"region_distance": True},
 }
 
 
