@@ -173,7 +173,7 @@ TEACHERS = (
 )
 
 #: Teachers that label any state (DAgger needs one): the expert's open-loop plan cannot.
-DAGGER_TEACHERS = TEACHERS[1:]
+DAGGER_TEACHERS = tuple(name for name in TEACHERS if name != "expert")
 
 #: Observation keywords a teacher's student needs besides the recipes' channels: what the
 #: teacher's decisions depend on that the other channels do not show.
