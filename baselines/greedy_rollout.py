@@ -82,7 +82,7 @@ class GreedyRolloutPolicy(ScriptedPolicy):
         first_steps: Decide by rollout only in the first this many team steps of an episode,
             then play the base's moves (``None``: every step). The rollout's largest gains are
             its first moves (which way each robot sets off), so a few steps keep most of them
-            at a small part of the cost; still never worse than the base.
+            at a part of the cost; still never worse than the base.
 
     Attributes:
         rollouts: Rollouts played since construction; ``rollout_steps`` their base steps.
@@ -277,7 +277,8 @@ START_STEPS = 6
 class GreedyRolloutStartPolicy(GreedyRolloutPolicy):
     """``greedy-rollout`` deciding only an episode's first :data:`START_STEPS` team steps, then
     greedy-corridor's moves: which way each robot sets off is where the rollout gains most (its
-    first step alone about half of its gain over the base), at a small part of its cost.
+    first step alone about half of its gain over the base), at about 40 % of its cost per
+    episode on 16 x 16 maps (``benchmarks/rollout_gain_sources.py``).
 
     Args:
         first_steps: Team steps decided by rollout.
