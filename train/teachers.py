@@ -13,7 +13,7 @@ robot's move chosen by playing greedy-corridor to the end of the episode from ea
 better teacher, at about 0.1-0.2 CPU s a team step on 16 x 16 maps; ``greedy-rollout-start``
 (:class:`baselines.greedy_rollout.GreedyRolloutStartPolicy`) decides only the first few team
 steps by rollout (which way each robot sets off, where the rollout gains most), then
-greedy-corridor's: about a second more per episode than greedy-corridor.
+greedy-corridor's: about 2 CPU s more per 16 x 16 episode than greedy-corridor.
 
 :class:`ReplanTeacher` labels each robot with the first move of an expert plan of the rest of
 the coverage from the current state (:func:`planners.replan.replan`: the robots' cells and
