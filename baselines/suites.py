@@ -67,6 +67,10 @@ class Suite:
         """Every ``(map, robots, seed)`` of the suite, in a fixed order."""
         return [(e.map, n, seed) for e in self.entries for n in e.robots for seed in e.seeds]
 
+    def row_episodes(self, per_row: int = 1) -> list[tuple[str, int, int]]:
+        """The first ``per_row`` episodes of every map x robot-count row, in :meth:`episodes`' order."""
+        return [(e.map, n, seed) for e in self.entries for n in e.robots for seed in e.seeds[:per_row]]
+
     def families(self) -> dict[str, str]:
         """``map -> family`` label (the map column of the results is the map spec)."""
         return {e.map: e.family for e in self.entries}

@@ -59,13 +59,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def sample(suite: str, per_row: int) -> list[tuple[str, int, int]]:
     """The first ``per_row`` episodes of every family x robot-count row of ``suite``."""
-    taken: dict[tuple[str, int], int] = {}
-    chosen = []
-    for m, n, seed in get_suite(suite).episodes():
-        if taken.get((m, n), 0) < per_row:
-            taken[(m, n)] = taken.get((m, n), 0) + 1
-            chosen.append((m, n, seed))
-    return chosen
+    return get_suite(suite).row_episodes(per_row)
 
 
 def main(argv: list[str] | None = None) -> list[str]:

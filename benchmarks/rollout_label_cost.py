@@ -60,8 +60,7 @@ class RecordingRollout(GreedyRolloutPolicy):
 
 def row_episodes(suite_name: str, count: int | None) -> list[tuple[str, int, int]]:
     """One ``(map, robots, seed)`` per family x robot-count row of the suite (its first seed)."""
-    suite = get_suite(suite_name)
-    episodes = [(entry.map, n, entry.seeds.start) for entry in suite.entries for n in entry.robots]
+    episodes = get_suite(suite_name).row_episodes()
     return episodes if count is None else episodes[:count]
 
 
