@@ -123,7 +123,18 @@ def test_a_margin_keeps_the_base_unless_the_rollout_gains_at_least_the_margin(se
     assert play(never, env, seed=seed) == (base, base_actions)
     assert never.deviations == 0 and never.decisions == sum(len(a) for a in base_actions)
     margin = GreedyRolloutPolicy(min_gain=2.0)
+    decide = margin.robot_actions
+    gains: list[float] = []
+
+    def recording(view):  # type: ignore[no-untyped-def]
+        actions = decide(view)
+        if np.any(actions != margin.last_base_actions):  # a departure from the base gains at least the margin
+            gains.append(margin.last_gain)
+        return actions
+
+    margin.robot_actions = recording  # type: ignore[method-assign]
     rollout, _ = play(margin, env, seed=seed)
+    assert all(gain >= 2.0 for gain in gains) and (len(gains) > 0) == (margin.deviations > 0)
     assert rollout["coverage_rate"] == 1.0
     # the first deviation gains at least the margin over the base's own episode; later ones never lose
     if margin.deviations:

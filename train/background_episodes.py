@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from train.bc import Dataset
+from train.bc import Dataset, check_max_steps
 
 #: Seconds :meth:`BackgroundEpisodes.stop` waits at most for a first episode when asked to.
 FIRST_EPISODE_SECONDS = 600.0
@@ -176,8 +176,7 @@ class BackgroundEpisodes:
             raise ValueError(f"teacher {teacher!r} cannot label a student's states (driver {driver!r})")
         if not mixture:
             raise ValueError("the mixture of (family, robots) must not be empty")
-        if max_steps is not None and (isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1):
-            raise ValueError(f"max_steps must be a positive number of team steps or None, got {max_steps!r}")
+        check_max_steps(max_steps)
         teacher_options = dict(teacher_options or {})
         check_teacher_options(teacher, teacher_options)  # a bad keyword fails here, not in the process
         from coverage_envs.env_config import EnvConfig

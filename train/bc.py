@@ -79,6 +79,13 @@ def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
     return out
 
 
+def check_max_steps(value: Any, what: str = "max_steps") -> None:
+    """Raise a ``ValueError`` naming ``what`` unless ``value`` is ``None`` or a whole number of
+    team steps >= 1 (:func:`collect`'s ``max_steps``)."""
+    if value is not None and (isinstance(value, bool) or int(value) != value or value < 1):
+        raise ValueError(f"{what} must be a positive number of team steps or None, got {value!r}")
+
+
 def collect(
     teacher: str,
     source: MapSource,
@@ -108,9 +115,7 @@ def collect(
     """
     from coverage_envs.grid_coverage_v0 import parallel_env
 
-    if max_steps is not None and (isinstance(max_steps, bool) or int(max_steps) != max_steps or max_steps < 1):
-        raise ValueError(f"max_steps must be a positive number of team steps or None, got {max_steps!r}")
-
+    check_max_steps(max_steps)
     kwargs = {"starts": "spread", **(env_kwargs or {}), **source.env_kwargs(), "n_robots": n_robots}
     env = parallel_env(**kwargs)
     labeller = make_teacher(teacher, **(teacher_options or {}))

@@ -47,7 +47,7 @@ import torch
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
 from train.background_episodes import DRIVERS, BackgroundEpisodes
-from train.bc import Dataset, collect
+from train.bc import Dataset, check_max_steps, collect
 from train.budget_clock import Budget, budget_clock
 from train.mappo_policy import Actor, EnvObservationStudent, MAPPOPolicy, observation_settings, read_model, save_model
 from train.teachers import DAGGER_TEACHERS, TEACHERS, check_teacher_options
@@ -175,8 +175,7 @@ class DaggerConfig:
             raise ValueError(f"second_weight must be a positive number, got {self.second_weight!r}")
         if self.second_driver not in DRIVERS:
             raise ValueError(f"second_driver must be one of {', '.join(DRIVERS)}, got {self.second_driver!r}")
-        if self.second_steps is not None and self.second_steps < 1:
-            raise ValueError(f"second_steps must be a positive number of team steps or None, got {self.second_steps!r}")
+        check_max_steps(self.second_steps, "second_steps")
         if self.second_teacher is None and (self.second_options or self.second_steps is not None):
             raise ValueError("second_options / second_steps need a second_teacher")
         if self.second_teacher is not None and self.second_options:
