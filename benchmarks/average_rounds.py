@@ -17,13 +17,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from coverage_envs.cli.args import non_negative_int, output_path
+from coverage_envs.cli.args import non_negative_int, output_path, writable_file
 from train.actor_average import average_models
+from train.dagger import round_model_path
 
 
 def round_files(directory: Path, first: int, last: int) -> list[Path]:
     """``DIR/round-K.zip`` for ``K`` from ``first`` to ``last`` (both included)."""
-    return [directory / f"round-{k}.zip" for k in range(first, last + 1)]
+    return [round_model_path(directory, k) for k in range(first, last + 1)]
 
 
 def _inputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[Path]:
@@ -60,8 +61,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--overwrite", action="store_true", help="replace --out if it exists")
     args = parser.parse_args(argv)
     paths = _inputs(parser, args)
-    if args.out.is_dir():
-        parser.error(f"--out {args.out} is a directory; name the model zip")
+    try:  # a .zip name, not a directory, in a writable directory: before any model is read
+        writable_file(args.out, (".zip",))
+    except ValueError as error:
+        parser.error(str(error))
     if args.out.exists() and not args.overwrite:
         parser.error(f"--out {args.out} exists; choose another file or add --overwrite")
     try:

@@ -214,6 +214,11 @@ class DaggerConfig:
         return [(*combos[i % len(combos)], first + i) for i in range(count)]
 
 
+def round_model_path(out: Path, index: int) -> Path:
+    """Where :attr:`DaggerConfig.keep_rounds` saves the actor after round ``index``."""
+    return Path(out) / f"round-{index}.zip"
+
+
 def collect_mixture(
     config: DaggerConfig, episodes: Sequence[tuple[str, int, int]], student: Any | None = None
 ) -> Dataset:
@@ -432,7 +437,7 @@ class _Run:
         row["wall_minutes_with_curve"] = self.wall_minutes()
         self.rows.append(row)
         if config.keep_rounds:
-            save_model(config.out / f"round-{index}.zip", self.actor, self.observation, info={"round": index})
+            save_model(round_model_path(config.out, index), self.actor, self.observation, info={"round": index})
         print(", ".join(f"{k} {v:.3f}" for k, v in row.items()), flush=True)
 
 
