@@ -31,7 +31,7 @@ Usage::
 
     python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--budget-clock wall|cpu]
         [--teacher greedy|greedy-team|greedy-sweep|greedy-corridor|greedy-rollout|replan]
-        [--no-channels] [--work-relative]
+        [--no-channels] [--work-relative] [--view-radius R]
         [--dagger-rounds N] [--seed 0]
     python benchmarks/train_dagger_recipe.py --size 32 --dagger-rounds 5 --out runs/dagger-32 [--minutes 50]
         [--init-from PATH|none]
@@ -154,6 +154,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="add the work_relative channel (the distance to work relative to the robot's own cell; "
         "default: off; --size 32: on)",
     )
+    parser.add_argument(
+        "--view-radius",
+        type=positive_int,
+        help="the observation window's radius r (a (2r + 1)-cell square; default: the env's, 5); at most the map "
+        "side (a larger window needs a fresh actor: --init-from none)",
+    )
     parser.add_argument("--episodes", type=int, help="teacher-driven episodes (default: 240; --size 32: 84)")
     parser.add_argument("--dagger-rounds", type=int, help="at most, the budget stops them first (default: 12; 32: 30)")
     parser.add_argument("--dagger-episodes", type=int, help="per round (default: 96; --size 32: 28)")
@@ -195,6 +201,8 @@ def observation_keywords(args: argparse.Namespace) -> dict[str, Any]:
             observation.update(teacher_channels(teacher))
     if args.work_relative:
         observation["work_relative"] = True
+    if getattr(args, "view_radius", None) is not None:
+        observation["view_radius"] = args.view_radius
     return observation
 
 

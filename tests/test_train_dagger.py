@@ -227,6 +227,20 @@ def test_recipe_work_relative_adds_the_channel_to_the_teachers_observation(monke
     assert none == {"work_relative": True}
 
 
+def test_recipe_view_radius_sets_the_window_and_a_too_wide_one_fails_at_config_time(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    recipe = _recipe_module(monkeypatch)
+    plain = recipe.recipe_config(recipe.parse_args([])).observation
+    wide = recipe.recipe_config(recipe.parse_args(["--view-radius", "7"])).observation
+    assert "view_radius" not in plain and wide == {**plain, "view_radius": 7}
+    with pytest.raises(ValueError, match=r"view_radius=17 is more than a 16 x 16 map needs"):
+        recipe.recipe_config(recipe.parse_args(["--view-radius", "17"]))
+    with pytest.raises(SystemExit):
+        recipe.parse_args(["--view-radius", "0"])
+    assert "--view-radius" in capsys.readouterr().err
+
+
 def test_init_from_a_model_of_other_observation_settings_fails_before_any_episode(tmp_path: Path) -> None:
     from coverage_envs.coverage_core import CoverageCore
     from coverage_envs.env_config import EnvConfig

@@ -46,6 +46,7 @@ import torch
 
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig
+from coverage_envs.map_generators import generator_from_spec
 from train.background_episodes import DRIVERS, BackgroundEpisodes
 from train.bc import Dataset, check_max_steps, collect
 from train.budget_clock import Budget, budget_clock
@@ -186,7 +187,10 @@ class DaggerConfig:
             raise ValueError("families and robots must not be empty")
         for spec in self.families:
             MapSource("generator", spec)  # a bad spec fails here
-        EnvConfig(**self.observation)  # bad observation keywords fail here
+        observation = EnvConfig(n_robots=max(self.robots), **self.observation)  # bad keywords fail here
+        for spec in self.families:  # a window or team too large for a family's maps fails here
+            grid = generator_from_spec(spec)(np.random.default_rng(0))
+            observation.check_fits(grid.free.shape, int(grid.free.sum()))
         budget_clock(self.budget_clock)  # an unknown clock fails here
         if self.init_from is not None:
             self.initial_actor()  # a missing or mismatched model fails here, before any episode
