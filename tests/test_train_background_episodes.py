@@ -220,3 +220,18 @@ def test_a_stop_that_waits_for_one_takes_the_first_episode_even_right_after_the_
     data = background.stop(wait_for_one=True)  # the process has not even imported its modules yet
     assert data is not None and data.episodes >= 1
     assert not background._process.is_alive()
+
+
+def test_max_episodes_ends_the_process_at_its_last_seed_and_that_is_no_error(tmp_path: Path) -> None:
+    with BackgroundEpisodes("greedy", MIXTURE, 40, KWARGS, tmp_path, max_episodes=2) as background:
+        parts = _wait_for(background, 2)
+        deadline = time.monotonic() + 60
+        while background._process.is_alive():
+            assert time.monotonic() < deadline, "the process did not end after its max_episodes"
+            time.sleep(0.1)
+        assert background.take() is None  # no third episode, and no "ended unexpectedly" error
+        assert background.stop() is None
+    assert sum(p.episodes for p in parts) == 2 and (tmp_path / "done.txt").exists()
+    assert sorted(p.name for p in tmp_path.glob("shard-*.npz")) == ["shard-00000.npz", "shard-00001.npz"]
+    with pytest.raises(ValueError, match="max_episodes must be a positive whole number"):
+        BackgroundEpisodes("greedy", MIXTURE, 0, KWARGS, tmp_path / "other", max_episodes=0)

@@ -374,3 +374,14 @@ def test_recipe_with_a_second_teacher_fits_its_episodes_and_ends_with_a_final_fi
 def test_dagger_config_checks_the_second_teacher_options(tmp_path: Path, options: dict[str, Any], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         DaggerConfig(out=tmp_path, **options)
+
+
+def test_a_run_whose_rounds_would_leave_its_seed_block_is_refused(tmp_path: Path) -> None:
+    from train.dagger import SECOND_SEED_OFFSET, SEED_STRIDE
+
+    DaggerConfig(out=tmp_path, episodes=SEED_STRIDE - 100, dagger_rounds=1, dagger_episodes=100)  # fits exactly
+    with pytest.raises(ValueError, match="is more than the 10,000 seeds a run has"):
+        DaggerConfig(out=tmp_path, episodes=240, dagger_rounds=100, dagger_episodes=100)
+    with pytest.raises(ValueError, match="5,000 seeds a run has before its second teacher's"):
+        DaggerConfig(out=tmp_path, episodes=240, dagger_rounds=50, dagger_episodes=96, second_teacher="greedy-rollout")
+    assert SECOND_SEED_OFFSET < SEED_STRIDE

@@ -48,6 +48,9 @@ DRIVERS = ("teacher", "student", "alternate")
 #: The file the trainer publishes its student in (in the shards' directory).
 STUDENT_FILE = "student.zip"
 
+#: The file the process writes when it has played its ``max_episodes`` and ended.
+DONE_FILE = "done.txt"
+
 
 def write_shard(data: Dataset, path: Path) -> Path:
     """``data`` as one ``.npz`` shard at ``path`` (a temporary name first, then renamed)."""
@@ -100,8 +103,10 @@ def _play(
     driver: str,
     teacher_options: dict[str, Any],
     max_steps: int | None,
+    max_episodes: int | None,
 ) -> None:
-    """The process: play the mixture's episodes, labelled by the teacher, until told to stop."""
+    """The process: play the mixture's episodes, labelled by the teacher, until told to stop
+    (or ``max_episodes`` are done: it writes ``DONE_FILE`` and ends)."""
     from coverage_envs.worker_processes import start_pool_worker
 
     start_pool_worker(parent_pid)
@@ -115,6 +120,9 @@ def _play(
     try:
         index = 0
         while not stop.is_set():
+            if max_episodes is not None and index >= max_episodes:
+                (Path(directory) / DONE_FILE).write_text(f"{index} episodes: the most this run's seeds allow\n")
+                return
             family, n = mixture[index % len(mixture)]
             wants_student = driver == "student" or (driver == "alternate" and index % 2 == 1)
             student = latest.get() if wants_student else None
@@ -150,6 +158,8 @@ class BackgroundEpisodes:
             ``{"min_gain": 2.0}`` for ``greedy-rollout``.
         max_steps: Label only the first this many team steps of each episode, which then ends
             (``None``: whole episodes). The rollout teacher's largest gains are its first moves.
+        max_episodes: Play at most this many episodes (seeds ``first_seed`` to
+            ``first_seed + max_episodes - 1``), then end (``None``: until :meth:`stop`).
 
     Attributes:
         episodes: Episodes taken so far; ``samples`` their robot-steps.
@@ -165,6 +175,7 @@ class BackgroundEpisodes:
         driver: str = "teacher",
         teacher_options: dict[str, Any] | None = None,
         max_steps: int | None = None,
+        max_episodes: int | None = None,
     ) -> None:
         from train.teachers import DAGGER_TEACHERS, TEACHERS, check_teacher_options
 
@@ -177,6 +188,9 @@ class BackgroundEpisodes:
         if not mixture:
             raise ValueError("the mixture of (family, robots) must not be empty")
         check_max_steps(max_steps)
+        if max_episodes is not None and (isinstance(max_episodes, bool) or int(max_episodes) != max_episodes
+                                         or max_episodes < 1):
+            raise ValueError(f"max_episodes must be a positive whole number or None, got {max_episodes!r}")
         teacher_options = dict(teacher_options or {})
         check_teacher_options(teacher, teacher_options)  # a bad keyword fails here, not in the process
         from coverage_envs.env_config import EnvConfig
@@ -208,6 +222,7 @@ class BackgroundEpisodes:
                 driver,
                 teacher_options,
                 max_steps,
+                max_episodes,
             ),
             name=f"background-{teacher}",
             daemon=True,
@@ -227,7 +242,8 @@ class BackgroundEpisodes:
         error = self.directory / "error.txt"
         if error.exists():
             raise RuntimeError(f"the background teacher's process failed:\n{error.read_text()}")
-        if not self._stop.is_set() and not self._process.is_alive():
+        done = (self.directory / DONE_FILE).exists()
+        if not self._stop.is_set() and not self._process.is_alive() and not done:
             raise RuntimeError(
                 f"the background teacher's process ended unexpectedly (exit code {self._process.exitcode}); "
                 f"the episodes it finished are in {self.directory}"
@@ -262,7 +278,8 @@ class BackgroundEpisodes:
         With ``wait_for_one``, when it has finished none yet, first wait (at most
         :data:`FIRST_EPISODE_SECONDS`) for its first episode, so that a fit on its data has some.
         """
-        if not self._stop.is_set() and not self._process.is_alive():
+        done = (self.directory / DONE_FILE).exists()
+        if not self._stop.is_set() and not self._process.is_alive() and not done:
             self.take()  # raises: the process failed or ended before it was told to stop
         deadline = time.monotonic() + FIRST_EPISODE_SECONDS
         while wait_for_one and self.episodes == 0 and not self._finished_names() and time.monotonic() < deadline:

@@ -71,12 +71,16 @@ FAMILIES_32: tuple[str, ...] = (
     "rooms-32-32-4",
 )
 
-#: Training episodes use seeds from here on (``+ 10_000 * seed``): disjoint from the suites'
+#: Training episodes use seeds from here on (``+ SEED_STRIDE * seed``): disjoint from the suites'
 #: reserved ranges (10M-11M, 20M-21M) and from the other trainers' defaults.
 DAGGER_SEED_OFFSET = 300_000
 
-#: The second teacher's episodes use seeds from ``DAGGER_SEED_OFFSET + 10_000 * seed`` plus this
-#: (past the DAgger teacher's: 240 + 12 x 96 episodes at the recipe's most).
+#: The seeds of one run (``DaggerConfig.seed``) are a block of this many: a run's episodes never
+#: reach the next seed's (the config refuses more rounds than fit, the second teacher stops at its end).
+SEED_STRIDE = 10_000
+
+#: The second teacher's episodes use seeds from ``DAGGER_SEED_OFFSET + SEED_STRIDE * seed`` plus this
+#: (past the DAgger teacher's: 240 + 12 x 96 episodes at the recipe's most), up to the block's end.
 SECOND_SEED_OFFSET = 5_000
 
 #: Seeds of the per-round learning-curve episodes: validation seeds (``baselines.suites``),
@@ -101,7 +105,7 @@ class DaggerConfig:
             each round.
         batch_size, learning_rate: Adam on the masked cross-entropy.
         arch: ``"cnn"`` or ``"mlp"`` actor.
-        seed: Seeds the episodes (``DAGGER_SEED_OFFSET + 10_000 * seed + i``) and the network.
+        seed: Seeds the episodes (``DAGGER_SEED_OFFSET + SEED_STRIDE * seed + i``) and the network.
         minutes: Budget on :attr:`budget_clock`: no DAgger round starts when the last one would
             not fit.
         budget_clock: ``"wall"`` (wall-clock minutes) or ``"cpu"`` (this process's CPU minutes,
@@ -117,7 +121,8 @@ class DaggerConfig:
             must be the run's; ``None``: a fresh actor of ``arch``).
         second_teacher: A second teacher whose own episodes are played in a second process
             during the run (:class:`train.background_episodes.BackgroundEpisodes`, seeds from
-            ``DAGGER_SEED_OFFSET + 10_000 * seed + SECOND_SEED_OFFSET``): a better, costlier one
+            ``DAGGER_SEED_OFFSET + SEED_STRIDE * seed + SECOND_SEED_OFFSET``, at most
+            ``SEED_STRIDE - SECOND_SEED_OFFSET`` of them): a better, costlier one
             (``greedy-rollout``) than :attr:`teacher`; every refit takes the episodes it finished
             so far, and the run stops it when the budget is spent (``None``: none). Its shards
             are kept in ``OUT/second-teacher/``.
@@ -183,6 +188,15 @@ class DaggerConfig:
             check_teacher_options(self.second_teacher, self.second_options, "second_teacher")
         if self.final_epochs < 0:
             raise ValueError(f"final_epochs must be 0 or more, got {self.final_epochs!r}")
+        seeds = SECOND_SEED_OFFSET if self.second_teacher is not None else SEED_STRIDE
+        planned = self.episodes + self.dagger_rounds * self.dagger_episodes
+        if planned > seeds:
+            raise ValueError(
+                f"episodes + dagger_rounds x dagger_episodes = {planned:,} "
+                f"is more than the {seeds:,} seeds a run has"
+                + (" before its second teacher's" if self.second_teacher is not None else "")
+                + " (their seeds would reach another run's or the second teacher's)"
+            )
         if not self.families or not self.robots:
             raise ValueError("families and robots must not be empty")
         for spec in self.families:
@@ -492,7 +506,7 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
     config.out.mkdir(parents=True, exist_ok=True)
     actor = config.initial_actor()
     run = _Run(config, actor, config.observation_settings())
-    run.next_seed = DAGGER_SEED_OFFSET + 10_000 * config.seed
+    run.next_seed = DAGGER_SEED_OFFSET + SEED_STRIDE * config.seed
     if config.second_teacher is not None:
         run.background = BackgroundEpisodes(
             config.second_teacher,
@@ -503,6 +517,7 @@ def train_dagger(config: DaggerConfig) -> dict[str, Any]:
             driver=config.second_driver,
             teacher_options=config.second_options,
             max_steps=config.second_steps,
+            max_episodes=SEED_STRIDE - SECOND_SEED_OFFSET,
         )
     try:
         run.round(0, None, config.episodes, config.epochs)
