@@ -97,6 +97,8 @@ def _suite(
 #: Episodes per family x robot count.
 EPISODES_16 = 8
 EPISODES_32 = 8
+#: Episodes per family x robot count of ``validation-16-large`` (its first 8 are validation-16's).
+EPISODES_16_LARGE = 32
 
 SUITES: dict[str, Suite] = {
     suite.name: suite
@@ -124,6 +126,14 @@ SUITES: dict[str, Suite] = {
             (2, 3, 4),
             VALIDATION_SEEDS.start,
             EPISODES_16,
+        ),
+        _suite(
+            "validation-16-large",
+            "validation-16 and 24 more episodes of each row (32): paired differences with half the noise",
+            FAMILIES_16,
+            (2, 3, 4),
+            VALIDATION_SEEDS.start,
+            EPISODES_16_LARGE,
         ),
         _suite(
             "validation-32",

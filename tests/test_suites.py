@@ -43,6 +43,11 @@ def test_suites_cover_the_families_sizes_and_robot_counts_of_the_protocol() -> N
             assert set(entry.robots) == robots
     held, valid = get_suite("heldout-16"), get_suite("validation-16")
     assert [e.map for e in held.entries] == [e.map for e in valid.entries]
+    large = get_suite("validation-16-large")  # validation-16's episodes first in every row, 4 x as many
+    assert len(large.episodes()) == 4 * len(valid.episodes())
+    assert set(valid.episodes()) <= set(large.episodes()) and large.row_episodes(8) == valid.episodes()
+    curve_seeds = importlib.import_module("train.dagger").CURVE_SEEDS if importlib.util.find_spec("torch") else None
+    assert curve_seeds is None or curve_seeds not in large.seed_span()
     with pytest.raises(ValueError, match="unknown suite 'nope' for --suite"):
         get_suite("nope")
 

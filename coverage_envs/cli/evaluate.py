@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:  # type: ignore[ty
     where.add_argument(
         "--suite",
         help="a named suite of fixed episodes (maps x robots x seeds): heldout-16, heldout-32, "
-        "validation-16, validation-32 (see docs/evaluation.md)",
+        "validation-16, validation-16-large, validation-32 (see docs/evaluation.md)",
     )
     evaluate.add_argument("--robots", default=None, help="comma list of robot counts (default: 4)")
     evaluate.add_argument("--seeds", default=None, help="e.g. 0-9 or 0,3,7 (default: 0-4)")
