@@ -31,7 +31,7 @@ Usage::
 
     python benchmarks/train_dagger_recipe.py --out runs/dagger [--minutes 25] [--budget-clock wall|cpu]
         [--teacher greedy|greedy-team|greedy-sweep|greedy-corridor|greedy-rollout|replan]
-        [--no-channels] [--work-relative] [--view-radius R]
+        [--no-channels] [--work-relative] [--teammates-ahead] [--view-radius R]
         [--dagger-rounds N] [--seed 0]
     python benchmarks/train_dagger_recipe.py --size 32 --dagger-rounds 5 --out runs/dagger-32 [--minutes 50]
         [--init-from PATH|none]
@@ -155,6 +155,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "default: off; --size 32: on)",
     )
     parser.add_argument(
+        "--teammates-ahead",
+        action="store_true",
+        help="add the teammates_ahead channel (the teammates of a lower index, whose moves the team teachers "
+        "settle first in a step; default: off)",
+    )
+    parser.add_argument(
         "--view-radius",
         type=positive_int,
         help="the observation window's radius r (a (2r + 1)-cell square; default: the env's, 5); at most the map "
@@ -201,6 +207,8 @@ def observation_keywords(args: argparse.Namespace) -> dict[str, Any]:
             observation.update(teacher_channels(teacher))
     if args.work_relative:
         observation["work_relative"] = True
+    if getattr(args, "teammates_ahead", False):
+        observation["teammates_ahead"] = True
     if getattr(args, "view_radius", None) is not None:
         observation["view_radius"] = args.view_radius
     return observation

@@ -35,6 +35,7 @@ BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "work_relative",
     "region_distance",
     "teammates",
+    "teammates_ahead",
     "last_blocked",
     "action_mask_in_obs",
 )
@@ -49,6 +50,7 @@ OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "region_distance",
     "pooled_scales",
     "teammates",
+    "teammates_ahead",
     "last_blocked",
     "obs_layout",
     "action_mask_in_obs",
@@ -174,6 +176,10 @@ class EnvConfig:
             cell; a robot outside the window is drawn on the window's edge, each coordinate
             clipped to the window) and ``teammate_heading_up/left/down/right`` (the same, per
             heading of those robots).
+        teammates_ahead: Add the channel ``teammates_ahead``: as ``teammates``, only the other
+            robots of a lower index (the ones the scripted team walkers let choose first in a step:
+            a robot's move there depends on theirs), all 0 for robot 0; shares of the ``n - 1``
+            others.
         last_blocked: Add the constant plane ``last_move_blocked``: 1 when this robot's last
             action was a move that was blocked.
         obs_layout: Layout of each agent's observation in the parallel env (and of each
@@ -225,6 +231,7 @@ class EnvConfig:
     region_distance: bool = False
     pooled_scales: tuple[int, ...] = ()
     teammates: bool = False
+    teammates_ahead: bool = False
     last_blocked: bool = False
     obs_layout: ObsLayout = "channels_first"
     action_mask_in_obs: bool = False

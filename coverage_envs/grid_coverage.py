@@ -43,7 +43,7 @@ Observation Shape:
     and with ``global_context`` the whole map pooled to the window size:
     7 share of reachable uncovered cells, 8 share of obstacles/outside, 9 share of robots
     (this one included), 10 the robot's own block. See ``CoverageCore.observations``.
-    Optional channels (``work_distance``, ``pooled_scales``, ``teammates``, ``last_blocked``)
+    Optional channels (``work_distance``, ``pooled_scales``, ``teammates``, ``teammates_ahead``, ``last_blocked``)
     follow, and ``obs_layout`` / ``action_mask_in_obs`` change the format: see
     ``docs/environment.md`` for every channel's index.
 

@@ -29,6 +29,9 @@ channels after the core's own ones, in this order:
 * ``teammates`` + ``teammate_heading_up/left/down/right`` (``teammates=True``): share of the
   other robots on each window cell (each coordinate of the offset clipped to the window, so a
   far robot sits on the edge towards it), and the same split by their heading.
+* ``teammates_ahead`` (``teammates_ahead=True``): as ``teammates``, only the robots of a lower
+  index than this one (the scripted team walkers choose in index order, so a robot's move depends
+  on those before it); shares of the ``n - 1`` others, all 0 for robot 0.
 * ``last_move_blocked`` (``last_blocked=True``): 1 everywhere when the robot's last action was
   a move that was blocked.
 """
@@ -95,6 +98,8 @@ def extra_channel_names(config: EnvConfig) -> tuple[str, ...]:
         names.extend(pooled_channels(scale))
     if config.teammates:
         names.extend(TEAMMATE_CHANNELS)
+    if config.teammates_ahead:
+        names.append("teammates_ahead")
     if config.last_blocked:
         names.append("last_move_blocked")
     return tuple(names)
@@ -323,7 +328,7 @@ class ExtraChannels:
             self._update_regions(core)
             out[:, k] = self._region_windows[pos - core._corner, np.arange(core.n_robots)]
             k += 1
-        if self._scales or self.config.teammates:
+        if self._scales or self.config.teammates or self.config.teammates_ahead:
             self._fill_robots(core, out[:, k:])
         if self.config.last_blocked:
             out[:, -1] = core.last_blocked()[:, None, None]
@@ -347,22 +352,38 @@ class ExtraChannels:
             block[:, 2] = _counts(me[seen] * (w * w) + i[seen] * w + j[seen], n, w)
             block *= scale.inverse_area
             k += 3
+        if self.config.teammates or self.config.teammates_ahead:
+            # The window cell of each other robot, each coordinate of its offset clipped to the
+            # window (np.minimum / np.maximum: np.clip costs more than the rest on these few pairs).
+            r, w = core.radius, core.window
+            cell = (np.maximum(np.minimum(d_row, r), -r) + r) * w + np.maximum(np.minimum(d_col, r), -r) + r
         if self.config.teammates:
-            self._teammates(core, d_row, d_col, out[:, k : k + 5])
+            self._teammates(core, cell, out[:, k : k + 5])
+            k += 5
+        if self.config.teammates_ahead:
+            self._teammates_ahead(core, cell, out[:, k])
 
-    def _teammates(self, core: CoreState, d_row: np.ndarray, d_col: np.ndarray, out: np.ndarray) -> None:
-        n, r, w = core.n_robots, core.radius, core.window
+    def _teammates(self, core: CoreState, cell: np.ndarray, out: np.ndarray) -> None:
+        n, w = core.n_robots, core.window
         if n == 1:
             out[:] = 0.0
             return
         me, other = self._me, self._other
-        # np.minimum / np.maximum: np.clip costs more than the rest on these few pairs.
-        cell = (np.maximum(np.minimum(d_row, r), -r) + r) * w + np.maximum(np.minimum(d_col, r), -r) + r
         out[:, 0] = _counts(me * (w * w) + cell, n, w)
         heading = core._heading5[other] // 5  # 0 none, 1..4 the channel after ``teammates``
         moved = heading > 0
         flat = (me[moved] * 5 + heading[moved]) * (w * w) + cell[moved]
         out[:, 1:] = np.bincount(flat, minlength=n * 5 * w * w).reshape(n, 5, w, w)[:, 1:]
+        out *= np.float32(1.0 / (n - 1))
+
+    def _teammates_ahead(self, core: CoreState, cell: np.ndarray, out: np.ndarray) -> None:
+        """``(n, w, w)``: the robots of a lower index on the window (``cell``: every ordered pair's)."""
+        n, w = core.n_robots, core.window
+        if n == 1:
+            out[:] = 0.0
+            return
+        ahead = self._other < self._me
+        out[:] = _counts(self._me[ahead] * (w * w) + cell[ahead], n, w)
         out *= np.float32(1.0 / (n - 1))
 
 

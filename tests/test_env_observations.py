@@ -1,5 +1,5 @@
 """The optional observation channels (``work_distance``, ``pooled_scales``, ``teammates``,
-``last_blocked``) against brute-force recomputations from the core's state, on random
+``teammates_ahead``, ``last_blocked``) against brute-force recomputations from the core's state, on random
 non-square maps, and the round trip of the observation keywords through a plain dict."""
 
 from __future__ import annotations
@@ -16,7 +16,13 @@ from coverage_envs import EnvConfig, GridMap, grid_coverage_v0
 from coverage_envs.coverage_core import CoverageCore, observation_channels
 from coverage_envs.observation_features import box_counts, distance_to_sources
 
-EXTRAS = {"work_distance": True, "pooled_scales": (3, 5), "teammates": True, "last_blocked": True}
+EXTRAS = {
+    "work_distance": True,
+    "pooled_scales": (3, 5),
+    "teammates": True,
+    "teammates_ahead": True,
+    "last_blocked": True,
+}
 
 
 def _bfs(free: np.ndarray, sources: list[tuple[int, int]]) -> dict[tuple[int, int], int]:
@@ -73,6 +79,10 @@ def _expected(core: CoverageCore, blocked: np.ndarray) -> np.ndarray:
                 if headings[k]:
                     mates[headings[k], i, j] += 1
         channels.extend(mates / max(n - 1, 1))
+        ahead = np.zeros((w, w))
+        for orow, ocol in positions[:me]:  # the robots of a lower index
+            ahead[min(max(orow - row, -r), r) + r, min(max(ocol - col, -r), r) + r] += 1
+        channels.append(ahead / max(n - 1, 1))
         channels.append(np.full((w, w), float(blocked[me])))
         planes.append(np.stack(channels))
     return np.stack(planes)
@@ -133,11 +143,12 @@ def test_channel_names_and_order() -> None:
         "teammate_heading_left",
         "teammate_heading_down",
         "teammate_heading_right",
+        "teammates_ahead",
         "last_move_blocked",
     )
     env = grid_coverage_v0.parallel_env(map="room-32-32-4", n_robots=2, **EXTRAS)
     obs, _ = env.reset(seed=0)
-    assert obs["robot_0"].shape == (24, 11, 11) == env.observation_space("robot_0").shape
+    assert obs["robot_0"].shape == (25, 11, 11) == env.observation_space("robot_0").shape
     assert env.observation_space("robot_0").contains(obs["robot_0"])
 
 
@@ -174,6 +185,7 @@ def test_observation_kwargs_round_trip_through_json() -> None:
         "region_distance": False,
         "pooled_scales": [3, 5],
         "teammates": True,
+        "teammates_ahead": True,
         "last_blocked": True,
         "obs_layout": "channels_last",
         "action_mask_in_obs": False,
@@ -201,3 +213,16 @@ def test_observation_kwargs_round_trip_through_json() -> None:
 def test_bad_observation_keywords_are_named(kwargs: dict[str, object], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         grid_coverage_v0.parallel_env(**kwargs)
+
+
+def test_teammates_ahead_alone_holds_the_robots_of_a_lower_index() -> None:
+    env = grid_coverage_v0.parallel_env(map="room-32-32-4", n_robots=3, teammates_ahead=True, view_radius=32)
+    obs, _ = env.reset(seed=3)
+    assert env.core.channels[-1] == "teammates_ahead" and len(env.core.channels) == 12
+    ahead = [obs[f"robot_{i}"][-1] for i in range(3)]
+    assert ahead[0].sum() == 0 and ahead[1].sum() == pytest.approx(0.5) and ahead[2].sum() == pytest.approx(1.0)
+    positions = env.core.positions
+    for i in (1, 2):
+        for k in range(i):  # robot k is drawn at its offset from robot i (the window is wide enough here)
+            offset = positions[k] - positions[i] + 32
+            assert ahead[i][offset[0], offset[1]] >= 0.5
