@@ -5,11 +5,9 @@ summary's per-episode best is at most every rule's mean."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
+from benchmark_scripts import load_benchmark
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_greedy_team import play
@@ -18,17 +16,7 @@ from baselines.greedy_sweep import _STEPS, GreedyCorridorPolicy
 from coverage_envs.grid_coverage_v0 import parallel_env
 from coverage_envs.map_generators import generator_from_spec
 
-
-def _load_script():  # type: ignore[no-untyped-def]
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "start_lottery.py"
-    spec = importlib.util.spec_from_file_location("start_lottery", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-script = _load_script()
+script = load_benchmark("start_lottery")
 
 
 def _env(kind: str, seed: int, n_robots: int):  # type: ignore[no-untyped-def]
