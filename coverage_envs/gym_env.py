@@ -53,6 +53,7 @@ from coverage_envs.observation_format import (
     view_shape,
     with_mask_space,
 )
+from coverage_envs.step_rules import team_reward
 
 
 class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
@@ -93,7 +94,7 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
         self.action_space: spaces.Space[Any] = (
             spaces.Discrete(5) if self.n_robots == 1 else spaces.MultiDiscrete([5] * self.n_robots)
         )
-        self._weights = config.reward_weights
+        self._weights = [float(w) for w in config.reward_weights]
         self._masks = np.ones((self.n_robots, 5), dtype=np.int8)
 
     def _observe(self) -> Any:
@@ -146,7 +147,10 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Apply one action per robot; the reward is the team's."""
         result = self.core.step(self._action_array(action))
-        reward = float(result.team_components @ self._weights)
+        n_newly, total_time, n_blocked, terminated = result.team_components.tolist()
+        # The core's team reward, term by term in Python floats: the same value on every machine
+        # (a BLAS dot product sums in a CPU-dependent order, with or without fused multiply-adds).
+        reward = team_reward(self._weights, int(n_newly), total_time, int(n_blocked), bool(terminated))
         info: dict[str, Any] = {
             "action_mask": self._mask_info(),
             "reward_components": dict(zip(REWARD_COMPONENTS, result.team_components.tolist())),

@@ -208,3 +208,25 @@ def test_n_robots_is_the_one_name_of_the_robot_count() -> None:
     assert not hasattr(EnvConfig(), "num_robots")
     assert len(grid_coverage_v0.parallel_env(map=NON_SQUARE, n_robots=2).possible_agents) == 2
     assert GridCoverageGymEnv(map=NON_SQUARE, n_robots=2).n_robots == 2
+
+
+def test_gym_reward_is_the_parallel_envs_team_reward_bit_for_bit() -> None:
+    """GridCoverage-v0 sums the team terms in the core's order, in Python floats: the reward of the
+    PettingZoo env with ``team_reward=True`` exactly, on every machine (a BLAS dot product would
+    sum in a CPU-dependent order, with or without fused multiply-adds: 0.65 or 0.6499999999999999)."""
+    from coverage_envs import grid_coverage_v0
+
+    kwargs = {"map": NON_SQUARE, "n_robots": 3, "max_cycles": 60}
+    gym_env = GridCoverageGymEnv(**kwargs)
+    parallel = grid_coverage_v0.parallel_env(team_reward=True, **kwargs)
+    gym_env.reset(seed=4)
+    _, infos = parallel.reset(seed=4)
+    rng = np.random.default_rng(4)
+    seen = set()
+    while parallel.agents:
+        actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in parallel.agents}
+        _, rewards, _, _, infos = parallel.step(actions)
+        _, reward, _, _, _ = gym_env.step(np.array([actions[a] for a in parallel.possible_agents]))
+        assert all(r == reward for r in rewards.values()), (reward, rewards)
+        seen.add(reward)
+    assert len(seen) > 3
