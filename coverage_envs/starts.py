@@ -104,10 +104,14 @@ def _kmeans_sampled(points: np.ndarray, n_robots: int, rng: np.random.Generator)
         picks.append(index)
         np.minimum(closest, (rows - rows[index]) ** 2 + (cols - cols[index]) ** 2, out=closest)
     centres = points[picks]
-    # Nearest centre by |x|^2 - 2 x.c + |c|^2, dropping |x|^2 (the same for every centre).
-    points32 = points.astype(np.float32)
+    # Nearest centre by |x|^2 - 2 x.c + |c|^2, dropping |x|^2 (the same for every centre), in
+    # elementwise float32 operations: a matrix product (BLAS) rounds in a CPU-dependent way
+    # (fused multiply-adds or not), which could move a near-tie and the starts between machines.
+    rows32, cols32 = rows.astype(np.float32)[:, None], cols.astype(np.float32)[:, None]
     for _ in range(KMEANS_SUBSAMPLE_ITERATIONS):
-        distance = points32 @ (-2.0 * centres.T).astype(np.float32)
+        twice = (-2.0 * centres).astype(np.float32)
+        distance = rows32 * twice[:, 0]
+        distance += cols32 * twice[:, 1]
         distance += (centres**2).sum(axis=1).astype(np.float32)
         owner = distance.argmin(axis=1)
         counts = np.bincount(owner, minlength=n_robots)
