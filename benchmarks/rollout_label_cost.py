@@ -59,8 +59,12 @@ class RecordingRollout(GreedyRolloutPolicy):
 
 
 def row_episodes(suite_name: str, count: int | None) -> list[tuple[str, int, int]]:
-    """One ``(map, robots, seed)`` per family x robot-count row of the suite (its first seed)."""
-    episodes = get_suite(suite_name).row_episodes()
+    """One ``(map, robots, seed)`` per family x robot-count row of the suite (its first seed).
+
+    Read from the suite's entries, not from ``Suite.row_episodes``: with ``--baseline`` this
+    runs on another checkout's packages, which may be older than that method."""
+    suite = get_suite(suite_name)
+    episodes = [(e.map, n, e.seeds[0]) for e in suite.entries for n in e.robots]
     return episodes if count is None else episodes[:count]
 
 
