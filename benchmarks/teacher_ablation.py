@@ -41,6 +41,10 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "hand rule in corridors only, hand_obstacles 7 (= greedy-corridor)": {"hand_obstacles": 7},
     "hand rule in corridors only, hand_obstacles 8": {"hand_obstacles": 8},
     "hand rule in corridors only, hand_obstacles 9": {"hand_obstacles": 9},
+    "greedy-corridor, hole_weight 0.15": {"hand_obstacles": 7, "hole_weight": 0.15},
+    "greedy-corridor, hole_weight 0.35": {"hand_obstacles": 7, "hole_weight": 0.35},
+    "greedy-corridor + strand_weight 0.5": {"hand_obstacles": 7, "strand_weight": 0.5},
+    "greedy-corridor + strand_weight 1": {"hand_obstacles": 7, "strand_weight": 1.0},
 }
 
 
