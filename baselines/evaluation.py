@@ -164,14 +164,20 @@ def one_torch_thread() -> None:
         torch.set_num_threads(1)
 
 
-def _run_job(job: Job) -> dict[str, Any]:
+def episode_env(map_spec: str | GridMap, n_robots: int, env_kwargs: dict[str, Any] | None = None) -> tuple[str, Any]:
+    """``(map label, PettingZoo parallel env)`` of an episode's map and robot count as
+    :func:`evaluate` plays it: spread starts unless ``env_kwargs`` say otherwise (reset it with
+    the episode's seed)."""
     from coverage_envs.grid_coverage_v0 import parallel_env
 
-    policy_spec, map_spec, n_robots, seed, env_kwargs = job
     map_label, map_kwargs = _map_kwargs(map_spec)
+    return map_label, parallel_env(**{"starts": "spread", **(env_kwargs or {}), **map_kwargs, "n_robots": n_robots})
+
+
+def _run_job(job: Job) -> dict[str, Any]:
+    policy_spec, map_spec, n_robots, seed, env_kwargs = job
     policy = _policy_for(policy_spec)
-    kwargs = {"starts": "spread", **env_kwargs, **map_kwargs, "n_robots": n_robots}
-    env = parallel_env(**kwargs)
+    map_label, env = episode_env(map_spec, n_robots, env_kwargs)
     try:
         return run_episode(policy, env, seed, label=_policy_label(policy_spec), map_label=map_label)
     finally:

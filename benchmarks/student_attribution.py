@@ -32,13 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluation import _map_kwargs, evaluate_episodes
+from baselines.evaluation import episode_env, evaluate_episodes
 from baselines.leaderboard import mean_interval
 from baselines.registry import model_file
 from baselines.suites import get_suite
 from coverage_envs.actions import ACTION_DELTAS
 from coverage_envs.cli.args import positive_int
-from coverage_envs.grid_coverage_v0 import parallel_env
 from train.mappo_policy import EnvObservationStudent, read_model
 from train.teachers import DAGGER_TEACHERS, make_teacher
 
@@ -88,8 +87,7 @@ def play(
     """One episode of a variant (the student's actor and observation settings, the teacher's
     name): its makespan and, per kind, ``[robot-steps, labels the student's move differs from]``."""
     map_spec, n_robots, seed = episode
-    _, map_kwargs = _map_kwargs(map_spec)
-    env = parallel_env(n_robots=n_robots, starts="spread", **map_kwargs, **observation)
+    _, env = episode_env(map_spec, n_robots, observation)
     student = EnvObservationStudent(actor, observation, name="student", deterministic=True)
     labeller = make_teacher(teacher)
     counts = {name: [0, 0] for name in KINDS}

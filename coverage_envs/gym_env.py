@@ -147,13 +147,14 @@ class GridCoverageGymEnv(CoreEnvMixin, gym.Env[Any, Any]):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Apply one action per robot; the reward is the team's."""
         result = self.core.step(self._action_array(action))
-        n_newly, total_time, n_blocked, terminated = result.team_components.tolist()
+        components = result.team_components.tolist()
+        n_newly, total_time, n_blocked, terminated = components
         # The core's team reward, term by term in Python floats: the same value on every machine
         # (a BLAS dot product sums in a CPU-dependent order, with or without fused multiply-adds).
         reward = team_reward(self._weights, int(n_newly), total_time, int(n_blocked), bool(terminated))
         info: dict[str, Any] = {
             "action_mask": self._mask_info(),
-            "reward_components": dict(zip(REWARD_COMPONENTS, result.team_components.tolist())),
+            "reward_components": dict(zip(REWARD_COMPONENTS, components)),
         }
         self._add_fault_info(info)
         if result.terminated or result.truncated:

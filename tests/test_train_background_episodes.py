@@ -233,5 +233,5 @@ def test_max_episodes_ends_the_process_at_its_last_seed_and_that_is_no_error(tmp
         assert background.stop() is None
     assert sum(p.episodes for p in parts) == 2 and (tmp_path / "done.txt").exists()
     assert sorted(p.name for p in tmp_path.glob("shard-*.npz")) == ["shard-00000.npz", "shard-00001.npz"]
-    with pytest.raises(ValueError, match="max_episodes must be a positive whole number"):
+    with pytest.raises(ValueError, match="max_episodes must be a positive number of episodes"):
         BackgroundEpisodes("greedy", MIXTURE, 0, KWARGS, tmp_path / "other", max_episodes=0)

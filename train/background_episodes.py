@@ -188,9 +188,7 @@ class BackgroundEpisodes:
         if not mixture:
             raise ValueError("the mixture of (family, robots) must not be empty")
         check_max_steps(max_steps)
-        if max_episodes is not None and (isinstance(max_episodes, bool) or int(max_episodes) != max_episodes
-                                         or max_episodes < 1):
-            raise ValueError(f"max_episodes must be a positive whole number or None, got {max_episodes!r}")
+        check_max_steps(max_episodes, "max_episodes", "episodes")
         teacher_options = dict(teacher_options or {})
         check_teacher_options(teacher, teacher_options)  # a bad keyword fails here, not in the process
         from coverage_envs.env_config import EnvConfig
@@ -242,8 +240,7 @@ class BackgroundEpisodes:
         error = self.directory / "error.txt"
         if error.exists():
             raise RuntimeError(f"the background teacher's process failed:\n{error.read_text()}")
-        done = (self.directory / DONE_FILE).exists()
-        if not self._stop.is_set() and not self._process.is_alive() and not done:
+        if self._ended_unexpectedly():
             raise RuntimeError(
                 f"the background teacher's process ended unexpectedly (exit code {self._process.exitcode}); "
                 f"the episodes it finished are in {self.directory}"
@@ -257,6 +254,10 @@ class BackgroundEpisodes:
         self.episodes += data.episodes
         self.samples += len(data)
         return data
+
+    def _ended_unexpectedly(self) -> bool:
+        """The process is gone though it was not told to stop and did not end at its ``max_episodes``."""
+        return not self._stop.is_set() and not self._process.is_alive() and not (self.directory / DONE_FILE).exists()
 
     def _finished_names(self) -> list[str]:
         """The names of the shards on disk not taken yet, in episode order."""
@@ -278,8 +279,7 @@ class BackgroundEpisodes:
         With ``wait_for_one``, when it has finished none yet, first wait (at most
         :data:`FIRST_EPISODE_SECONDS`) for its first episode, so that a fit on its data has some.
         """
-        done = (self.directory / DONE_FILE).exists()
-        if not self._stop.is_set() and not self._process.is_alive() and not done:
+        if self._ended_unexpectedly():
             self.take()  # raises: the process failed or ended before it was told to stop
         deadline = time.monotonic() + FIRST_EPISODE_SECONDS
         while wait_for_one and self.episodes == 0 and not self._finished_names() and time.monotonic() < deadline:

@@ -79,11 +79,11 @@ def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
     return out
 
 
-def check_max_steps(value: Any, what: str = "max_steps") -> None:
+def check_max_steps(value: Any, what: str = "max_steps", unit: str = "team steps") -> None:
     """Raise a ``ValueError`` naming ``what`` unless ``value`` is ``None`` or a whole number of
-    team steps >= 1 (:func:`collect`'s ``max_steps``)."""
+    ``unit`` >= 1 (:func:`collect`'s ``max_steps``; also a count of episodes)."""
     if value is not None and (isinstance(value, bool) or int(value) != value or value < 1):
-        raise ValueError(f"{what} must be a positive number of team steps or None, got {value!r}")
+        raise ValueError(f"{what} must be a positive number of {unit} or None, got {value!r}")
 
 
 def collect(

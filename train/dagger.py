@@ -199,11 +199,10 @@ class DaggerConfig:
             )
         if not self.families or not self.robots:
             raise ValueError("families and robots must not be empty")
+        observation = EnvConfig(n_robots=max(self.robots), **self.observation)  # bad keywords fail here
         for spec in self.families:
             MapSource("generator", spec)  # a bad spec fails here
-        observation = EnvConfig(n_robots=max(self.robots), **self.observation)  # bad keywords fail here
-        for spec in self.families:  # a window or team too large for a family's maps fails here
-            grid = generator_from_spec(spec)(np.random.default_rng(0))
+            grid = generator_from_spec(spec)(np.random.default_rng(0))  # a window or team too large fails here
             observation.check_fits(grid.free.shape, int(grid.free.sum()))
         budget_clock(self.budget_clock)  # an unknown clock fails here
         if self.init_from is not None:
