@@ -103,15 +103,22 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         self.hand_obstacles = int(hand_obstacles)
 
     def on_reset(self, view: EnvView) -> None:
-        super().on_reset(view)
         self._t_turn = view.t_t - view.t_s
-        self._nearby_obstacles = nearby_obstacles(view.grid_map.free)
+        super().on_reset(view)
+
+    def _use_map(self, view: EnvView, free: np.ndarray, reachable: np.ndarray) -> None:
+        """As :meth:`GreedyTeamPolicy._use_map`, with the obstacle counts of the hand rule and the
+        balanced regions' travel times on the ``free`` cells."""
+        super()._use_map(view, free, reachable)
+        self._nearby_obstacles = nearby_obstacles(free)
         self._travel_times = TravelTimeCache(self._states)
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """As :meth:`GreedyTeamPolicy.robot_actions`, with balanced regions when ``balance``."""
         if not self.balance:
             return super().robot_actions(view)
+        if view.sensing:
+            self._use_belief(view, 0)
         self._read_executed_moves(view)
         positions = view.positions
         cells = positions[:, 0] * view.grid_map.cols + positions[:, 1]

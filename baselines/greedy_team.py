@@ -12,6 +12,10 @@ stalled steps) with two changes to where a robot's route leads:
   falling back to the nearest one anywhere when its region has none left.
 - **Turn-aware routes.** Its route is the fastest in turn-weighted time from its current cell
   and heading, so among equally short routes it takes the one with fewer turns.
+
+On a sensed map (``sensing_radius``, ``shared_map=True``) the regions and routes are those of the
+team's known map, unknown cells assumed free, rebuilt when an obstacle becomes known (the routes
+are planned again then), as :class:`~baselines.greedy.GreedyPolicy` does.
 """
 
 from __future__ import annotations
@@ -30,11 +34,20 @@ class GreedyTeamPolicy(GreedyPolicy):
     """Greedy walker that routes each robot into its own turn-weighted Voronoi region."""
 
     name = "greedy-team"
-    sensing_use = "refuse"  # its regions are computed on the whole map
+    sensing_use = "online"  # on a sensed map: the regions and routes of the team's known map
 
     def on_reset(self, view: EnvView) -> None:
+        if view.sensing and not getattr(view.env.config, "shared_map", True):
+            raise ValueError(
+                f"policy {self.name!r} divides the team's known map between the robots: it needs shared_map=True"
+            )
         super().on_reset(view)
-        self._states = heading_graph(view.grid_map.free, view.t_s, view.t_t)
+
+    def _use_map(self, view: EnvView, free: np.ndarray, reachable: np.ndarray) -> None:
+        """As :meth:`GreedyPolicy._use_map`, with the heading graph of the ``free`` cells (the
+        regions' and routes' graph): on a sensed map, rebuilt when an obstacle becomes known."""
+        super()._use_map(view, free, reachable)
+        self._states = heading_graph(free, view.t_s, view.t_t)
         self._owner = np.full(self._cell_of.size, -1, dtype=np.int64)
         self._route_trees: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
         # Enough trees for a rollout's many plays of one episode, at most about 64 MB of them.
@@ -46,6 +59,8 @@ class GreedyTeamPolicy(GreedyPolicy):
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """As :meth:`GreedyPolicy.robot_actions`, after recomputing the robots' regions."""
+        if view.sensing:
+            self._use_belief(view, 0)
         self._read_executed_moves(view)
         positions = view.positions
         moved = (positions != self._last_positions).any(axis=1)

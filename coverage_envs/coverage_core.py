@@ -340,10 +340,10 @@ class CoverageCore:
         self.started = True
         self.grid_map = grid_map
         self.starts: list[Cell] = cells
-        if self._extras is not None:
-            self._extras.reset(self)
         if self.known_map is not None:
             self._reset_sensing(layout, grid_map, start)
+        if self._extras is not None:
+            self._extras.reset(self)
         if self._shaping is not None:
             self._shaping.reset(self)
         if self._faults is not None:

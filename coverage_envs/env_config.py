@@ -42,7 +42,9 @@ BOOL_OBSERVATION_KEYWORDS: tuple[str, ...] = (
 )
 
 #: Every keyword that shapes what a policy sees: a model trained with some values needs the same
-#: ones back (:meth:`EnvConfig.observation_kwargs`).
+#: ones back (:meth:`EnvConfig.observation_kwargs`); of ``sensing_radius`` only whether it is set
+#: (the ``unknown`` channel and the known-map channels), any radius plays a sensed model
+#: (:func:`same_observations`).
 OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "view_radius",
     "global_context",
@@ -55,11 +57,19 @@ OBSERVATION_KEYWORDS: tuple[str, ...] = (
     "last_blocked",
     "obs_layout",
     "action_mask_in_obs",
+    "sensing_radius",
 )
 
-#: Observation keywords whose channels read the whole map (BFS distances, pooled blocks): not
-#: available with ``sensing_radius`` (they would show cells the robots have not sensed).
-WHOLE_MAP_OBSERVATION_KEYWORDS: tuple[str, ...] = ("work_distance", "work_relative", "region_distance", "pooled_scales")
+def same_observations(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """Two observation settings (:meth:`EnvConfig.observation_kwargs`) give the same channels:
+    equal keywords, except that two sensing radii count as the same (a model trained on sensed
+    maps plays at any radius; a radius and ``None`` differ)."""
+
+    def key(settings: dict[str, Any]) -> dict[str, Any]:
+        return {**settings, "sensing_radius": settings.get("sensing_radius") is not None}
+
+    return key(a) == key(b)
+
 
 #: At most this many ``pooled_scales``, each at most ``max(rows, cols)`` of the map, or this
 #: value on smaller maps.
@@ -215,10 +225,11 @@ class EnvConfig:
             (:mod:`coverage_envs.sensing`, docs/online.md). The observations then show only
             what is known: ``obstacle`` and ``global_obstacle`` the known obstacles,
             ``global_uncovered`` the uncovered cells not known to be obstacles (unknown cells
-            are assumed free, the optimistic assumption), and a last channel ``unknown``. The
+            are assumed free, the optimistic assumption), and a last channel ``unknown``; the
+            channels that read the whole map (``work_distance``, ``work_relative``,
+            ``region_distance``, ``pooled_scales``) read the known map, unknown cells free. The
             infos gain ``known_cells`` and ``frontier_cells``. The score is unchanged (coverage of
-            the true reachable free cells). Not with the whole-map channels
-            (``WHOLE_MAP_OBSERVATION_KEYWORDS``).
+            the true reachable free cells).
         shared_map: With ``sensing_radius``: the team shares what it has sensed (True, the
             default) or each robot knows only what it sensed itself (False).
 
@@ -323,13 +334,6 @@ class EnvConfig:
         sensing_radius, shared_map = check_sensing(self.sensing_radius, self.shared_map)
         set_(self, "sensing_radius", sensing_radius)
         set_(self, "shared_map", shared_map)
-        if sensing_radius is not None:
-            whole_map = [name for name in WHOLE_MAP_OBSERVATION_KEYWORDS if getattr(self, name)]
-            if whole_map:
-                raise ValueError(
-                    f"sensing_radius={sensing_radius} cannot be combined with {', '.join(whole_map)}: "
-                    "those channels read the whole map, not only what the robots have sensed"
-                )
 
     # -- derived values --------------------------------------------------------------------
     @property

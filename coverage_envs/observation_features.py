@@ -46,6 +46,7 @@ from numpy.lib.stride_tricks import as_strided
 
 from coverage_envs.env_config import EnvConfig
 from coverage_envs.grid_map import Cell, GridMap
+from coverage_envs.sensing import KnownMap
 from coverage_envs.work_regions import balanced_owner, heading_graph
 
 
@@ -64,6 +65,7 @@ class CoreState(Protocol):
     _pos: np.ndarray  # (n,) padded flat positions
     _corner: int  # flat offset from a window's top-left cell to its centre
     _heading5: np.ndarray  # (n,) 5 * heading
+    known_map: KnownMap | None  # with sensing_radius: what the robots know of the map
 
     @property
     def covered(self) -> np.ndarray: ...
@@ -224,8 +226,48 @@ class _PooledScale:
         self.layers[1] -= np.bincount((cells[:, None] + self.box).ravel(), minlength=self.layers.shape[1])
 
 
+class _Belief:
+    """One map as its robots believe it: the true map, or with ``sensing_radius`` the known map
+    with the unknown cells assumed free; the cells reachable from the starts through its free
+    cells and the layers built on them.
+
+    Attributes:
+        open_bits: The padded flat free cells as a bitset (:func:`as_bits`).
+        reachable: ``(Hp * Wp,)`` bool, the padded flat cells reachable from the starts.
+        scales: The pooled scales' box counts on this map.
+        graph, free_padded, node_of_padded, free_reachable: The heading graph of the free cells and
+            its node numbering (``region_distance`` only).
+    """
+
+    def __init__(self, config: EnvConfig, core: CoreState, obstacles: np.ndarray, reachable: np.ndarray) -> None:
+        r = core.radius
+        rows, cols = obstacles.shape
+        padded_cols = cols + 2 * r
+        wall = np.pad(obstacles, r, constant_values=True).ravel()
+        self.open_bits = as_bits(~wall)
+        padded = np.zeros((rows + 2 * r, padded_cols), dtype=bool)
+        padded[r : r + rows, r : r + cols] = reachable
+        self.reachable = padded.ravel()
+        uncovered = reachable & ~core.covered
+        self.scales = [_PooledScale(s, r, obstacles, uncovered) for s in config.pooled_scales]
+        if config.region_distance:
+            free = ~obstacles
+            self.graph = heading_graph(free, config.t_s, config.t_t)
+            free_rows, free_cols = np.nonzero(free)
+            self.free_padded = (free_rows + r) * padded_cols + free_cols + r
+            self.node_of_padded = np.full(self.reachable.size, -1, dtype=np.int64)
+            self.node_of_padded[self.free_padded] = np.arange(free_rows.size)
+            self.free_reachable = reachable[free_rows, free_cols]
+
+
 class ExtraChannels:
-    """Fills the optional channels of ``config`` for one core (see the module docstring)."""
+    """Fills the optional channels of ``config`` for one core (see the module docstring).
+
+    With ``sensing_radius`` every channel reads the robot's known map (its team's when shared),
+    unknown cells assumed free: the BFS distances run through them, the regions and pooled blocks
+    count them as free, and a cell is work when it is uncovered and reachable on that map. The
+    layers of a known map are rebuilt when it gains an obstacle.
+    """
 
     def __init__(self, config: EnvConfig) -> None:
         self.config = config
@@ -233,102 +275,131 @@ class ExtraChannels:
         self._covered_at = -1  # the core's n_covered when the coverage-based channels were made
 
     def reset(self, core: CoreState) -> None:
-        """Per-episode state, made from the core right after its ``reset``."""
+        """Per-episode state, made from the core right after its ``reset`` (and its known map's)."""
         grid_map = core.grid_map
         rows, cols = grid_map.shape
         r = core.radius
         self._padded_cols = cols + 2 * r
-        reachable = grid_map.reachable_mask(core.starts)
-        padded = np.zeros((rows + 2 * r, self._padded_cols), dtype=bool)
-        padded[r : r + rows, r : r + cols] = reachable
-        self._reachable = padded.ravel()
-        self._covered = core._covered.astype(bool)
-        uncovered = reachable & ~core.covered
-        self._scales = [_PooledScale(s, r, grid_map.obstacles, uncovered) for s in self.config.pooled_scales]
-        self._norm = float(rows + cols)
-        self._work = np.ones((1, self._reachable.size), dtype=np.float32)
-        self._work_windows = window_view(self._work, self._padded_cols, core.window)
-        self._dist = np.full((1, self._reachable.size), -1, dtype=np.int32)
-        self._dist_windows = window_view(self._dist, self._padded_cols, core.window)
+        size = (rows + 2 * r) * self._padded_cols
         self._deltas = (-self._padded_cols, -1, self._padded_cols, 1)
-        self._open_bits = as_bits(~core._wall)
+        self._known = core.known_map
+        n_maps = 1 if self._known is None else self._known.n_maps
+        #: The map each robot reads, and the robots of each map (all of them on one map).
+        self._map_of = np.zeros(core.n_robots, dtype=np.intp) if self._known is None else self._known.map_of
+        self._robots_of: list[slice | np.ndarray] = (
+            [slice(None)] if n_maps == 1 else [np.flatnonzero(self._map_of == k) for k in range(n_maps)]
+        )
+        starts = np.asarray(core.starts, dtype=np.intp).reshape(-1, 2)
+        self._start_mask = np.zeros(size, dtype=bool)
+        self._start_mask[(starts[:, 0] + r) * self._padded_cols + starts[:, 1] + r] = True
+        self._covered = core._covered.astype(bool)
+        self._norm = float(rows + cols)
+        self._work = np.ones((n_maps, size), dtype=np.float32)
+        self._work_windows = window_view(self._work, self._padded_cols, core.window)
+        self._dist = np.full((n_maps, size), -1, dtype=np.int32)
+        self._dist_windows = window_view(self._dist, self._padded_cols, core.window)
         self._me, self._other = np.nonzero(~np.eye(core.n_robots, dtype=bool))  # ordered pairs of robots
-        self._update_work(core)
+        self._beliefs = [self._believe(core, k) for k in range(n_maps)]
+        self._seen = None if self._known is None else self._known.obstacle_counts.copy()
         if self.config.region_distance:
-            self._reset_regions(core, reachable)
+            self._region = np.ones((core.n_robots, size), dtype=np.float32)
+            self._region_windows = window_view(self._region, self._padded_cols, core.window)
+            self._region_key: tuple[int, bytes, bytes, bytes] | None = None
+        self._update_work(core)
 
-    def _reset_regions(self, core: CoreState, reachable: np.ndarray) -> None:
+    def _believe(self, core: CoreState, index: int) -> _Belief:
+        """The belief of map ``index``: the true map, or the known map ``index``."""
         grid_map = core.grid_map
+        if self._known is None:
+            return _Belief(self.config, core, grid_map.obstacles, grid_map.reachable_mask(core.starts))
+        rows, cols = grid_map.shape
         r = core.radius
-        self._region_graph = heading_graph(grid_map.free, self.config.t_s, self.config.t_t)
-        free_rows, free_cols = np.nonzero(grid_map.free)
-        self._free_padded = (free_rows + r) * self._padded_cols + free_cols + r
-        self._node_of_padded = np.full(self._reachable.size, -1, dtype=np.int64)
-        self._node_of_padded[self._free_padded] = np.arange(free_rows.size)
-        self._free_reachable = reachable[free_rows, free_cols]
-        self._region = np.ones((core.n_robots, self._reachable.size), dtype=np.float32)
-        self._region_windows = window_view(self._region, self._padded_cols, core.window)
-        self._region_key: tuple[int, bytes, bytes] | None = None
+        obstacles = self._known.known_obstacles(index)
+        open_cells = ~np.pad(obstacles, r, constant_values=True).ravel()
+        dist = bit_distances(as_bits(open_cells), as_bits(self._start_mask), open_cells.size, self._deltas)
+        reachable = (dist >= 0).reshape(rows + 2 * r, cols + 2 * r)[r : r + rows, r : r + cols]
+        return _Belief(self.config, core, obstacles, reachable)
+
+    def _update_beliefs(self, core: CoreState) -> set[int]:
+        """Rebuild the beliefs of the known maps that gained an obstacle; their indices."""
+        known, seen = self._known, self._seen
+        if known is None or seen is None:
+            return set()
+        changed = np.flatnonzero(known.obstacle_counts != seen).tolist()
+        for k in changed:
+            self._beliefs[k] = self._believe(core, k)
+        self._seen = known.obstacle_counts.copy()
+        return set(changed)
 
     def _update_regions(self, core: CoreState) -> None:
         """The ``region_distance`` layers of every robot, for the core's cells, headings and coverage."""
         headings = core._heading5 // 5
-        key = (core.n_covered, core._pos.tobytes(), headings.tobytes())
+        seen = b"" if self._seen is None else self._seen.tobytes()
+        key = (core.n_covered, core._pos.tobytes(), headings.tobytes(), seen)
         if key == self._region_key:
             return
         self._region_key = key
         covered = core._covered.astype(bool)
-        uncovered = self._free_reachable & ~covered[self._free_padded]
-        owner = balanced_owner(self._region_graph, self._node_of_padded[core._pos], headings, uncovered)
-        size = self._reachable.size
-        for robot in range(core.n_robots):
-            mine = uncovered & (owner == robot)
-            targets = self._free_padded[mine if mine.any() else uncovered]
-            source_mask = np.zeros(size, dtype=bool)
-            source_mask[targets] = True
-            dist = bit_distances(self._open_bits, as_bits(source_mask), size, self._deltas)
-            layer = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
-            layer[dist < 0] = 1.0
-            self._region[robot] = layer
+        size = self._dist.shape[1]
+        for belief, robots in zip(self._beliefs, self._robots_of):
+            uncovered = belief.free_reachable & ~covered[belief.free_padded]
+            owner = balanced_owner(belief.graph, belief.node_of_padded[core._pos], headings, uncovered)
+            for robot in np.arange(core.n_robots)[robots].tolist():
+                mine = uncovered & (owner == robot)
+                targets = belief.free_padded[mine if mine.any() else uncovered]
+                source_mask = np.zeros(size, dtype=bool)
+                source_mask[targets] = True
+                dist = bit_distances(belief.open_bits, as_bits(source_mask), size, self._deltas)
+                layer = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
+                layer[dist < 0] = 1.0
+                self._region[robot] = layer
 
     def _update_work(self, core: CoreState) -> None:
         if self.config.work_distance or self.config.work_relative:
-            sources = as_bits(self._reachable & ~self._covered)
-            dist = bit_distances(self._open_bits, sources, self._reachable.size, self._deltas)
-            self._dist[0] = dist
-        if self.config.work_distance:
-            work = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
-            work[dist < 0] = 1.0
-            self._work[0] = work
+            size = self._dist.shape[1]
+            for k, belief in enumerate(self._beliefs):
+                sources = as_bits(belief.reachable & ~self._covered)
+                dist = bit_distances(belief.open_bits, sources, size, self._deltas)
+                self._dist[k] = dist
+                if self.config.work_distance:
+                    work = np.minimum(dist, self._norm).astype(np.float32) / np.float32(self._norm)
+                    work[dist < 0] = 1.0
+                    self._work[k] = work
         self._covered_at = core.n_covered
 
-    def _update_coverage(self, core: CoreState) -> None:
-        """Bring the uncovered counts and the work distances up to the core's coverage."""
+    def _update_coverage(self, core: CoreState, rebuilt: set[int]) -> None:
+        """Bring the uncovered counts and the work distances up to the core's coverage (the
+        beliefs just ``rebuilt`` count the core's coverage already)."""
         covered = core._covered.astype(bool)
-        if self._scales:
+        if self.config.pooled_scales:
             rows, cols = divmod(np.flatnonzero(covered & ~self._covered), self._padded_cols)
-            for scale in self._scales:
-                scale.uncover(scale.flat(rows - core.radius, cols - core.radius))
+            for k, belief in enumerate(self._beliefs):
+                if k not in rebuilt:
+                    for scale in belief.scales:
+                        scale.uncover(scale.flat(rows - core.radius, cols - core.radius))
         self._covered = covered
         self._update_work(core)
 
     def fill(self, core: CoreState, out: np.ndarray) -> None:
         """Write the channels into ``out``, ``(n_robots, len(names), w, w)`` float32."""
-        if core.n_covered != self._covered_at:
-            self._update_coverage(core)
+        rebuilt = self._update_beliefs(core)
+        if rebuilt or core.n_covered != self._covered_at:
+            self._update_coverage(core, rebuilt)
         pos = core._pos
+        corner = pos - core._corner
         k = 0
         if self.config.work_distance:
-            out[:, 0] = self._work_windows[pos - core._corner, 0]
+            out[:, 0] = self._work_windows[corner, self._map_of]
             k = 1
         if self.config.work_relative:
-            out[:, k] = relative_work(self._dist_windows[pos - core._corner, 0], self._dist[0, pos], core.radius)
+            own = self._dist[self._map_of, pos]
+            out[:, k] = relative_work(self._dist_windows[corner, self._map_of], own, core.radius)
             k += 1
         if self.config.region_distance:
             self._update_regions(core)
-            out[:, k] = self._region_windows[pos - core._corner, np.arange(core.n_robots)]
+            out[:, k] = self._region_windows[corner, np.arange(core.n_robots)]
             k += 1
-        if self._scales or self.config.teammates or self.config.teammates_ahead:
+        if self.config.pooled_scales or self.config.teammates or self.config.teammates_ahead:
             self._fill_robots(core, out[:, k:])
         if self.config.last_blocked:
             out[:, -1] = core.last_blocked()[:, None, None]
@@ -343,9 +414,11 @@ class ExtraChannels:
         me, other = self._me, self._other
         d_row, d_col = rows[other] - rows[me], cols[other] - cols[me]  # offsets of every ordered pair
         k = 0
-        for scale in self._scales:
+        for index, scale in enumerate(self._beliefs[0].scales):
             block = out[:, k : k + 3]
-            block[:, :2] = scale.windows[scale.flat(rows, cols) - scale.corner]
+            for belief, robots in zip(self._beliefs, self._robots_of):
+                own = belief.scales[index]
+                block[robots, :2] = own.windows[own.flat(rows[robots], cols[robots]) - own.corner]
             # Other robots: robot j is in robot i's pixel ((d + s // 2) // s + r) on both axes.
             i, j = (d_row + scale.half) // scale.scale + r, (d_col + scale.half) // scale.scale + r
             seen = (i >= 0) & (i < w) & (j >= 0) & (j < w)

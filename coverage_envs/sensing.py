@@ -42,6 +42,8 @@ class KnownMap:
         unknown_padded: ``(maps, rows + 2 pad, cols + 2 pad)`` float32, ``1 - known_padded``
             (the ``unknown`` observation channel's layers).
         map_of: ``(n_robots,)`` the map index of each robot (all 0 when shared).
+        obstacle_counts: ``(maps,)`` int64 known obstacle cells of the map per map (grows as
+            obstacles are sensed: what the channels that read the known map refresh on).
     """
 
     def __init__(self, radius: int, shared: bool, n_robots: int) -> None:
@@ -54,6 +56,8 @@ class KnownMap:
         self.known_padded = np.zeros((self.n_maps, 0, 0), dtype=bool)
         self.unknown_padded = np.zeros((self.n_maps, 0, 0), dtype=np.float32)
         self.obstacles = np.zeros((0, 0), dtype=bool)
+        self.obstacle_counts = np.zeros(self.n_maps, dtype=np.int64)
+        self._obstacles_padded = np.zeros((0, 0), dtype=bool)
 
     def reset(self, obstacles: np.ndarray, positions: np.ndarray, pad: int) -> None:
         """A new episode on a map of true ``obstacles`` (``(rows, cols)`` bool), the robots at
@@ -64,6 +68,8 @@ class KnownMap:
         self.known_padded = np.ones((self.n_maps, rows + 2 * pad, cols + 2 * pad), dtype=bool)
         self.known_padded[:, pad : pad + rows, pad : pad + cols] = False
         self.unknown_padded = (~self.known_padded).astype(np.float32)
+        self._obstacles_padded = np.pad(obstacles, pad)
+        self.obstacle_counts = np.zeros(self.n_maps, dtype=np.int64)
         self.sense(positions)
 
     @property
@@ -77,15 +83,20 @@ class KnownMap:
         """Mark the window of every robot at ``positions`` (``(n, 2)``) known on its map."""
         rows, cols = self.obstacles.shape
         r, p = self.radius, self.pad
-        known, unknown = self.known_padded, self.unknown_padded
+        known, unknown, obstacles = self.known_padded, self.unknown_padded, self._obstacles_padded
+        counts = self.obstacle_counts
         for k, (row, col) in zip(self.map_of.tolist(), np.asarray(positions).tolist()):
-            window = (
-                k,
-                slice(p + max(row - r, 0), p + min(row + r + 1, rows)),
-                slice(p + max(col - r, 0), p + min(col + r + 1, cols)),
-            )
+            rows_in = slice(p + max(row - r, 0), p + min(row + r + 1, rows))
+            cols_in = slice(p + max(col - r, 0), p + min(col + r + 1, cols))
+            window = (k, rows_in, cols_in)
+            counts[k] += np.count_nonzero(obstacles[rows_in, cols_in] & ~known[window])
             known[window] = True
             unknown[window] = 0.0
+
+    def known_obstacles_padded(self, index: int) -> np.ndarray:
+        """``(rows + 2 pad, cols + 2 pad)`` bool: the known obstacles of map ``index`` on the padded
+        grid (the padding itself is not marked)."""
+        return self.known_padded[index] & self._obstacles_padded
 
     def known_obstacles(self, index: int) -> np.ndarray:
         """``(rows, cols)`` bool: the known obstacles of map ``index`` (all true obstacles); the

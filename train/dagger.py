@@ -44,9 +44,10 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.evaluation import split_sensed
 from baselines.seeds import DAGGER_CURVE_SEEDS, DAGGER_SECOND_OFFSET, DAGGER_SEEDS, DAGGER_STRIDE
 from coverage_envs.coverage_core import CoverageCore
-from coverage_envs.env_config import EnvConfig
+from coverage_envs.env_config import EnvConfig, same_observations
 from coverage_envs.map_generators import generator_from_spec
 from train.background_episodes import DRIVERS, BackgroundEpisodes
 from train.bc import Dataset, check_max_steps, collect
@@ -142,6 +143,10 @@ class DaggerConfig:
             stopped (0: no final fit); the budget keeps room for them, and when the second
             teacher has finished no episode yet, the final fit waits for its first.
         env_kwargs: Further env keywords (``max_cycles`` ...; not observation ones).
+        sensing_radii: Sensing radii (each ``>= 1``) the episodes cycle through, on maps the
+            robots sense as they go with a shared known map (``sensing_radius``,
+            docs/online.md); empty (the default): known maps. The model stores the first (it
+            plays at any radius).
     """
 
     out: Path
@@ -172,8 +177,10 @@ class DaggerConfig:
     second_steps: int | None = None
     final_n_epochs: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    sensing_radii: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
+        self._check_sensing()
         if self.teacher not in DAGGER_TEACHERS:
             raise ValueError(f"teacher must label any state: one of {', '.join(DAGGER_TEACHERS)}, got {self.teacher!r}")
         if self.second_teacher is not None and self.second_teacher not in TEACHERS:
@@ -212,18 +219,33 @@ class DaggerConfig:
         if self.init_from is not None:
             self.initial_actor()  # a missing or mismatched model fails here, before any episode
 
+    def _check_sensing(self) -> None:
+        """The sensing radii are ints >= 1 given outside the observation keywords, without a second teacher."""
+        for radius in self.sensing_radii:
+            if isinstance(radius, bool) or not isinstance(radius, int) or radius < 1:
+                raise ValueError(f"sensing_radii must be integers >= 1 (the teachers need to sense), got {radius!r}")
+        for name in ("sensing_radius", "shared_map"):
+            if name in self.observation or name in self.env_kwargs:
+                raise ValueError(f"give the sensing radii as sensing_radii, not as the {name} keyword")
+        if self.sensing_radii and self.second_teacher is not None:
+            raise ValueError("a second teacher is not available on sensed maps (sensing_radii)")
+
+    def run_observation(self) -> dict[str, Any]:
+        """The observation keywords of the run's env: :attr:`observation`, with the first sensing radius."""
+        return {**self.observation, **({"sensing_radius": self.sensing_radii[0]} if self.sensing_radii else {})}
+
     def observation_settings(self) -> dict[str, Any]:
         """Every observation keyword of the run's env (as stored in its model)."""
-        return observation_settings(EnvConfig(**self.observation))
+        return observation_settings(EnvConfig(**self.run_observation()))
 
     def initial_actor(self) -> Actor:
         """The actor the run starts from: :attr:`init_from`'s, or a fresh one of :attr:`arch`."""
         if self.init_from is None:
-            settings = EnvConfig(generator=self.families[0], n_robots=self.robot_counts[0], **self.observation)
+            settings = EnvConfig(generator=self.families[0], n_robots=self.robot_counts[0], **self.run_observation())
             core = CoverageCore(settings)
             return Actor((core.n_channels, core.window, core.window), self.arch)
         meta, actor, _ = read_model(self.init_from)
-        if meta["observation"] != self.observation_settings():  # read_model filled in later keywords
+        if not same_observations(meta["observation"], self.observation_settings()):  # later keywords filled in
             raise ValueError(
                 f"init_from {str(self.init_from)!r} was trained with the observation {meta['observation']}, "
                 f"not this run's {self.observation_settings()}"
@@ -231,8 +253,15 @@ class DaggerConfig:
         return actor
 
     def episode_list(self, count: int, first: int) -> list[tuple[str, int, int]]:
-        """``count`` ``(family, robots, seed)`` episodes cycling through the mixture, seeds from ``first``."""
-        combos = [(family, n) for family in self.families for n in self.robot_counts]
+        """``count`` ``(family, robots, seed)`` episodes cycling through the mixture, seeds from
+        ``first``; with :attr:`sensing_radii` the families are ``sensed-R:FAMILY``, every family
+        and robot count at each radius in turn."""
+        combos = [
+            (family if radius is None else f"sensed-{radius}:{family}", n)
+            for radius in (self.sensing_radii or (None,))
+            for family in self.families
+            for n in self.robot_counts
+        ]
         return [(*combos[i % len(combos)], first + i) for i in range(count)]
 
 
@@ -248,14 +277,14 @@ def collect_mixture(
     groups: dict[tuple[str, int], list[int]] = {}
     for family, n, seed in episodes:
         groups.setdefault((family, n), []).append(seed)
-    kwargs = {**config.env_kwargs, **config.observation}
     options = {"max_replans": config.max_replans} if config.teacher == "replan" else {}
-    parts = [
-        collect(
-            config.teacher, MapSource("generator", family), n, seeds, kwargs, student=student, teacher_options=options
-        )
-        for (family, n), seeds in groups.items()
-    ]
+    parts = []
+    for (entry, n), seeds in groups.items():
+        radius, family = split_sensed(entry)
+        sensing = {} if radius is None else {"sensing_radius": radius}
+        kwargs = {**config.env_kwargs, **config.observation, **sensing}
+        source = MapSource("generator", family)
+        parts.append(collect(config.teacher, source, n, seeds, kwargs, student=student, teacher_options=options))
     return Dataset.concatenate(parts)
 
 
@@ -323,7 +352,8 @@ def curve_point(config: DaggerConfig, policy: MAPPOPolicy) -> dict[str, float]:
     from baselines.evaluation import evaluate_episodes
 
     episodes = [
-        (f"gen:{family}", n, CURVE_SEEDS + i)
+        (f"gen:{family}" if radius is None else f"sensed-{radius}:gen:{family}", n, CURVE_SEEDS + i)
+        for radius in (config.sensing_radii or (None,))
         for family in config.families
         for n in config.robot_counts
         for i in range(config.curve_episodes)

@@ -85,6 +85,12 @@ def recipe_lines(config: DaggerConfig, result: dict[str, Any], size: int, channe
         "",
         f"- families {', '.join(config.families)}; robots {', '.join(map(str, config.robot_counts))}; "
         f"observation keywords {config.observation or 'none (defaults)'}",
+        *(
+            [f"- maps sensed as the robots go, sensing radius {', '.join(map(str, config.sensing_radii))} "
+             "(a shared known map)"]
+            if config.sensing_radii
+            else []
+        ),
         f"- actor initialised from {config.init_from}" if config.init_from else "- a fresh actor",
         f"- {dagger_rounds} DAgger rounds after {config.episodes} teacher episodes; {result['samples']:,} robot-steps; "
         f"final teacher-action accuracy {100 * last['accuracy']:.1f} %",

@@ -41,7 +41,7 @@ from torch import nn
 
 from baselines.policy import EnvView
 from coverage_envs.coverage_core import CoverageCore
-from coverage_envs.env_config import OBSERVATION_KEYWORDS, EnvConfig
+from coverage_envs.env_config import OBSERVATION_KEYWORDS, EnvConfig, same_observations
 from coverage_envs.faults import ReplayedFaults
 from coverage_envs.results_folder import atomic_path
 from train.networks import ARCHITECTURES, SmallCNN
@@ -350,17 +350,31 @@ class MAPPOPolicy(SB3Policy):
         self.temperature = check_acting({"temperature": temperature}, name)["temperature"]
         # every observation keyword, those added after the model was saved at their defaults
         self.observation = observation_settings(EnvConfig(**observation))
-        self._mirrors: dict[tuple[int, bool], tuple[CoverageCore, ReplayedFaults | None]] = {}
+        self._mirrors: dict[tuple[int, bool, int | None, bool], tuple[CoverageCore, ReplayedFaults | None]] = {}
         self._replay: ReplayedFaults | None = None
         self._pending: np.ndarray | None = None  # the last actions, replayed once the env took them
         self.mirror: CoverageCore | None = None
 
-    def _mirror_for(self, n_robots: int, faulty: bool) -> tuple[CoverageCore, ReplayedFaults | None]:
-        """The core that replays the env's episode with this policy's observation settings, and
-        with ``faulty`` the record of the env's slips and breakdowns it replays."""
-        key = (n_robots, faulty)
+    def _mirror_for(
+        self, n_robots: int, faulty: bool, sensing_radius: int | None = None, shared_map: bool = True
+    ) -> tuple[CoverageCore, ReplayedFaults | None]:
+        """The core that replays the env's episode with this policy's observation settings (and
+        the env's sensing: its radius and sharing), and with ``faulty`` the record of the env's
+        slips and breakdowns it replays."""
+        trained = self.observation["sensing_radius"]
+        if (trained is None) != (sensing_radius is None):
+            raise ValueError(
+                f"{self.name}: trained on {'known maps' if trained is None else 'sensed maps'} "
+                f"(sensing_radius={trained}) but the env "
+                + ("knows the map: play it with --sensing-radius R or sensed-R: maps" if sensing_radius is None
+                   else f"senses the map (sensing_radius={sensing_radius}): play a model trained on sensed maps")
+            )  # fmt: skip
+        key = (n_robots, faulty, sensing_radius, shared_map)
         if key not in self._mirrors:
-            config = EnvConfig(n_robots=n_robots, max_cycles=_MIRROR_MAX_CYCLES, **self.observation)
+            settings = {**self.observation, "sensing_radius": sensing_radius}
+            config = EnvConfig(
+                n_robots=n_robots, max_cycles=_MIRROR_MAX_CYCLES, shared_map=shared_map, **settings
+            )
             core = CoverageCore(config)
             replay = core.replay_faults() if faulty else None
             if (core.n_channels, core.window, core.window) != self.obs_shape:
@@ -374,8 +388,10 @@ class MAPPOPolicy(SB3Policy):
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Start mirroring ``env``'s episode (same map and starts) and reset the deadlock breaking."""
         view = EnvView(env)
-        faulty = bool(getattr(getattr(view.env, "config", None), "faults", False))
-        self.mirror, self._replay = self._mirror_for(view.n_robots, faulty)
+        env_config = getattr(view.env, "config", None)
+        faulty = bool(getattr(env_config, "faults", False))
+        sensing = getattr(env_config, "sensing_radius", None), bool(getattr(env_config, "shared_map", True))
+        self.mirror, self._replay = self._mirror_for(view.n_robots, faulty, *sensing)
         self._pending = None
         if self._replay is not None:  # a robot broken from the start
             self._replay.record(view.env.core.slipped, view.env.core.broken)
@@ -442,7 +458,7 @@ class EnvObservationStudent(MAPPOPolicy):
     def reset(self, env: Any, seed: int | None = None) -> None:
         config = getattr(EnvView(env).env, "config", None)
         settings = None if config is None else observation_settings(config)
-        if settings != self.observation:
+        if settings is None or not same_observations(settings, self.observation):
             raise ValueError(f"{self.name}: the env's observation settings {settings} are not the student's")
         SB3Policy.reset(self, env, seed)
 

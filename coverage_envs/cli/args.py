@@ -40,6 +40,14 @@ def positive_int(text: str) -> int:
     return value
 
 
+def positive_int_list(text: str) -> tuple[int, ...]:
+    """Comma-separated integers >= 1, at least one, none twice (``2,4``)."""
+    values = tuple(positive_int(part.strip()) for part in text.split(","))
+    if len(set(values)) != len(values):
+        raise argparse.ArgumentTypeError(f"must not repeat a value, got {text!r}")
+    return values
+
+
 def non_negative_int(text: str) -> int:
     """An integer >= 0."""
     value = _parse_int(text, "a non-negative integer")

@@ -16,7 +16,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from coverage_envs.cli.args import non_negative_float, non_negative_int, positive_float, positive_int
+from coverage_envs.cli.args import non_negative_float, non_negative_int, positive_float, positive_int, positive_int_list
 
 #: The teachers that label any state (``train.teachers.DAGGER_TEACHERS``; a test checks the match),
 #: and who may drive a second teacher's episodes (``train.background_episodes.DRIVERS``): listed
@@ -87,6 +87,13 @@ def add_dagger_arguments(parser: argparse.ArgumentParser) -> None:
         type=positive_int,
         help="the observation window's radius r (a (2r + 1)-cell square; default: the env's, 5); at most the map "
         "side (a larger window needs a fresh actor: --init-from none)",
+    )
+    parser.add_argument(
+        "--sensing-radius",
+        type=positive_int_list,
+        metavar="R[,R...]",
+        help="train on maps the robots sense as they go (docs/online.md), the episodes cycling through these "
+        "radii with a shared known map; the model plays sensed maps at any radius (default: known maps)",
     )
     parser.add_argument("--episodes", type=positive_int, help="teacher-driven episodes (default: 240; --size 32: 84)")
     parser.add_argument(
@@ -216,6 +223,7 @@ def recipe_config(args: argparse.Namespace) -> Any:
         "second_options": {} if args.second_min_gain is None else {"min_gain": args.second_min_gain},
         "second_steps": args.second_steps,
         "final_n_epochs": args.final_epochs,
+        "sensing_radii": tuple(args.sensing_radius or ()),
     }
     if args.smoke:
         options.update(
@@ -264,7 +272,12 @@ def _open_out(args: argparse.Namespace, config: Any) -> Any:
         "train dagger",
         maps={f"gen:{family}": f"gen:{family}" for family in config.families},
         models={} if config.init_from is None else {str(config.init_from): config.init_from},
-        env={**config.observation, **config.env_kwargs, "robots": list(config.robot_counts)},
+        env={
+            **config.observation,
+            **config.env_kwargs,
+            "robots": list(config.robot_counts),
+            **({"sensing_radii": list(config.sensing_radii)} if config.sensing_radii else {}),
+        },
         run=_record_arguments(args),
         command_line=getattr(args, "command_line", None),
     )

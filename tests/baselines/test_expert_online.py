@@ -69,9 +69,59 @@ def test_expert_online_refuses_what_it_cannot_play(kwargs: dict[str, object], me
 def test_whole_map_policies_refuse_a_sensed_env_and_the_oracle_plays_it() -> None:
     env = grid_coverage_v0.parallel_env(map="paper-a", n_robots=2, sensing_radius=2)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=r"greedy-team.*sensing_radius"):
-        make_policy("greedy-team").reset(env, seed=0)
+    for name in ("greedy-rollout", "boustrophedon"):
+        with pytest.raises(ValueError, match=rf"{name}.*sensing_radius"):
+            make_policy(name).reset(env, seed=0)
     assert run_episode(make_policy("expert"), env, 0)["coverage_rate"] == 1.0
+
+
+TEAM_WALKERS = ("greedy-team", "greedy-sweep", "greedy-corridor")
+
+
+@given(
+    name=st.sampled_from(TEAM_WALKERS),
+    family=st.sampled_from(FAMILIES),
+    seed=st.integers(0, 10_000),
+    radius=st.integers(1, 3),
+    n_robots=st.integers(1, 4),
+)
+@SETTINGS
+def test_team_walkers_complete_on_sensed_maps_without_reading_unknown_cells(
+    name: str, family: str, seed: int, radius: int, n_robots: int
+) -> None:
+    """The team walkers play the team's known map (unknown cells free) to the end of every episode."""
+    env = grid_coverage_v0.parallel_env(generator=family, n_robots=n_robots, sensing_radius=radius)
+    row = run_episode(make_policy(name), env, seed)
+    assert row["coverage_rate"] == 1.0 and row["terminated"], row
+
+
+@pytest.mark.parametrize("name", TEAM_WALKERS)
+def test_team_walkers_see_only_the_known_map(name: str) -> None:
+    """Every step, the graph a team walker routes and divides on is the team's known map (its
+    free cells: the cells not known to be obstacles), rebuilt as obstacles are sensed."""
+    env = grid_coverage_v0.parallel_env(generator="rooms-12-12-4", n_robots=3, sensing_radius=1)
+    env.reset(seed=3)
+    policy = make_policy(name)
+    policy.reset(env, seed=3)
+    known_map = env.core.known_map
+    assert known_map is not None
+    sizes = set()
+    while env.agents:
+        actions = policy.act(None, None)
+        believed_free = ~known_map.known_obstacles(0)
+        assert np.array_equal(policy._cell_of, np.flatnonzero(believed_free.ravel()))  # type: ignore[attr-defined]
+        assert policy._states.shape[0] == 4 * int(believed_free.sum())  # type: ignore[attr-defined]
+        sizes.add(int(believed_free.sum()))
+        env.step(actions)
+    assert len(sizes) > 1  # obstacles were sensed on the way and the graph followed
+
+
+@pytest.mark.parametrize("name", TEAM_WALKERS)
+def test_team_walkers_need_a_shared_map(name: str) -> None:
+    env = grid_coverage_v0.parallel_env(map="paper-a", n_robots=2, sensing_radius=2, shared_map=False)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shared_map=True"):
+        make_policy(name).reset(env, seed=0)
 
 
 @pytest.mark.parametrize("family", ["maze-16-16-2", "rooms-16-16-5", "blobs-16-16-12"])

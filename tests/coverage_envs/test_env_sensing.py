@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -10,6 +12,7 @@ from hypothesis import strategies as st
 from test_env_golden import PARALLEL, _stored, parallel_episode_hash
 
 from coverage_envs import grid_coverage_v0
+from coverage_envs.observation_features import ExtraChannels
 
 SETTINGS = settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 
@@ -119,8 +122,6 @@ def test_gym_env_takes_the_keywords() -> None:
         ({"sensing_radius": 1.5}, "sensing_radius"),
         ({"sensing_radius": True}, "sensing_radius"),
         ({"sensing_radius": 2, "shared_map": 1}, "shared_map"),
-        ({"sensing_radius": 2, "work_distance": True}, "work_distance"),
-        ({"sensing_radius": 2, "pooled_scales": (3,)}, "pooled_scales"),
     ],
 )
 def test_bad_sensing_values_name_the_keyword(kwargs: dict[str, object], message: str) -> None:
@@ -133,3 +134,114 @@ def test_no_sensing_keeps_the_channels_and_infos() -> None:
     _, infos = env.reset(seed=0)
     assert "unknown" not in env.core.channels and env.core.known_map is None
     assert "known_cells" not in infos["robot_0"]
+
+
+WHOLE_MAP_CHANNELS = {"work_distance": True, "work_relative": True, "region_distance": True, "pooled_scales": (3,)}
+
+
+def _random_play(env: object, seed: int, steps: int) -> list[dict[str, np.ndarray]]:
+    """The observations of ``steps`` random masked steps after ``reset(seed)``."""
+    rng = np.random.default_rng(seed)
+    observations, infos = env.reset(seed=seed)  # type: ignore[attr-defined]
+    seen = [observations]
+    for _ in range(steps):
+        if not env.agents:  # type: ignore[attr-defined]
+            break
+        actions = {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}  # type: ignore[attr-defined]
+        observations, _, _, _, infos = env.step(actions)  # type: ignore[attr-defined]
+        seen.append(observations)
+    return seen
+
+
+@given(seed=st.integers(0, 10_000), shared=st.booleans(), n_robots=st.integers(1, 3), steps=st.integers(0, 25))
+@SETTINGS
+def test_whole_map_channels_of_a_fully_sensed_map_are_the_known_map_ones(
+    seed: int, shared: bool, n_robots: int, steps: int
+) -> None:
+    """A radius that senses the whole map from any cell: every channel but ``unknown`` is the
+    known-map env's (the known-map channels are the same computation on the believed map)."""
+    kwargs = {"generator": "rooms-12-12-3", "n_robots": n_robots, "view_radius": 3, "teammates": True}
+    known = grid_coverage_v0.parallel_env(**kwargs, **WHOLE_MAP_CHANNELS)
+    sensed = grid_coverage_v0.parallel_env(**kwargs, **WHOLE_MAP_CHANNELS, sensing_radius=12, shared_map=shared)
+    for plain, with_sensing in zip(_random_play(known, seed, steps), _random_play(sensed, seed, steps), strict=True):
+        for agent, observation in plain.items():
+            np.testing.assert_array_equal(with_sensing[agent][:-1], observation)
+
+
+def _sensed_play(
+    generator: str, n_robots: int, radius: int, shared: bool, seed: int, steps: int, **channels: object
+) -> tuple[Any, dict[str, np.ndarray]]:
+    """An env of ``generator`` sensed with ``radius`` and its last observations after
+    ``steps`` random steps (window radius 3)."""
+    env = grid_coverage_v0.parallel_env(
+        generator=generator, n_robots=n_robots, view_radius=3, sensing_radius=radius, shared_map=shared, **channels
+    )
+    return env, _random_play(env, seed, steps)[-1]
+
+
+def _bfs(free: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """Reference BFS steps from the ``sources`` over ``free`` cells (-1 unreached)."""
+    dist = np.full(free.shape, -1, dtype=np.int64)
+    frontier = [tuple(cell) for cell in np.argwhere(sources & free)]
+    for cell in frontier:
+        dist[cell] = 0
+    while frontier:
+        grown = []
+        for r, c in frontier:
+            for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                q = (r + dr, c + dc)
+                if 0 <= q[0] < free.shape[0] and 0 <= q[1] < free.shape[1] and free[q] and dist[q] < 0:
+                    dist[q] = dist[r, c] + 1
+                    grown.append(q)
+        frontier = grown
+    return dist
+
+
+@given(seed=st.integers(0, 10_000), radius=st.integers(1, 3), shared=st.booleans(), steps=st.integers(0, 30))
+@SETTINGS
+def test_work_distance_runs_through_unknown_cells_as_free(seed: int, radius: int, shared: bool, steps: int) -> None:
+    """``work_distance`` on a sensed map is the BFS distance over the cells not known to be
+    obstacles, to the uncovered ones reachable from the starts that way (a reference BFS)."""
+    env, observations = _sensed_play("random-12-12-20", 2, radius, shared, seed, steps, work_distance=True)
+    if not env.agents:
+        return
+    core = env.core
+    assert core.known_map is not None
+    channel = core.channels.index("work_distance")
+    rows, cols = core.grid_map.shape
+    r = core.radius
+    starts = np.zeros((rows, cols), dtype=bool)
+    for row, col in core.starts:
+        starts[row, col] = True
+    for robot, agent in enumerate(env.agents):
+        believed_free = ~core.known_map.known_obstacles(int(core.known_map.map_of[robot]))
+        reachable = _bfs(believed_free, starts) >= 0
+        dist = _bfs(believed_free, reachable & ~core.covered)
+        expected = np.ones((rows + 2 * r, cols + 2 * r))
+        inside = np.where(dist >= 0, np.minimum(dist, rows + cols) / (rows + cols), 1.0)
+        expected[r : r + rows, r : r + cols] = inside
+        row, col = core.positions[robot]
+        window = expected[row : row + 2 * r + 1, col : col + 2 * r + 1]
+        np.testing.assert_allclose(observations[agent][channel], window, atol=1e-6)
+
+
+@given(seed=st.integers(0, 10_000), radius=st.integers(1, 3), shared=st.booleans(), steps=st.integers(0, 30))
+@SETTINGS
+def test_whole_map_channels_kept_up_to_date_equal_ones_made_afresh(
+    seed: int, radius: int, shared: bool, steps: int
+) -> None:
+    """The channels a sensed episode keeps up to date (rebuilt as obstacles are sensed, counts
+    lowered as cells are covered) equal the ones made from scratch on the same state."""
+    channels = {"teammates": True, **WHOLE_MAP_CHANNELS}
+    env, observations = _sensed_play("rooms-12-12-3", 3, radius, shared, seed, steps, **channels)
+    if not env.agents:
+        return
+    core = env.core
+    assert core._extras is not None
+    fresh = ExtraChannels(core.config)
+    fresh.reset(core)
+    out = np.zeros((core.n_robots, len(fresh.names), core.window, core.window), dtype=np.float32)
+    fresh.fill(core, out)
+    start = core.channels.index(fresh.names[0])
+    for robot, agent in enumerate(env.agents):
+        np.testing.assert_allclose(observations[agent][start : start + len(fresh.names)], out[robot], atol=1e-6)
