@@ -72,6 +72,9 @@ class PlannerOptions:
             in every preset (opt-in, ``chains=True``): it lowers the mean certified gap
             little for more planning time (``docs/planner.md``;
             ``benchmarks/planner_tables.py --only gaps --chains``).
+        local_search: After the polish, hand blocks of the critical robot's territory to touching
+            robots while that lowers its time, judging each move by walking both territories
+            again (:mod:`planners.division.local_search`; with ``portfolio``).
         method: The name of the preset these options came from.
         seed: Seed of the one random generator of the plan (spanning-tree tie-breaks, DARP).
         return_to_start: Make every walk end back at its start.
@@ -90,6 +93,7 @@ class PlannerOptions:
     bisection: bool = False
     second_round: bool | str = False
     chains: bool = False
+    local_search: bool = False
     method: str = "astar-darp-uf-stc"
     seed: int = 0
     return_to_start: bool = False
@@ -107,7 +111,7 @@ class PlannerOptions:
             value = getattr(self, key)
             if _is_flag(value) or not isinstance(value, (int, np.integer)) or value < 0:
                 raise ValueError(f"{key} must be a non-negative integer, got {value!r}")
-        for key in ("portfolio", "growth", "cover", "fast", "bisection", "chains"):
+        for key in ("portfolio", "growth", "cover", "fast", "bisection", "chains", "local_search"):
             if not _is_flag(getattr(self, key)):
                 raise ValueError(f"{key} must be True or False, got {getattr(self, key)!r}")
         if self.second_round != "auto" and not _is_flag(self.second_round):

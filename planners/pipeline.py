@@ -50,6 +50,7 @@ from coverage_envs.metrics import T_STRAIGHT, T_TURN, compute_metrics, makespan_
 from planners.division.bisection import bisection_division
 from planners.division.chain_moves import chain_rebalance
 from planners.division.growth import growth_division
+from planners.division.local_search import local_search
 from planners.division.rebalance import rebalance_territories
 from planners.options import DEFAULT_METHOD, PRESETS, PlannerOptions, options_from_keywords
 from planners.paper.darp import DarpOptions, DarpResult, darp
@@ -129,6 +130,9 @@ RERUN_CHECK_CELLS = 20_000
 #: robots and of 256 x 256 with 128 robots the bisection division was kept, and each further
 #: candidate's refinement costs as much as the kept one's.
 LARGE_CELLS = 200_000
+#: The local search across robots (``local_search``) walks at most this many times the
+#: refinement's budget per unit (:func:`refine_cells`).
+LOCAL_SEARCH_BUDGET = 8
 #: Times closer than this count as equal (the earlier candidate wins).
 EPS = 1e-9
 
@@ -203,6 +207,7 @@ def plan(
     bisection: bool | None = None,
     second_round: bool | str | None = None,
     chains: bool | None = None,
+    local_search: bool | None = None,
     darp_options: DarpOptions | None = None,
     certify: bool = False,
 ) -> Plan:
@@ -215,7 +220,7 @@ def plan(
             ``"expert"``, ``"expert-fast"``); its values fill the options not given explicitly.
             Default ``"expert"``.
         division, tree, compensation, seed, return_to_start, t_s, t_t, rebalance, portfolio,
-            refine, growth, cover, fast, bisection, second_round, chains: One field each of
+            refine, growth, cover, fast, bisection, second_round, chains, local_search: One field each of
             :class:`planners.options.PlannerOptions`, which documents its effect;
             ``None`` (``"default"`` for ``compensation``) takes the preset's value.
         capacities: Relative share of each robot (defaults to equal).
@@ -238,6 +243,7 @@ def plan(
     began = time.perf_counter()
     given = {"division": division, "tree": tree, "rebalance": rebalance, "portfolio": portfolio, "refine": refine}
     given.update(growth=growth, cover=cover, fast=fast, bisection=bisection, second_round=second_round, chains=chains)
+    given.update(local_search=local_search)
     options = options_from_keywords(
         method, compensation=compensation, seed=seed, return_to_start=return_to_start, t_s=t_s, t_t=t_t, given=given
     )
@@ -292,8 +298,10 @@ def _divide_walk_and_score(
     chosen, moves_kept = refine_divisions(context, candidates)
     context.progress("refinement done: makespan %.0f (%s, %d moves)", chosen.makespan, chosen.kind, moves_kept)
     chosen, moves_kept = polish(context, chosen, moves_kept)
-    context.progress("polish done: makespan %.0f; scoring", chosen.makespan)
-    return score(context, setup, stage, chosen, moves_kept, began=began, certify=certify)
+    context.progress("polish done: makespan %.0f", chosen.makespan)
+    chosen, searched = improve_across_robots(context, chosen)
+    context.progress("local search done: makespan %.0f (%d moves); scoring", chosen.makespan, len(searched))
+    return score(context, setup, stage, chosen, moves_kept, began=began, certify=certify, searched=searched)
 
 
 def reachable_space(grid_map: GridMap, starts: Sequence[Sequence[int]], capacities: Sequence[float] | None) -> Problem:
@@ -545,6 +553,32 @@ def polish(context: WalkContext, chosen: Candidate, moves_kept: int) -> tuple[Ca
     return Candidate(chosen.kind, labels, walks), moves_kept
 
 
+def improve_across_robots(context: WalkContext, chosen: Candidate) -> tuple[Candidate, list[str]]:
+    """Stage 6b (with ``local_search`` and the portfolio): the critical robot hands blocks of its
+    territory to touching robots while that lowers its time
+    (:func:`planners.division.local_search.local_search`), then the slowest robots' polish
+    again; the plan and the kinds of block moved."""
+    problem, options = context.problem, context.options
+    if not (options.local_search and options.polishes) or problem.n < 2:
+        return chosen, []
+    if int(np.count_nonzero(problem.reachable)) >= LARGE_CELLS:
+        return chosen, []
+    fast = options.fast
+
+    def walk_fn(territory: np.ndarray, start: Cell, robot: int, kinds: tuple[str, ...]) -> ScoredWalk:
+        # A move is judged by the two robots' current kinds of walk (the cover tour, an integer
+        # program, stands aside for the base portfolio), turn-aware shortcuts and reversals after.
+        tried = tuple(k for k in dict.fromkeys(kinds) if k not in EXTRA_WALKS) or base_kinds(territory, fast)
+        return context.improve(context.walk(territory, robot, kinds=tried), robot)
+
+    budget = LOCAL_SEARCH_BUDGET * refine_cells(int(problem.reachable.sum()), problem.n)
+    labels, walks, moved = local_search(chosen.labels, problem.cells, list(chosen.walks), walk_fn, budget=budget)
+    if not moved:
+        return chosen, []
+    walks = context.polish_slowest(labels, walks, polish_kinds)
+    return Candidate(chosen.kind, labels, walks), moved
+
+
 def _gap(span: float, bound: float) -> float:
     """``span / bound``; 1 for an empty plan against a zero bound, else infinite against zero."""
     return span / bound if bound > 0 else (1.0 if span == 0 else math.inf)
@@ -577,6 +611,7 @@ def score(
     *,
     began: float,
     certify: bool,
+    searched: Sequence[str] = (),
 ) -> Plan:
     """Stage 7: the :class:`Plan`: robot paths, metrics with lower bounds and gaps, diagnostics."""
     problem, options = context.problem, context.options
@@ -607,6 +642,7 @@ def score(
         relaxed = max(relaxed, on_time_steps(relaxed, options.t_s, options.t_t))
         metrics.update(relaxation_lower_bound=relaxed, relaxation_gap=_gap(span, relaxed))
     diagnostics = _diagnostics(problem, setup, stage, chosen, moves_kept)
+    diagnostics["local_search_moves"] = list(searched)
     return Plan(
         robots=robots,
         assignment=labels,

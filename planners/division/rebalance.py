@@ -183,7 +183,7 @@ def _try_move(
     per_cell = walks[i].time / max(int(own.sum()), 1)
     gap = walks[i].time - walks[j].time * caps[i] / caps[j]
     size = max(1, int(gap / 2 / max(per_cell, 1e-9)))
-    box = _box(own | theirs)
+    box = padded_box(own | theirs)
     local_start = (starts[i][0] - box[0].start, starts[i][1] - box[1].start)
     seen: list[np.ndarray] = []
     for _ in range(tries):
@@ -220,7 +220,7 @@ def _try_move(
     return False
 
 
-def _box(mask: np.ndarray) -> tuple[slice, slice]:
+def padded_box(mask: np.ndarray) -> tuple[slice, slice]:
     """Bounding box of ``mask`` grown by one cell (clipped to the map)."""
     rows = np.flatnonzero(mask.any(axis=1))
     cols = np.flatnonzero(mask.any(axis=0))
