@@ -72,9 +72,10 @@ class PlannerOptions:
             in every preset (opt-in, ``chains=True``): it lowers the mean certified gap
             little for more planning time (``docs/planner.md``;
             ``benchmarks/planner_tables.py --only gaps --chains``).
-        local_search: After the polish, hand blocks of the critical robot's territory to touching
-            robots while that lowers its time, judging each move by walking both territories
-            again (:mod:`planners.division.local_search`; with ``portfolio``).
+        local_search: After the polish, the critical robot hands blocks of its territory to
+            touching robots while that lowers its time, each move judged by walking the new
+            territories again (:mod:`planners.division.local_search`; with ``portfolio``, equal
+            capacities, not on large problems: :func:`planners.pipeline.is_large`).
         method: The name of the preset these options came from.
         seed: Seed of the one random generator of the plan (spanning-tree tie-breaks, DARP).
         return_to_start: Make every walk end back at its start.

@@ -23,7 +23,9 @@ order :func:`plan` (and :func:`run_stages`, on a validated problem) runs them (`
 6. :func:`polish` (with ``portfolio``): turn-aware shortcuts and reversals of every walk
    (:func:`planners.walks.portfolio.improve_walk`), then the rest of the portfolio for the
    slowest robot (:meth:`WalkContext.polish_slowest`); the *second round*
-   (:meth:`WalkContext.second_round`) and, with ``cover``, the cover tour.
+   (:meth:`WalkContext.second_round`) and, with ``cover``, the cover tour. Then, with
+   ``local_search``, :func:`improve_across_robots`: the critical robot hands blocks of its
+   territory to touching robots while that lowers its time (:mod:`planners.division.local_search`).
 7. :func:`score`: paths, metrics, lower bounds and diagnostics of the :class:`~planners.result.Plan`.
 
 Territories stay disjoint, 4-connected and hold their robot's start through every stage, and
@@ -554,14 +556,15 @@ def polish(context: WalkContext, chosen: Candidate, moves_kept: int) -> tuple[Ca
 
 
 def improve_across_robots(context: WalkContext, chosen: Candidate) -> tuple[Candidate, list[str]]:
-    """Stage 6b (with ``local_search`` and the portfolio): the critical robot hands blocks of its
-    territory to touching robots while that lowers its time
-    (:func:`planners.division.local_search.local_search`), then the slowest robots' polish
-    again; the plan and the kinds of block moved."""
+    """Stage 6b (with ``local_search`` and the portfolio, equal capacities, not on large problems,
+    :func:`is_large`):
+    the critical robot hands blocks of its territory to touching robots while that lowers its
+    time (:func:`planners.division.local_search.local_search`, at most
+    :data:`LOCAL_SEARCH_BUDGET` x :func:`refine_cells` cells walked), then the slowest robots'
+    polish again; the plan and the kinds of block moved."""
     problem, options = context.problem, context.options
-    if not (options.local_search and options.polishes) or problem.n < 2:
-        return chosen, []
-    if int(np.count_nonzero(problem.reachable)) >= LARGE_CELLS:
+    equal = bool(np.all(problem.caps == problem.caps[0]))  # it lowers the plain makespan
+    if not (options.local_search and options.polishes and equal) or problem.n < 2 or is_large(problem):
         return chosen, []
     fast = options.fast
 
@@ -571,7 +574,7 @@ def improve_across_robots(context: WalkContext, chosen: Candidate) -> tuple[Cand
         tried = tuple(k for k in dict.fromkeys(kinds) if k not in EXTRA_WALKS) or base_kinds(territory, fast)
         return context.improve(context.walk(territory, robot, kinds=tried), robot)
 
-    budget = LOCAL_SEARCH_BUDGET * refine_cells(int(problem.reachable.sum()), problem.n)
+    budget = int(LOCAL_SEARCH_BUDGET * refine_cells(int(problem.reachable.sum()), problem.n))
     labels, walks, moved = local_search(chosen.labels, problem.cells, list(chosen.walks), walk_fn, budget=budget)
     if not moved:
         return chosen, []

@@ -15,19 +15,27 @@ multi-robot coverage path planning via local search", AAAI 2024): ``j`` grows by
   touching ``j`` nearest ``j``'s start.
 
 Block sizes start at the cells worth half the time gap between the two robots and halve, down
-to single cells. The part of ``c``'s territory cut off from its start goes along; a move is
-tried only if ``j``'s new territory is 4-connected. Both robots' territories are walked again
-(``walk_fn``, the planner's walk builders) and the move is kept when both new walks are faster
-than ``c``'s old one: the makespan never grows, cells only change owner (none is lost), and the
-territories stay disjoint, 4-connected and hold their starts. The search repeats on the new
-critical robot until it has no improving move or ``budget`` territory cells have been walked,
-so the result is deterministic and its running time bounded.
+to single cells (subtrees: the nearest to each size, then the others up to twice the first
+size, :data:`SUBTREES` at most). The part of ``c``'s territory cut off from its start goes
+along; a move is tried only if ``j``'s new territory is 4-connected. Both robots' territories
+are walked again (``walk_fn``, the planner's walk builders: ``c``'s by its own kind of walk,
+``j``'s by its own and ``c``'s) and the move is kept when both new walks are faster than
+``c``'s old one. When no block can go to any neighbour, the moves that left ``j`` too slow
+(the :data:`FORWARDS` least slow per neighbour) are tried once more with ``j`` handing a block
+on to a touching robot ``k`` other than ``c`` (a *forward* move, the same blocks from ``j`` to
+``k``), kept when all three new walks are faster than ``c``'s old one.
+
+So the makespan never grows, cells only change owner (none is lost), and the territories stay
+disjoint, 4-connected and hold their starts. The search repeats on the new critical robot until
+it has no improving move or ``budget`` territory cells have been walked: the result is
+deterministic and its running time bounded.
 """
 
 from __future__ import annotations
 
 import itertools
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
@@ -38,11 +46,16 @@ from planners.paper.distances import NEIGHBOURS, set_distance
 from planners.walks.portfolio import ScoredWalk
 
 #: ``walk_fn(territory, start, robot, kinds)`` -> robot ``robot``'s walk of its new ``territory``;
-#: ``kinds`` names the kinds of walk (:data:`planners.walks.portfolio.WALK_KINDS`) of the two
-#: robots' current walks, the robot's own first: the walk builders worth trying.
+#: ``kinds`` names the walk builders worth trying (keys of
+#: :data:`planners.walks.portfolio.WALK_KINDS`): the current kinds of walk of the taker and the
+#: giver for the robot that takes cells, the giver's own for the one that gives them.
 MoveWalkFn = Callable[[np.ndarray, Cell, int, tuple[str, ...]], ScoredWalk]
 #: Block sizes tried per neighbour and kind of block: the first, then halving (at least 1).
 SIZES = 4
+#: Moves that leave the taker too slow handed on to a third robot, per pair (the closest first).
+FORWARDS = 2
+#: Subtrees tried per pair at most.
+SUBTREES = 8
 #: Times closer than this count as equal.
 EPS = 1e-9
 #: The kinds of block, in the order they are tried.
@@ -111,20 +124,28 @@ def subtree(depth: np.ndarray, parent: np.ndarray, root: int) -> np.ndarray:
 
 
 def subtree_chunks(own: np.ndarray, theirs: np.ndarray, start: Cell, sizes: Sequence[int]) -> list[np.ndarray]:
-    """For each of ``sizes``, the subtree (:func:`bfs_tree` of ``own`` from ``start``) rooted at a
-    cell touching ``theirs`` whose size is nearest it (the lower flat index of equals); distinct."""
+    """Subtrees (:func:`bfs_tree` of ``own`` from ``start``) rooted at cells touching ``theirs``:
+    for each of ``sizes`` the one whose size is nearest it (the lower flat index of equals), then
+    the others of at most twice the first size plus 2 cells, nearest the first size first;
+    distinct, :data:`SUBTREES` at most."""
     depth, parent, size = bfs_tree(own, start)
     roots = np.flatnonzero((own & _touching(theirs)).ravel() & (depth > 0))
     chunks: list[np.ndarray] = []
     used: set[int] = set()
     if roots.size == 0:
         return chunks
-    for want in sizes:
-        root = int(roots[_nearest(size[roots], want)])
+    picks = [int(roots[_nearest(size[roots], want)]) for want in sizes]
+    # Then the other roots whose subtrees are no larger than twice the first size, nearest it first.
+    small = roots[size[roots] <= 2 * sizes[0] + 2]
+    order = np.lexsort((small, np.abs(size[small] - sizes[0])))
+    picks += [int(r) for r in small[order]]
+    for root in picks:
         if root in used:
             continue
         used.add(root)
         chunks.append(subtree(depth, parent, root).reshape(own.shape))
+        if len(chunks) == SUBTREES:
+            break
     return chunks
 
 
@@ -169,7 +190,7 @@ def candidate_moves(
     """The blocks of ``own`` that could go to ``theirs`` (module docstring), each as
     ``(kind, moved)``: ``moved`` the cells that change owner (the block and whatever it cuts off
     from ``start``), ``theirs | moved`` 4-connected; distinct, in the order of :data:`BLOCKS` and
-    sizes; cropped to the pair's bounding box and returned in it."""
+    sizes (the caller crops the masks to the pair's bounding box)."""
     sizes = _sizes(first)
     chunks: list[tuple[str, np.ndarray]] = [("subtree", c) for c in subtree_chunks(own, theirs, start, sizes)]
     for size in sizes:
@@ -194,6 +215,106 @@ def candidate_moves(
     return moves
 
 
+@dataclass
+class _Search:
+    """The state of one :func:`local_search`: territories, walks, the walk builders, the cells walked."""
+
+    labels: np.ndarray
+    starts: Sequence[Cell]
+    walks: list[ScoredWalk]
+    walk_fn: MoveWalkFn
+    budget: int
+    spent: int = 0
+
+    def walk(self, territory: np.ndarray, robot: int, kinds: tuple[str, ...]) -> ScoredWalk:
+        """Robot ``robot``'s walk of ``territory`` by ``walk_fn`` (its cells counted as spent)."""
+        self.spent += int(np.count_nonzero(territory))
+        return self.walk_fn(territory, self.starts[robot], robot, kinds)
+
+    @property
+    def exhausted(self) -> bool:
+        return self.spent >= self.budget
+
+    def moves(self, giver: int, taker: int) -> tuple[tuple[slice, slice], list[tuple[str, np.ndarray]]]:
+        """The pair's bounding box and :func:`candidate_moves` from ``giver`` to ``taker`` (in it)."""
+        times = [w.time for w in self.walks]
+        own_full, theirs_full = self.labels == giver, self.labels == taker
+        box = padded_box(own_full | theirs_full)
+        own, theirs = own_full[box], theirs_full[box]
+        offset = (box[0].start, box[1].start)
+        start = (self.starts[giver][0] - offset[0], self.starts[giver][1] - offset[1])
+        their_start = (self.starts[taker][0] - offset[0], self.starts[taker][1] - offset[1])
+        per_cell = times[giver] / max(int(own.sum()), 1)
+        first = int((times[giver] - times[taker]) / 2 / max(per_cell, 1e-9))
+        return box, candidate_moves(own, theirs, start, their_start, first)
+
+    def try_block(
+        self, giver: int, taker: int, block: np.ndarray, limit: float
+    ) -> tuple[bool, ScoredWalk, ScoredWalk | None]:
+        """Walk the two new territories of ``block`` (cells of ``giver``) handed to ``taker``:
+        the giver's by its own kind of walk, the taker's (only when the giver's beats ``limit``)
+        by its own and the giver's. ``(kept, giver's walk, taker's walk or None)``; kept, and
+        applied in place, when both walks beat ``limit``."""
+        kinds = (self.walks[taker].kind, self.walks[giver].kind)
+        walk_g = self.walk((self.labels == giver) & ~block, giver, kinds[1:])
+        if walk_g.time >= limit:
+            return False, walk_g, None
+        walk_t = self.walk((self.labels == taker) | block, taker, kinds)
+        if walk_t.time >= limit:
+            return False, walk_g, walk_t
+        self.labels[block] = taker
+        self.walks[giver], self.walks[taker] = walk_g, walk_t
+        return True, walk_g, walk_t
+
+    def hand_over(self, critical: int, j: int, limit: float) -> str | None:
+        """Try the moves from ``critical`` to ``j`` (then on from ``j`` to a third robot, for the
+        moves that leave ``j`` too slow); the kind of the move kept, applied in place, or ``None``."""
+        box, moves = self.moves(critical, j)
+        over: list[tuple[float, int, np.ndarray, ScoredWalk, ScoredWalk]] = []
+        for index, (kind, moved) in enumerate(moves):
+            block = np.zeros_like(self.labels, dtype=bool)
+            block[box] = moved
+            kept, walk_c, walk_j = self.try_block(critical, j, block, limit)
+            if kept:
+                return kind
+            if walk_j is not None:
+                over.append((walk_j.time, index, block, walk_c, walk_j))
+            if self.exhausted:
+                return None
+        for _, index, block, walk_c, walk_j in sorted(over, key=lambda o: (o[0], o[1]))[:FORWARDS]:
+            if self.forward(critical, j, block, (walk_c, walk_j), limit):
+                return "forward-" + moves[index][0]
+            if self.exhausted:
+                return None
+        return None
+
+    def forward(
+        self, critical: int, j: int, moved: np.ndarray, pair: tuple[ScoredWalk, ScoredWalk], limit: float
+    ) -> bool:
+        """With ``moved`` handed from ``critical`` to ``j`` (their walks then ``pair``, ``j``'s
+        too slow), ``j`` hands a block on to a touching robot other than ``critical``; kept (in
+        place) when all three new walks beat ``limit``."""
+        saved = self.labels.copy(), list(self.walks)
+        self.labels[moved] = j
+        self.walks[critical], self.walks[j] = pair
+        for k in sorted(neighbours_of(self.labels, j), key=lambda r: (self.walks[r].time, r)):
+            if k == critical or self.walks[k].time >= limit:
+                continue
+            box, moves = self.moves(j, k)
+            for _, part in moves:
+                block = np.zeros_like(moved)
+                block[box] = part
+                if self.try_block(j, k, block, limit)[0]:
+                    return True
+                if self.exhausted:
+                    break
+            if self.exhausted:
+                break
+        self.labels[...] = saved[0]
+        self.walks[:] = saved[1]
+        return False
+
+
 def local_search(
     labels: np.ndarray,
     starts: Sequence[Cell],
@@ -210,55 +331,28 @@ def local_search(
         starts: The robots' starts.
         walks: Each robot's walk of its territory.
         walk_fn: :data:`MoveWalkFn`, a walk of a robot's new territory.
-        budget: Territory cells walked by ``walk_fn`` in total, at most (a move under way when
-            it runs out is finished).
+        budget: Territory cells walked in total, at most (the walk under way when it runs out
+            is finished).
 
     Returns:
         ``(labels, walks, moves)``: the new territories, their walks, and the kind of block of
-        each move kept (:data:`BLOCKS`), in order.
+        each move kept (:data:`BLOCKS`, ``"forward-"`` before it for a move handed on to a
+        third robot), in order.
     """
-    labels = np.array(labels, copy=True)
-    walks = list(walks)
+    search = _Search(np.array(labels, copy=True), starts, list(walks), walk_fn, budget)
     kept: list[str] = []
-    spent = 0
-    n = len(walks)
-    while spent < budget and n > 1:
-        times = np.array([w.time for w in walks])
+    while not search.exhausted and len(search.walks) > 1:
+        times = np.array([w.time for w in search.walks])
         critical = int(np.argmax(times))  # the lower index of equals
-        limit = times[critical] - EPS
-        moved_any = False
-        for j in sorted(neighbours_of(labels, critical), key=lambda k: (times[k], k)):
+        limit = float(times[critical]) - EPS
+        kind = None
+        for j in sorted(neighbours_of(search.labels, critical), key=lambda k: (times[k], k)):
             if times[j] >= limit:
                 break
-            own_full, theirs_full = labels == critical, labels == j
-            box = padded_box(own_full | theirs_full)
-            own, theirs = own_full[box], theirs_full[box]
-            offset = (box[0].start, box[1].start)
-            start = (starts[critical][0] - offset[0], starts[critical][1] - offset[1])
-            their_start = (starts[j][0] - offset[0], starts[j][1] - offset[1])
-            per_cell = times[critical] / max(int(own.sum()), 1)
-            first = int((times[critical] - times[j]) / 2 / max(per_cell, 1e-9))
-            pair = (walks[j].kind, walks[critical].kind)
-            for kind, moved in candidate_moves(own, theirs, start, their_start, first):
-                new_own = np.zeros_like(own_full)
-                new_own[box] = own & ~moved
-                spent += int(new_own.sum())
-                walk_c = walk_fn(new_own, starts[critical], critical, pair[::-1])
-                if walk_c.time < limit:
-                    new_theirs = np.zeros_like(theirs_full)
-                    new_theirs[box] = theirs | moved
-                    spent += int(new_theirs.sum())
-                    walk_j = walk_fn(new_theirs, starts[j], j, pair)
-                    if walk_j.time < limit:
-                        labels[new_theirs] = j
-                        walks[critical], walks[j] = walk_c, walk_j
-                        kept.append(kind)
-                        moved_any = True
-                        break
-                if spent >= budget:
-                    break
-            if moved_any or spent >= budget:
+            kind = search.hand_over(critical, j, limit)
+            if kind is not None or search.exhausted:
                 break
-        if not moved_any:
+        if kind is None:
             break
-    return labels, walks, kept
+        kept.append(kind)
+    return search.labels, search.walks, kept

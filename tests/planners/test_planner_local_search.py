@@ -14,7 +14,7 @@ from test_planner_properties import check_plan, maps_and_starts
 from coverage_envs.grid_map import FOUR_CONNECTED, GridMap
 from coverage_envs.map_io import load_map
 from planners import plan
-from planners.division.local_search import bfs_tree, candidate_moves, local_search, subtree
+from planners.division.local_search import _Search, bfs_tree, candidate_moves, local_search, subtree
 from planners.walks.portfolio import ScoredWalk, best_walk
 
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -85,6 +85,38 @@ def test_local_search_hands_cells_from_the_critical_robot() -> None:
         assert np.array_equal(covered, territory)
     again = local_search(labels, starts, walks, _walk_fn, budget=50 * labels.size)
     assert np.array_equal(again[0], new_labels) and again[2] == moves
+
+
+def test_forward_move_hands_the_cells_on_to_a_third_robot() -> None:
+    # Three territories in a row, 0 | 1 | 2; robot 0 hands its last column to robot 1, which is
+    # then too slow, and hands a block on to robot 2.
+    labels = np.repeat(np.array([0] * 7 + [1] * 9 + [2] * 4), 4).reshape(20, 4).T.copy()
+    starts = [(0, 0), (0, 11), (0, 19)]
+    walks = [_walk_fn(labels == i, s, i, ()) for i, s in enumerate(starts)]
+    moved = np.zeros_like(labels, dtype=bool)
+    moved[:, 6] = True
+    pair = (_walk_fn((labels == 0) & ~moved, starts[0], 0, ()), _walk_fn((labels == 1) | moved, starts[1], 1, ()))
+    limit = pair[1].time - 0.5  # robot 1 is too slow with the column
+    assert pair[0].time < limit
+    search = _Search(labels.copy(), starts, list(walks), _walk_fn, budget=100 * labels.size)
+    assert search.forward(0, 1, moved, pair, limit)
+    assert np.array_equal(search.labels >= 0, labels >= 0)
+    assert (search.labels[:, 6] == 1).all() and (search.labels == 2).sum() > 16
+    assert max(w.time for w in search.walks) < limit
+    for i, start in enumerate(starts):
+        territory = search.labels == i
+        assert territory[start] and _connected(territory)
+    # Without a faster third robot the state is left as it was.
+    stuck = _Search(labels.copy(), starts, list(walks), _walk_fn, budget=100 * labels.size)
+    assert not stuck.forward(0, 1, moved, pair, walks[2].time)
+    assert np.array_equal(stuck.labels, labels) and stuck.walks == walks
+
+
+def test_local_search_leaves_unequal_capacities_alone() -> None:
+    grid = load_map("paper-e")
+    starts = [(1, 1), (30, 30), (1, 30)]
+    result = plan(grid, starts, method="expert", local_search=True, capacities=[1.0, 2.0, 1.0])
+    assert result.diagnostics["local_search_moves"] == []
 
 
 @SETTINGS
