@@ -46,11 +46,9 @@ def pair(grid: GridMap, starts: list[tuple[int, int]], seed: int, first_with: bo
 
 
 def gaps(names: list[str], seeds: int) -> list[str]:
-    """The ``gaps`` table (module docstring)."""
-    lines = [
-        "| map | robots | seed | makespan | with | certified gap | with | moves | plan s | with |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
+    """The ``gaps`` table (module docstring), printed row by row; the means."""
+    print("| map | robots | seed | makespan | with | certified gap | with | moves | plan s | with |")
+    print("|---|---|---|---|---|---|---|---|---|---|", flush=True)
     rows: dict[int, list[tuple[float, float]]] = {4: [], 8: []}
     k = 0
     for name in names:
@@ -62,13 +60,13 @@ def gaps(names: list[str], seeds: int) -> list[str]:
                 bound = without.metrics["relaxation_lower_bound"]
                 a, b = without.metrics["makespan"], with_it.metrics["makespan"]
                 rows[n].append((a / bound, b / bound))
-                lines.append(
+                print(
                     f"| {name} | {n} | {seed} | {a:.1f} | {b:.1f} | {a / bound:.3f} | {b / bound:.3f} "
                     f"| {len(with_it.diagnostics['local_search_moves'])} | {without.planning_time:.2f} "
-                    f"| {with_it.planning_time:.2f} |"
+                    f"| {with_it.planning_time:.2f} |",
+                    flush=True,
                 )
-                print(lines[-1], flush=True)
-    lines += ["", "| robots | rows | mean certified gap | with |", "|---|---|---|---|"]
+    lines = ["", "| robots | rows | mean certified gap | with |", "|---|---|---|---|"]
     every = rows[4] + rows[8]
     for label, group in (("4", rows[4]), ("8", rows[8]), ("4 and 8", every)):
         if group:
@@ -77,12 +75,10 @@ def gaps(names: list[str], seeds: int) -> list[str]:
     return lines
 
 
-def timing(seeds: int, robots: list[int]) -> list[str]:
-    """The ``timing`` table (module docstring)."""
-    lines = [
-        "| robots | plans | plan s mean | with | time ratio (sums) | per plan min | max | gap mean | with |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
+def timing(seeds: int, robots: list[int]) -> None:
+    """The ``timing`` table (module docstring), printed row by row."""
+    print("| robots | plans | plan s mean | with | time ratio (sums) | per plan min | max | gap mean | with |")
+    print("|---|---|---|---|---|---|---|---|---|", flush=True)
     k = 0
     for n in robots:
         secs: list[tuple[float, float]] = []
@@ -97,12 +93,11 @@ def timing(seeds: int, robots: list[int]) -> list[str]:
                 gap.append((without.metrics["optimality_gap"], with_it.metrics["optimality_gap"]))
         s, g = np.array(secs), np.array(gap)
         ratios = s[:, 1] / s[:, 0]
-        lines.append(
+        print(
             f"| {n} | {len(secs)} | {s[:, 0].mean():.2f} | {s[:, 1].mean():.2f} | {s[:, 1].sum() / s[:, 0].sum():.2f} "
-            f"| {ratios.min():.2f} | {ratios.max():.2f} | {g[:, 0].mean():.4f} | {g[:, 1].mean():.4f} |"
+            f"| {ratios.min():.2f} | {ratios.max():.2f} | {g[:, 0].mean():.4f} | {g[:, 1].mean():.4f} |",
+            flush=True,
         )
-        print(lines[-1], flush=True)
-    return lines
 
 
 def main() -> None:
@@ -117,7 +112,8 @@ def main() -> None:
     if args.only in (None, "gaps"):
         print("\n".join(gaps(args.maps or bundled_map_names(), args.seeds)) + "\n", flush=True)
     if args.only in (None, "timing"):
-        print("\n".join(timing(args.seeds, args.robots)) + "\n", flush=True)
+        timing(args.seeds, args.robots)
+        print()
     print(f"load average {os.getloadavg()[0]:.2f}; machine reference {machine_reference():.2f} s")
     print(f"_({time.perf_counter() - began:.0f} s to build)_")
 

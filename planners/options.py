@@ -75,7 +75,9 @@ class PlannerOptions:
         local_search: After the polish, the critical robot hands blocks of its territory to
             touching robots while that lowers its time, each move judged by walking the new
             territories again (:mod:`planners.division.local_search`; with ``portfolio``, equal
-            capacities, not on large problems: :func:`planners.pipeline.is_large`).
+            capacities, not on large problems: :func:`planners.pipeline.is_large`). On in
+            ``expert``, off in ``expert-fast``: lower makespans for up to about twice the
+            planning time (``docs/planner.md``; ``benchmarks/planner_local_search.py``).
         method: The name of the preset these options came from.
         seed: Seed of the one random generator of the plan (spanning-tree tie-breaks, DARP).
         return_to_start: Make every walk end back at its start.
@@ -151,8 +153,9 @@ PRESETS["expert"] = replace(
     growth=True,
     bisection=True,
     second_round="auto",
+    local_search=True,
 )
-PRESETS["expert-fast"] = replace(PRESETS["expert"], method="expert-fast", fast=True)
+PRESETS["expert-fast"] = replace(PRESETS["expert"], method="expert-fast", fast=True, local_search=False)
 
 
 def options_from_keywords(

@@ -134,7 +134,7 @@ RERUN_CHECK_CELLS = 20_000
 LARGE_CELLS = 200_000
 #: The local search across robots (``local_search``) walks at most this many times the
 #: refinement's budget per unit (:func:`refine_cells`).
-LOCAL_SEARCH_BUDGET = 8
+LOCAL_SEARCH_BUDGET = 6
 #: Times closer than this count as equal (the earlier candidate wins).
 EPS = 1e-9
 
