@@ -1,8 +1,8 @@
 """Where the expert's certified gap lies: imbalance between robots or work above the bound.
 
 For each bundled map, 4 and 8 robots (spread starts, ``--seeds`` seeds), plans with the
-``expert`` preset (``--chains``: with the opt-in chain moves; ``--local-search``: with the local
-search across robots) and ``certify=True`` and splits
+``expert`` preset (``--chains``: with the opt-in chain moves; ``--no-local-search``: without the
+local search across robots, ``local_search=False``) and ``certify=True`` and splits
 
     certified gap = makespan / bound = (makespan / mean time) x (mean time / bound)
 
@@ -207,12 +207,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=1, help="start seeds per map and robot count")
     parser.add_argument("--maps", nargs="*", help="bundled maps (default all)")
     parser.add_argument("--chains", action="store_true", help="plan with chains=True")
-    parser.add_argument("--local-search", action="store_true", help="plan with local_search=True")
+    parser.add_argument("--no-local-search", action="store_true", help="plan with local_search=False")
     parser.add_argument("--no-bounds", action="store_true", help="skip the reach and cut bounds")
     args = parser.parse_args()
     extra = {"chains": True} if args.chains else {}
-    if args.local_search:
-        extra["local_search"] = True
+    if args.no_local_search:
+        extra["local_search"] = False
     names = args.maps or bundled_map_names()
     rows: dict[tuple[str, int], list[tuple[float, float, float]]] = {}
     print(

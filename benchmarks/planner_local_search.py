@@ -6,8 +6,8 @@ first so that a slow or quiet phase of a shared machine falls on both:
 * ``gaps``: every bundled map (or ``--maps``) with 4 and 8 robots, spread starts, ``--seeds``
   seeds: the certified gap (makespan over ``relaxation_lower_bound`` rounded up to the time
   step, the bound of ``plan(certify=True)``, the same for both plans) without and with the
-  stage, the moves it kept and the planning seconds of both; then the mean certified gaps per
-  robot count and over all rows.
+  stage, the moves it kept and the planning seconds of both; then the means over the seeds per
+  map and robot count, and the mean certified gaps per robot count and over all rows.
 * ``timing``: the planning-time maps of ``planner_tables.py --only timing`` at 64 x 64
   (``random-64-64-10``, ``random-64-64-30``, ``blobs-64-64-30``, map seed = start seed) with
   ``--robots`` robots: planning seconds without and with, the ratio of their sums, the range of
@@ -50,6 +50,7 @@ def gaps(names: list[str], seeds: int) -> list[str]:
     print("| map | robots | seed | makespan | with | certified gap | with | moves | plan s | with |")
     print("|---|---|---|---|---|---|---|---|---|---|", flush=True)
     rows: dict[int, list[tuple[float, float]]] = {4: [], 8: []}
+    per_map: dict[tuple[str, int], list[tuple[float, float, float, float]]] = {}
     k = 0
     for name in names:
         grid = load_map(name)
@@ -60,13 +61,20 @@ def gaps(names: list[str], seeds: int) -> list[str]:
                 bound = without.metrics["relaxation_lower_bound"]
                 a, b = without.metrics["makespan"], with_it.metrics["makespan"]
                 rows[n].append((a / bound, b / bound))
+                per_map.setdefault((name, n), []).append(
+                    (a / bound, b / bound, without.planning_time, with_it.planning_time)
+                )
                 print(
                     f"| {name} | {n} | {seed} | {a:.1f} | {b:.1f} | {a / bound:.3f} | {b / bound:.3f} "
                     f"| {len(with_it.diagnostics['local_search_moves'])} | {without.planning_time:.2f} "
                     f"| {with_it.planning_time:.2f} |",
                     flush=True,
                 )
-    lines = ["", "| robots | rows | mean certified gap | with |", "|---|---|---|---|"]
+    lines = ["", "| map | robots | certified gap mean | with | plan s mean | with |", "|---|---|---|---|---|---|"]
+    for (name, n), values in per_map.items():
+        m = np.mean(np.array(values), axis=0)
+        lines.append(f"| {name} | {n} | {m[0]:.3f} | {m[1]:.3f} | {m[2]:.2f} | {m[3]:.2f} |")
+    lines += ["", "| robots | rows | mean certified gap | with |", "|---|---|---|---|"]
     every = rows[4] + rows[8]
     for label, group in (("4", rows[4]), ("8", rows[8]), ("4 and 8", every)):
         if group:

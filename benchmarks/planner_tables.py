@@ -95,7 +95,7 @@ def table4(seeds: int) -> str:
 
 
 #: Extra :func:`planners.plan` options for the ``gaps`` and ``timing`` tables (``--cover``,
-#: ``--second-round``, ``--chains``, ``--local-search``).
+#: ``--second-round``, ``--chains``, ``--no-local-search``).
 PLAN_OPTIONS: dict[str, bool] = {}
 #: Map sizes of the ``timing`` table (``--sizes``).
 SIZES = [32, 64, 128, 256]
@@ -252,7 +252,7 @@ def main() -> None:
         "--chains", action="store_true", help="gaps and timing tables with plan(chains=True)"
     )
     parser.add_argument(
-        "--local-search", action="store_true", help="gaps and timing tables with plan(local_search=True)"
+        "--no-local-search", action="store_true", help="gaps and timing tables with plan(local_search=False)"
     )
     parser.add_argument("--method", default="expert", help="preset of the gaps and timing tables")
     parser.add_argument("--sizes", type=int, nargs="*", help="map sizes of the timing table (default 32 64 128 256)")
@@ -266,8 +266,8 @@ def main() -> None:
         PLAN_OPTIONS["second_round"] = True
     if args.chains:
         PLAN_OPTIONS["chains"] = True
-    if args.local_search:
-        PLAN_OPTIONS["local_search"] = True
+    if args.no_local_search:
+        PLAN_OPTIONS["local_search"] = False
     RESULTS.mkdir(parents=True, exist_ok=True)
     for key in args.only or list(TABLES):
         title, build = TABLES[key]
