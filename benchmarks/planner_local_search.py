@@ -8,9 +8,9 @@ first so that a slow or quiet phase of a shared machine falls on both:
   step, the bound of ``plan(certify=True)``, the same for both plans) without and with the
   stage, the moves it kept and the planning seconds of both; then the means over the seeds per
   map and robot count, and the mean certified gaps per robot count and over all rows.
-* ``timing``: the planning-time maps of ``planner_tables.py --only timing`` at 64 x 64
-  (``random-64-64-10``, ``random-64-64-30``, ``blobs-64-64-30``, map seed = start seed) with
-  ``--robots`` robots: planning seconds without and with, the ratio of their sums, the range of
+* ``timing``: the planning-time maps of ``planner_tables.py --only timing`` at ``--size``
+  (default 64: ``random-64-64-10``, ``random-64-64-30``, ``blobs-64-64-30``, map seed = start
+  seed) with ``--robots`` robots: planning seconds without and with, the ratio of their sums, the range of
   the per-plan ratios, and the mean gaps (makespan over ``ceil(N / n) - 1``).
 
 Usage::
@@ -33,7 +33,8 @@ from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.map_io import bundled_map_names, load_map
 from planners import Plan, plan
 
-TIMING_MAPS = ("random-64-64-10", "random-64-64-30", "blobs-64-64-30")
+#: The planning-time maps (``planner_tables.py --only timing``) of side ``S``.
+TIMING_MAPS = ("random-S-S-10", "random-S-S-30", "blobs-S-S-30")
 
 
 def pair(grid: GridMap, starts: list[tuple[int, int]], seed: int, first_with: bool, certify: bool) -> tuple[Plan, Plan]:
@@ -83,7 +84,7 @@ def gaps(names: list[str], seeds: int) -> list[str]:
     return lines
 
 
-def timing(seeds: int, robots: list[int]) -> None:
+def timing(seeds: int, robots: list[int], size: int) -> None:
     """The ``timing`` table (module docstring), printed row by row."""
     print("| robots | plans | plan s mean | with | time ratio (sums) | per plan min | max | gap mean | with |")
     print("|---|---|---|---|---|---|---|---|---|", flush=True)
@@ -92,7 +93,7 @@ def timing(seeds: int, robots: list[int]) -> None:
         secs: list[tuple[float, float]] = []
         gap: list[tuple[float, float]] = []
         for spec in TIMING_MAPS:
-            make = generator_from_spec(spec)
+            make = generator_from_spec(spec.replace("S", str(size)))
             for seed in range(seeds):
                 grid = make(np.random.default_rng(seed))
                 without, with_it = pair(grid, spread(grid, n, seed), seed, first_with=bool(k % 2), certify=False)
@@ -114,13 +115,14 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=1, help="start seeds per map and robot count")
     parser.add_argument("--maps", nargs="*", help="bundled maps of the gaps table (default all)")
     parser.add_argument("--robots", type=int, nargs="*", default=[8], help="robots of the timing table")
+    parser.add_argument("--size", type=int, default=64, help="map side of the timing table")
     args = parser.parse_args()
     began = time.perf_counter()
     print(f"load average {os.getloadavg()[0]:.2f}; machine reference {machine_reference():.2f} s\n", flush=True)
     if args.only in (None, "gaps"):
         print("\n".join(gaps(args.maps or bundled_map_names(), args.seeds)) + "\n", flush=True)
     if args.only in (None, "timing"):
-        timing(args.seeds, args.robots)
+        timing(args.seeds, args.robots, args.size)
         print()
     print(f"load average {os.getloadavg()[0]:.2f}; machine reference {machine_reference():.2f} s")
     print(f"_({time.perf_counter() - began:.0f} s to build)_")

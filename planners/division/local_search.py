@@ -20,10 +20,10 @@ size, :data:`SUBTREES` at most). The part of ``c``'s territory cut off from its 
 along; a move is tried only if ``j``'s new territory is 4-connected. Both robots' territories
 are walked again (``walk_fn``, the planner's walk builders: ``c``'s by its own kind of walk,
 ``j``'s by its own and ``c``'s) and the move is kept when both new walks are faster than
-``c``'s old one. When no block can go to any neighbour, the moves that left ``j`` too slow
-(the :data:`FORWARDS` least slow per neighbour) are tried once more with ``j`` handing a block
-on to a touching robot ``k`` other than ``c`` (a *forward* move, the same blocks from ``j`` to
-``k``), kept when all three new walks are faster than ``c``'s old one.
+``c``'s old one. When no block can go to ``j`` directly, the moves that left ``j`` too slow
+(the :data:`FORWARDS` least slow) are tried once more with ``j`` handing a block on to a
+touching robot ``k`` other than ``c`` (a *forward* move, the same kinds of block from ``j`` to
+``k``), kept when all three new walks are faster than ``c``'s old one; then the next neighbour.
 
 So the makespan never grows, cells only change owner (none is lost), and the territories stay
 disjoint, 4-connected and hold their starts. The search repeats on the new critical robot until
