@@ -11,10 +11,13 @@ from hypothesis import HealthCheck, given, settings
 from scipy import ndimage
 from test_planner_properties import check_plan, maps_and_starts
 
+from baselines import ExpertPolicy
+from coverage_envs.grid_coverage_v0 import parallel_env
 from coverage_envs.grid_map import FOUR_CONNECTED, GridMap
 from coverage_envs.map_io import load_map
+from coverage_envs.starts import resolve_starts
 from planners import plan
-from planners.division.local_search import _Search, bfs_tree, candidate_moves, local_search, subtree
+from planners.division.local_search import BLOCKS, _Search, bfs_tree, candidate_moves, local_search, subtree
 from planners.walks.portfolio import ScoredWalk, best_walk
 
 SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -54,7 +57,7 @@ def test_candidate_moves_keep_both_territories_connected() -> None:
             assert moves
             keys = set()
             for kind, moved in moves:
-                assert kind in ("subtree", "shift", "border", "cell")
+                assert kind in BLOCKS
                 assert moved.any() and not (moved & ~own).any() and not moved[starts[i]]
                 assert _connected(own & ~moved) and _connected(theirs | moved)
                 keys.add(moved.tobytes())
@@ -73,7 +76,7 @@ def test_local_search_hands_cells_from_the_critical_robot() -> None:
     starts = [(0, 0), (7, 7)]
     walks = [_walk_fn(labels == i, s, i, ()) for i, s in enumerate(starts)]
     new_labels, new_walks, moves = local_search(labels, starts, walks, _walk_fn, budget=50 * labels.size)
-    assert moves and set(moves) <= {"subtree", "shift", "border", "cell"}
+    assert moves and set(moves) <= set(BLOCKS)
     assert np.array_equal(new_labels >= 0, grid.free)
     assert max(w.time for w in new_walks) < max(w.time for w in walks)
     for i, start in enumerate(starts):
@@ -133,6 +136,24 @@ def test_local_search_keeps_plans_valid_never_slower_and_deterministic(
         assert with_it.paths == without.paths
     again = plan(grid, starts, method="expert", seed=3, local_search=True, certify=True)
     assert again.paths == with_it.paths and np.array_equal(again.assignment, with_it.assignment)
+
+
+def test_the_env_scores_the_searched_plan_as_planned() -> None:
+    # The expert preset searches; on paper-e with 8 robots (spread starts, seed 0) it moves cells.
+    grid = load_map("paper-e")
+    starts = resolve_starts(grid, "spread", 8, np.random.default_rng(0))
+    result = plan(grid, starts, method="expert", seed=0)
+    assert result.options["local_search"] and result.diagnostics["local_search_moves"]
+    env = parallel_env(map=grid, n_robots=len(starts), starts=starts)
+    policy = ExpertPolicy(seed=0)
+    observations, infos = env.reset(seed=0)
+    policy.reset(env, seed=0)
+    while env.agents:
+        observations, _, _, _, infos = env.step(policy.act(observations, infos))
+    metrics = next(info["metrics"] for info in infos.values() if "metrics" in info)
+    assert policy.plan is not None and policy.plan.paths == result.paths
+    for key in ("makespan", "times", "moves", "turns", "coverage_rate"):
+        assert metrics[key] == result.metrics[key], key
 
 
 def test_local_search_option_is_checked() -> None:
