@@ -72,6 +72,12 @@ class PlannerOptions:
             in every preset (opt-in, ``chains=True``): it lowers the mean certified gap
             little for more planning time (``docs/planner.md``;
             ``benchmarks/planner_tables.py --only gaps --chains``).
+        local_search: After the polish, the critical robot hands blocks of its territory to
+            touching robots while that lowers its time, each move judged by walking the new
+            territories again (:mod:`planners.division.local_search`; with ``portfolio``, equal
+            capacities, not on large problems: :func:`planners.pipeline.is_large`). On in
+            ``expert``, off in ``expert-fast``: lower makespans for up to about twice the
+            planning time (``docs/planner.md``; ``benchmarks/planner_local_search.py``).
         method: The name of the preset these options came from.
         seed: Seed of the one random generator of the plan (spanning-tree tie-breaks, DARP).
         return_to_start: Make every walk end back at its start.
@@ -90,6 +96,7 @@ class PlannerOptions:
     bisection: bool = False
     second_round: bool | str = False
     chains: bool = False
+    local_search: bool = False
     method: str = "astar-darp-uf-stc"
     seed: int = 0
     return_to_start: bool = False
@@ -107,7 +114,7 @@ class PlannerOptions:
             value = getattr(self, key)
             if _is_flag(value) or not isinstance(value, (int, np.integer)) or value < 0:
                 raise ValueError(f"{key} must be a non-negative integer, got {value!r}")
-        for key in ("portfolio", "growth", "cover", "fast", "bisection", "chains"):
+        for key in ("portfolio", "growth", "cover", "fast", "bisection", "chains", "local_search"):
             if not _is_flag(getattr(self, key)):
                 raise ValueError(f"{key} must be True or False, got {getattr(self, key)!r}")
         if self.second_round != "auto" and not _is_flag(self.second_round):
@@ -146,8 +153,9 @@ PRESETS["expert"] = replace(
     growth=True,
     bisection=True,
     second_round="auto",
+    local_search=True,
 )
-PRESETS["expert-fast"] = replace(PRESETS["expert"], method="expert-fast", fast=True)
+PRESETS["expert-fast"] = replace(PRESETS["expert"], method="expert-fast", fast=True, local_search=False)
 
 
 def options_from_keywords(
