@@ -7,8 +7,9 @@ A MAPPO model file is a zip of plain data, no pickled code:
   trained with (every :class:`~coverage_envs.env_config.EnvConfig` keyword that shapes an
   observation, see :func:`observation_settings`), how the policy acts (``acting``:
   ``deterministic``, the most likely action, or sampled from the actor's distribution at
-  ``temperature``; :func:`check_acting`; models saved without it act deterministically) and a
-  summary of the training run;
+  ``temperature``; ``collision_free``, the team's actions resolved so that the env blocks none
+  (:mod:`train.collision_free`); :func:`check_acting`; a key the file lacks takes its value from
+  :data:`DEFAULT_ACTING`) and a summary of the training run;
 * ``actor.pt`` / ``critic.pt``: ``torch.save`` of the networks' ``state_dict`` (tensors only),
   read back with ``torch.load(weights_only=True)``.
 
@@ -18,7 +19,8 @@ observation keywords the evaluation env was built with: it mirrors the episode i
 same starts, the same actions; it checks every step that its robots stand where the env's do).
 Actions are the most likely unmasked ones (or drawn from the masked distribution, seeded by
 ``reset(env, seed)``, when the model's ``acting`` says so), with the deadlock breaking
-(``unstick``) of :class:`~train.sb3_policy.SB3Policy`.
+(``unstick``) and, when ``acting`` says so, the collision-free resolution of
+:class:`~train.sb3_policy.SB3Policy`.
 
 :class:`Actor` has the same layers, under the same names, as the policy half of the SB3
 (Maskable)PPO network of :func:`train.networks.policy_kwargs`, so a BC or PPO model zip's
@@ -54,22 +56,28 @@ MODEL_VERSION = 1
 
 
 #: How a model acts when its file does not say (:func:`check_acting`).
-DEFAULT_ACTING: dict[str, Any] = {"deterministic": True, "temperature": 1.0}
+DEFAULT_ACTING: dict[str, Any] = {"deterministic": True, "temperature": 1.0, "collision_free": False}
 
 
 def check_acting(acting: dict[str, Any], source: str = "acting") -> dict[str, Any]:
     """``acting`` with the defaults of :data:`DEFAULT_ACTING` filled in; a clear error naming
-    ``source`` for an unknown key, a non-boolean ``deterministic`` or a temperature not > 0."""
+    ``source`` for an unknown key, a non-boolean ``deterministic`` or ``collision_free``, or a
+    temperature not > 0."""
     unknown = sorted(set(acting) - set(DEFAULT_ACTING))
     if unknown:
         raise ValueError(f"{source}: unknown acting key(s) {', '.join(unknown)} (known: {', '.join(DEFAULT_ACTING)})")
     full = {**DEFAULT_ACTING, **acting}
-    if not isinstance(full["deterministic"], bool):
-        raise ValueError(f"{source}: deterministic must be true or false, got {full['deterministic']!r}")
+    for flag in ("deterministic", "collision_free"):
+        if not isinstance(full[flag], bool):
+            raise ValueError(f"{source}: {flag} must be true or false, got {full[flag]!r}")
     temperature = full["temperature"]
     if isinstance(temperature, bool) or not isinstance(temperature, (int, float)) or not 0 < temperature < math.inf:
         raise ValueError(f"{source}: temperature must be a positive number, got {temperature!r}")
-    return {"deterministic": full["deterministic"], "temperature": float(temperature)}
+    return {
+        "deterministic": full["deterministic"],
+        "temperature": float(temperature),
+        "collision_free": full["collision_free"],
+    }
 
 
 #: Steps of the policy's mirror core before it would truncate (never, in practice).
@@ -300,7 +308,7 @@ def _check_header(meta: Any, target: Path) -> dict[str, Any]:
 
 def with_acting(source: str | Path, target: str | Path, **acting: Any) -> Path:
     """Copy the model zip ``source`` to ``target`` with its ``acting`` keys replaced by ``acting``
-    (``deterministic``, ``temperature``); the networks are copied byte for byte."""
+    (``deterministic``, ``temperature``, ``collision_free``); the networks are copied byte for byte."""
     meta, _, _ = read_model(source)
     new = check_acting({**meta["acting"], **acting}, "with_acting")
     with zipfile.ZipFile(source) as old:
@@ -334,6 +342,8 @@ class MAPPOPolicy(SB3Policy):
         unstick: Deadlock breaking of :class:`SB3Policy`.
         temperature: Divides the logits before the softmax (the sampled and the unstick draws;
             the most likely action is the same at any temperature).
+        collision_free: Resolve the team's actions so that the env blocks none
+            (:class:`SB3Policy`).
     """
 
     def __init__(
@@ -344,8 +354,16 @@ class MAPPOPolicy(SB3Policy):
         deterministic: bool = True,
         unstick: bool = True,
         temperature: float = 1.0,
+        collision_free: bool = False,
     ) -> None:
-        super().__init__(_ActorModel(actor), name=name, deterministic=deterministic, use_masks=True, unstick=unstick)
+        super().__init__(
+            _ActorModel(actor),
+            name=name,
+            deterministic=deterministic,
+            use_masks=True,
+            unstick=unstick,
+            collision_free=collision_free,
+        )
         self.actor = actor
         self.temperature = check_acting({"temperature": temperature}, name)["temperature"]
         # every observation keyword, those added after the model was saved at their defaults
@@ -430,6 +448,7 @@ def load_policy(path: str | Path, kind: str = "mappo") -> MAPPOPolicy:
         name=f"{kind}:{path}",
         deterministic=acting["deterministic"],
         temperature=acting["temperature"],
+        collision_free=acting["collision_free"],
     )
 
 

@@ -19,6 +19,7 @@ from train.mappo_policy import (
     Actor,
     MAPPOPolicy,
     actor_from_sb3_zip,
+    check_acting,
     is_mappo_zip,
     observation_settings,
     read_model,
@@ -289,13 +290,14 @@ class Trainer:
     def policy(self, name: str = "mappo") -> MAPPOPolicy:
         """The current actor as a baselines policy (acting as :meth:`MAPPOConfig.acting` says, with unstick)."""
         self.actor.eval()
-        acting = self.config.acting()
+        acting = check_acting(self.config.acting(), "MAPPOConfig")
         return MAPPOPolicy(
             self.actor,
             self.observation,
             name=name,
             deterministic=acting["deterministic"],
             temperature=acting["temperature"],
+            collision_free=acting["collision_free"],
         )
 
     def save(self, path: Path) -> Path:

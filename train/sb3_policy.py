@@ -16,6 +16,14 @@ answered with a draw from the policy's own distribution (seeded by ``reset(env, 
   a cycle) samples its action.
 
 Every other step is the policy's most likely action. ``unstick=False`` turns this off.
+
+Collision-free acting (``collision_free``, off by default here; a MAPPO model's ``acting`` says
+for its own policy): the team's chosen actions go through
+:func:`train.collision_free.collision_free_actions` before they are played, so a robot whose
+choice the env would block (its target holds a robot, or a robot of lower index takes the same
+cell) plays its next most likely safe action, or waits. No move is then blocked, so the first
+``unstick`` rule only meets moves that did not happen for another reason (a slip); a robot kept
+waiting by its teammates that sees its observation again is caught by the second rule.
 """
 
 from __future__ import annotations
@@ -26,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from baselines.policy import EnvView
+from train.collision_free import collision_free_actions, preferences
 from train.model_files import load_model, read_archive
 
 __all__ = ["KINDS", "SB3Policy", "is_maskable_zip", "load_model", "load_policy"]
@@ -50,6 +59,8 @@ class SB3Policy:
         use_masks: Pass the env's action masks to the policy; defaults to whether the model is
             a ``MaskablePPO``.
         unstick: Break deadlocks (see the module docstring).
+        collision_free: Resolve the team's actions so that the env blocks none of them (see the
+            module docstring).
     """
 
     def __init__(
@@ -59,11 +70,13 @@ class SB3Policy:
         deterministic: bool = True,
         use_masks: bool | None = None,
         unstick: bool = True,
+        collision_free: bool = False,
     ) -> None:
         self.model = model
         self.name = name
         self.deterministic = deterministic
         self.unstick = unstick
+        self.collision_free = collision_free
         self.rng = np.random.default_rng()
         self._last_positions: np.ndarray | None = None
         self._last_actions: np.ndarray | None = None
@@ -142,7 +155,11 @@ class SB3Policy:
                 key = hash(batch[robot].tobytes())
                 looping[robot] = key in self._seen[robot]
                 self._seen[robot].add(key)
-        actions = self._choose(self.probabilities(batch, masks), blocked, looping & ~blocked)
+        probs = self.probabilities(batch, masks)
+        actions = self._choose(probs, blocked, looping & ~blocked)
+        if self.collision_free:
+            allowed = masks if masks is not None else view.action_masks().astype(bool)
+            actions = collision_free_actions(preferences(probs, actions), positions, allowed)
         self._last_positions = positions
         self._last_actions = actions
         return actions
