@@ -48,7 +48,13 @@ ROW_KEYS = (
     "coverable_rate",
     "breakdowns",
     "slip",
+    "decision_seconds",
 )
+
+#: The row columns that are wall-clock times (they differ between two runs of one episode):
+#: ``planning_seconds`` (a planner's plan at reset and its replans), ``episode_seconds`` (reset to
+#: the last step, planning included) and ``decision_seconds`` (all the policy's ``act`` calls).
+TIMING_KEYS = ("planning_seconds", "episode_seconds", "decision_seconds")
 
 #: The row figures :func:`summarize` gives as mean and spread (``key`` and ``key_std``).
 SUMMARY_METRICS = ("coverage_rate", "makespan", "min_time", "mean_time", "time_ratio", "turns", "collisions")
@@ -107,8 +113,12 @@ def run_episode(policy: Policy, env: Any, seed: int, label: str = "", map_label:
     policy.reset(env, seed=seed)
     planning_seconds = time.perf_counter() - plan_started
     terminated = truncated = False
+    decision_seconds = 0.0
     while env.agents:
-        observations, _, terms, truncs, infos = env.step(policy.act(observations, infos))
+        decided = time.perf_counter()
+        actions = policy.act(observations, infos)
+        decision_seconds += time.perf_counter() - decided
+        observations, _, terms, truncs, infos = env.step(actions)
         terminated = terminated or any(terms.values())
         truncated = truncated or any(truncs.values())
     episode_seconds = time.perf_counter() - started
@@ -140,6 +150,7 @@ def run_episode(policy: Policy, env: Any, seed: int, label: str = "", map_label:
         "coverable_rate": float(metrics.get("coverable_rate", metrics["coverage_rate"])),
         "breakdowns": fault_label(env.unwrapped.config.breakdowns),
         "slip": float(env.unwrapped.config.slip),
+        "decision_seconds": decision_seconds,
     }
 
 
@@ -385,6 +396,13 @@ def _init_worker(parent_pid: int) -> None:
     start_pool_worker(parent_pid)
 
 
+def decision_ms_per_step(row: dict[str, Any]) -> float:
+    """A row's decision time per team step, in milliseconds (``decision_seconds / steps``)."""
+    if int(row["steps"]) < 1:
+        raise ValueError(f"row of {row['policy']} on {row['map']} has no steps: no time per step")
+    return 1000.0 * float(row["decision_seconds"]) / int(row["steps"])
+
+
 def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Mean and spread per policy x map x robots (in first-seen order)."""
     groups: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
@@ -408,5 +426,7 @@ def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         entry["unreachable_cells"] = stats([float(r.get("unreachable_cells", 0)) for r in group])[0]
         entry["planning_seconds"] = stats([r["planning_seconds"] for r in group])[0]
         entry["episode_seconds"] = stats([r["episode_seconds"] for r in group])[0]
+        stepped = [decision_ms_per_step(r) for r in group if int(r["steps"]) > 0]
+        entry["decision_ms_per_step"] = stats(stepped)[0] if stepped else math.nan
         summary.append(entry)
     return summary

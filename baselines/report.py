@@ -116,13 +116,14 @@ def summary_markdown(summary: Sequence[dict[str, Any]]) -> str:
         "",
         "## Coverage of reachable free cells",
         "",
-        "| map | robots | policy | coverage rate | complete episodes | planning s | episode s |",
-        "|---|---:|---|---:|---:|---:|---:|",
+        "| map | robots | policy | coverage rate | complete episodes | planning s | episode s | decision ms / step |",
+        "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     for e in sorted(summary, key=lambda e: (e["map"], e["robots"])):
         lines.append(
             f"| {e['map']} | {e['robots']} | {e['policy']} | {100 * e['coverage_rate']:.2f} % | "
-            f"{100 * e['complete']:.0f} % | {e['planning_seconds']:.3f} | {e['episode_seconds']:.2f} |"
+            f"{100 * e['complete']:.0f} % | {e['planning_seconds']:.3f} | {e['episode_seconds']:.2f} | "
+            f"{_fmt(e.get('decision_ms_per_step', math.nan), 3)} |"
         )
     unreachable: dict[tuple[str, int], float] = {}
     for e in summary:  # the same maps and starts for every policy: one line per map x robots

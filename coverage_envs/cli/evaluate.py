@@ -460,15 +460,17 @@ def _write_results(
     """Print and write summary.md / .png (and leaderboard.md / .png) of ``rows``, each whole or not
     at all; the files of the run."""
     from baselines.evaluation import summarize
+    from baselines.inference_cost import inference_cost, inference_cost_markdown
     from baselines.leaderboard import leaderboard, leaderboard_markdown, write_leaderboard_png
     from baselines.report import summary_markdown, write_summary_png
 
     summary = summarize(rows)
     heading = f"# Evaluation: {', '.join(run.policies)} on {run.title}\n\n"
-    md_path = folder.write_text("summary.md", heading + summary_markdown(summary) + "\n" + folder.manifest_markdown())
+    tables = summary_markdown(summary) + "\n" + inference_cost_markdown(inference_cost(rows))
+    md_path = folder.write_text("summary.md", heading + tables + "\n" + folder.manifest_markdown())
     with folder.atomic("summary.png") as temporary:
         write_summary_png(summary, temporary, rows=rows)
-    print(summary_markdown(summary))
+    print(tables)
     written = [args.out / "episodes.csv", md_path, args.out / "summary.png"]
     if run.with_leaderboard:
         entries = leaderboard(rows)

@@ -24,7 +24,7 @@ from baselines import (
     summarize,
 )
 from baselines.boustrophedon import sweep_path
-from baselines.evaluation import ROW_KEYS, run_episode
+from baselines.evaluation import ROW_KEYS, TIMING_KEYS, run_episode
 from baselines.path_follower import path_actions
 from coverage_envs import GridMap, compute_metrics
 from coverage_envs.cli import main as cli_main
@@ -139,7 +139,7 @@ def test_evaluate_is_reproducible_and_rows_are_complete():
         ["expert", "greedy", "random"], [NON_SQUARE, "gen:random-10-12-20"], [2], [0, 1], kwargs
     )
     assert len(first) == 3 * 2 * 2
-    timing = {"planning_seconds", "episode_seconds"}
+    timing = set(TIMING_KEYS)
     for a, b in zip(first, second):
         assert set(a) == set(ROW_KEYS)
         assert {k: v for k, v in a.items() if k not in timing} == {

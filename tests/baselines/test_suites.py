@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from baselines.evaluation import evaluate_episodes
+from baselines.evaluation import TIMING_KEYS, evaluate_episodes
 from baselines.suites import HELDOUT_SEEDS, SUITES, VALIDATION_SEEDS, get_suite
 from coverage_envs.map_generators import generator_from_spec
 from coverage_envs.map_io import load_map
@@ -90,7 +90,7 @@ def test_a_suite_gives_the_same_episodes_on_two_runs() -> None:
     # The first episode of every family and robot count, played twice.
     sample = list({(m, n): (m, n, seed) for m, n, seed in reversed(episodes)}.values())
     runs = [evaluate_episodes(["greedy"], sample) for _ in range(2)]
-    timing = {"planning_seconds", "episode_seconds"}
+    timing = set(TIMING_KEYS)
     strip = [[{k: v for k, v in row.items() if k not in timing} for row in rows] for rows in runs]
     assert strip[0] == strip[1]
     assert all(row["reachable_cells"] > 0 for row in runs[0])

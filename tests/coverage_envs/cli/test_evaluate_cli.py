@@ -167,6 +167,9 @@ def test_leaderboard_for_maps_runs_the_expert_as_reference(tmp_path: Path, capsy
     assert "expert (reference)" in text and "| greedy |" in text
     assert {row["policy"] for row in _csv_rows(out / "episodes.csv")} == {"greedy", "expert"}
     assert (out / "leaderboard.png").read_bytes()[:4] == b"\x89PNG"
+    summary = (out / "summary.md").read_text()  # the cost of each policy, greedy's as the unit
+    assert "## Inference cost per policy" in summary and "episode time x greedy |" in summary
+    assert "| greedy | 2 |" in summary and "1.00 [1.00, 1.00] |" in summary
 
 
 def test_unreachable_cells_are_named_by_plan_and_evaluate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
