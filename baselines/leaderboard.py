@@ -49,7 +49,8 @@ def leaderboard(rows: Sequence[dict[str, Any]], reference: str = REFERENCE) -> l
     Each entry: ``policy``, ``map``, ``robots``, ``episodes``, ``complete`` (fraction),
     ``makespan`` / ``makespan_low`` / ``makespan_high`` (mean and 95 % interval),
     ``ratio`` / ``ratio_low`` / ``ratio_high`` (mean per-episode makespan over the reference's)
-    and ``ratio_episodes`` (episodes that had a reference episode with a positive makespan).
+    and ``ratio_episodes`` (episodes that had a reference episode with a positive makespan), and
+    ``collisions``, the mean blocked moves per episode (``nan`` when the rows do not say).
     """
     base = {
         (r["map"], int(r["robots"]), int(r["seed"])): float(r["makespan"]) for r in rows if r["policy"] == reference
@@ -69,6 +70,7 @@ def leaderboard(rows: Sequence[dict[str, Any]], reference: str = REFERENCE) -> l
                 ratios.append(float(r["makespan"]) / ref)
         makespan, makespan_low, makespan_high = mean_interval(makespans)
         ratio, ratio_low, ratio_high = mean_interval(ratios)
+        blocked = [float(r["collisions"]) for r in group if "collisions" in r]
         return {
             "policy": policy,
             "map": map_name,
@@ -82,6 +84,7 @@ def leaderboard(rows: Sequence[dict[str, Any]], reference: str = REFERENCE) -> l
             "ratio_low": ratio_low,
             "ratio_high": ratio_high,
             "ratio_episodes": len(ratios),
+            "collisions": math.fsum(blocked) / len(blocked) if blocked else math.nan,
         }
 
     entries = [entry(policy, m, n, group) for (m, n, policy), group in groups.items()]
@@ -136,13 +139,15 @@ def leaderboard_markdown(
         "",
         "## All episodes",
         "",
-        f"| policy | episodes | complete % | x {reference} (mean [95 % CI]) |",
-        "|---|---:|---:|---:|",
+        f"| policy | episodes | complete % | x {reference} (mean [95 % CI]) | collisions / episode |",
+        "|---|---:|---:|---:|---:|",
     ]
     for e in (e for e in entries if e["map"] == "all"):
+        collisions = e.get("collisions", math.nan)
         lines.append(
             f"| {name(e['policy'])} | {e['episodes']} | {100 * e['complete']:.1f} | "
-            f"{_interval(e['ratio'], e['ratio_low'], e['ratio_high'], 2)} |"
+            f"{_interval(e['ratio'], e['ratio_low'], e['ratio_high'], 2)} | "
+            f"{f'{collisions:.2f}' if math.isfinite(collisions) else '–'} |"
         )
     lines += [
         "",

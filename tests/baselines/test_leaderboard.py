@@ -99,6 +99,10 @@ def test_markdown_and_png(tmp_path: Path) -> None:
     assert f"{greedy['ratio']:.2f} [{greedy['ratio_low']:.2f}, {greedy['ratio_high']:.2f}]" in text
     single = leaderboard_markdown(leaderboard([_row("expert", 0, 7.0)]), "one")
     assert "| 7.0 | 1.00 |" in single  # one episode: a mean without an interval
+    assert "| expert | 1 | 100.0 | 1.00 | – |" in single  # rows without collisions: none claimed
+    blocked = leaderboard([{**_row("greedy", s, 9.0), "collisions": 2 * s} for s in range(3)])
+    assert _entry(blocked, "greedy", "all", 0)["collisions"] == 2.0
+    assert "| collisions / episode |" in text and "| 2.00 |" in leaderboard_markdown(blocked, "b")
     png = write_leaderboard_png(entries, tmp_path / "board.png", "t")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
