@@ -284,7 +284,8 @@ def evaluate(
         seeds: Episode seeds (``env.reset(seed=...)``; they fix the starts and generated maps).
         env_kwargs: Extra keyword arguments for ``grid_coverage_v0.parallel_env`` (starts
             default to ``"spread"``).
-        workers: Processes to run episodes in (1 runs them here, in order).
+        workers: Processes to run episodes in (1 runs them here: episode by episode, every
+            policy on an episode before the next one, so the rows' times compare under the same load).
         progress: Called as ``progress(done, total)`` after each episode.
 
     Returns:
@@ -321,7 +322,7 @@ def evaluate_episodes(
         policies: As for :func:`evaluate`.
         episodes: ``(map, robots, seed)`` triples, e.g. :meth:`baselines.suites.Suite.episodes`.
         env_kwargs: As for :func:`evaluate`.
-        workers: Processes (1 runs the episodes here, in order). Worker processes ignore
+        workers: Processes (1 runs the episodes here, in the order of :func:`evaluate`). Worker processes ignore
             Ctrl-C (the caller's ``KeyboardInterrupt`` stops the pool) and die with this process
             (``PR_SET_PDEATHSIG`` on Linux, a watchdog thread elsewhere).
         progress: Called as ``progress(done, total)`` after each episode.
@@ -353,7 +354,7 @@ def evaluate_episodes(
     if workers > 1 and any(not isinstance(job[0], str) for job in jobs):
         raise ValueError("workers > 1 needs policies given by name (policy objects are not shipped)")
     rows: list[dict[str, Any] | None] = [None] * len(jobs)
-    with contextlib.closing(_run_jobs(jobs, workers)) as finished_jobs:  # closing ends the pool
+    with contextlib.closing(_run_jobs(_interleaved(jobs), workers)) as finished_jobs:  # closing ends the pool
         for finished, (index, row) in enumerate(finished_jobs, start=1):
             rows[index] = row
             if on_row:
@@ -363,13 +364,27 @@ def evaluate_episodes(
     return [row for row in rows if row is not None]
 
 
-def _run_jobs(jobs: list[Job], workers: int) -> Generator[tuple[int, dict[str, Any]], None, None]:
-    """``(job index, row)`` as episodes finish (in order with one worker)."""
+def _interleaved(jobs: list[Job]) -> list[tuple[int, Job]]:
+    """``(job index, job)`` in playing order: episode by episode, every policy on an episode before
+    the next episode, so a change of the machine's load over the run hits every policy alike (the
+    times of the rows are compared across policies)."""
+
+    def episode(job: Job) -> tuple[str, int, int]:
+        return _map_kwargs(job[1])[0], job[2], job[3]
+
+    first: dict[tuple[str, int, int], int] = {}
+    for index, job in enumerate(jobs):
+        first.setdefault(episode(job), index)
+    return sorted(enumerate(jobs), key=lambda item: (first[episode(item[1])], item[0]))
+
+
+def _run_jobs(jobs: list[tuple[int, Job]], workers: int) -> Generator[tuple[int, dict[str, Any]], None, None]:
+    """``(job index, row)`` of the indexed ``jobs`` as episodes finish (in the given order with one worker)."""
     if workers <= 1 or len(jobs) <= 1:
-        for index, job in enumerate(jobs):
+        for index, job in jobs:
             yield index, _run_job(job)
         return
-    for spec in dict.fromkeys(job[0] for job in jobs):  # compile once here, not in every worker at once
+    for spec in dict.fromkeys(job[0] for _, job in jobs):  # compile once here, not in every worker at once
         if isinstance(spec, str) and not is_model_spec(spec):
             prepare = getattr(make_policy(spec), "prepare", None)
             if callable(prepare):
@@ -381,7 +396,7 @@ def _run_jobs(jobs: list[Job], workers: int) -> Generator[tuple[int, dict[str, A
                 context.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(os.getpid(),))
             )
         # Leaving the block by an error, Ctrl-C or a SIGTERM handler's exception terminates the pool.
-        yield from pool.imap_unordered(_run_indexed_job, list(enumerate(jobs)))
+        yield from pool.imap_unordered(_run_indexed_job, jobs)
 
 
 def _run_indexed_job(item: tuple[int, Job]) -> tuple[int, dict[str, Any]]:

@@ -74,3 +74,17 @@ def test_an_episode_row_times_the_policys_act_calls() -> None:
     (entry,) = summarize([row])
     assert entry["decision_ms_per_step"] == pytest.approx(1000 * row["decision_seconds"] / row["steps"])
     assert "| decision ms / step |" in summary_markdown([entry])
+
+
+def test_evaluate_plays_every_policy_on_an_episode_before_the_next_and_returns_rows_policy_by_policy() -> None:
+    from baselines.evaluation import evaluate_episodes
+
+    played: list[tuple[str, int]] = []
+    rows = evaluate_episodes(
+        ["greedy", "random"],
+        [(NON_SQUARE, 2, 0), (NON_SQUARE, 2, 1)],
+        {"max_cycles": 5},
+        on_row=lambda row: played.append((row["policy"], row["seed"])),
+    )
+    assert played == [("greedy", 0), ("random", 0), ("greedy", 1), ("random", 1)]
+    assert [(r["policy"], r["seed"]) for r in rows] == [("greedy", 0), ("greedy", 1), ("random", 0), ("random", 1)]
