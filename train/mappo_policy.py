@@ -56,7 +56,9 @@ MODEL_VERSION = 1
 
 
 #: How a model acts when its file does not say (:func:`check_acting`).
-DEFAULT_ACTING: dict[str, Any] = {"deterministic": True, "temperature": 1.0, "collision_free": False}
+#: ``collision_free`` is on: on the validation suites it removes every blocked move of the shipped
+#: models at an equal or lower makespan (docs/training.md, "How a learned policy acts").
+DEFAULT_ACTING: dict[str, Any] = {"deterministic": True, "temperature": 1.0, "collision_free": True}
 
 
 def check_acting(acting: dict[str, Any], source: str = "acting") -> dict[str, Any]:
@@ -343,7 +345,8 @@ class MAPPOPolicy(SB3Policy):
         temperature: Divides the logits before the softmax (the sampled and the unstick draws;
             the most likely action is the same at any temperature).
         collision_free: Resolve the team's actions so that the env blocks none
-            (:class:`SB3Policy`).
+            (:class:`SB3Policy`); :func:`load_policy` passes the model's ``acting`` value (on
+            by default), a policy built here directly (a DAgger student) has it off unless asked.
     """
 
     def __init__(

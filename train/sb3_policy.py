@@ -17,8 +17,9 @@ answered with a draw from the policy's own distribution (seeded by ``reset(env, 
 
 Every other step is the policy's most likely action. ``unstick=False`` turns this off.
 
-Collision-free acting (``collision_free``, off by default here; a MAPPO model's ``acting`` says
-for its own policy): the team's chosen actions go through
+Collision-free acting (``collision_free``; off for the SB3 zips of :func:`load_policy`, which
+store no acting; a MAPPO model's ``acting`` says for its own policy, on by default, see
+:data:`train.mappo_policy.DEFAULT_ACTING`): the team's chosen actions go through
 :func:`train.collision_free.collision_free_actions` before they are played, so a robot whose
 choice the env would block (its target holds a robot, or a robot of lower index takes the same
 cell) plays its next most likely safe action, or waits. No move is then blocked, so the first

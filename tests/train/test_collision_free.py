@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -181,13 +182,54 @@ def test_a_collision_free_learned_episode_blocks_no_move(
     assert row["steps"] > 0
 
 
-def test_the_acting_option_is_stored_checked_and_read(collision_free_learned: Path) -> None:
+def test_the_acting_option_is_stored_checked_and_read(collision_free_learned: Path, tmp_path: Path) -> None:
     from baselines.registry import LEARNED_MODELS
-    from train.mappo_policy import DEFAULT_ACTING, check_acting, load_policy, read_model
+    from train.mappo_policy import DEFAULT_ACTING, check_acting, load_policy, read_model, with_acting
 
     assert read_model(collision_free_learned)[0]["acting"]["collision_free"] is True
     assert load_policy(collision_free_learned).collision_free
-    shipped = load_policy(LEARNED_MODELS["learned"].path)  # its file does not say: the default
-    assert shipped.collision_free is DEFAULT_ACTING["collision_free"]
+    shipped = load_policy(LEARNED_MODELS["learned"].path)  # its file does not say: the default, on
+    assert shipped.collision_free is DEFAULT_ACTING["collision_free"] is True
+    assert not load_policy(
+        with_acting(collision_free_learned, tmp_path / "off.zip", collision_free=False)
+    ).collision_free
     with pytest.raises(ValueError, match="collision_free must be true or false, got 1"):
         check_acting({"collision_free": 1})
+
+
+class _Space:
+    """What :class:`SB3Policy` reads of a model: its observation space."""
+
+    def __init__(self, space: object) -> None:
+        self.observation_space = space
+
+
+class _HeadOn:
+    """A stand-in for a trained network: robot 0 wants to go right, robot 1 left, always."""
+
+    @staticmethod
+    def probabilities(observations: np.ndarray, masks: object) -> np.ndarray:
+        probs = np.full((len(observations), 5), 0.05)
+        probs[0, RIGHT] = probs[1, LEFT] = 0.8
+        return probs / probs.sum(axis=1, keepdims=True)
+
+
+@pytest.mark.parametrize("collision_free", [True, False])
+def test_a_head_on_pair_in_a_corridor_never_collides_and_the_loop_rule_gets_it_moving(collision_free: bool) -> None:
+    from baselines.evaluation import run_episode
+    from coverage_envs.grid_coverage_v0 import parallel_env
+    from train.sb3_policy import SB3Policy
+
+    def episode(unstick: bool) -> dict[str, Any]:
+        env = parallel_env(map=GridMap.from_ascii("......", name="corridor"), starts=[(0, 2), (0, 3)], max_cycles=60)
+        space = _Space(env.observation_space("robot_0"))
+        policy = SB3Policy(space, name="head-on", collision_free=collision_free, unstick=unstick)
+        policy.probabilities = _HeadOn.probabilities  # type: ignore[method-assign]
+        return run_episode(policy, env, seed=0)
+
+    row = episode(unstick=True)
+    if collision_free:  # waiting is all that is safe at first; seeing the same view again, a robot draws
+        assert row["collisions"] == 0 and row["moves"] > 0
+        assert episode(unstick=False)["moves"] == 0  # without the loop rule both wait for good
+    else:  # the same preferences without the resolution: the env blocks both robots
+        assert row["collisions"] > 0

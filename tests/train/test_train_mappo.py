@@ -265,7 +265,7 @@ def test_a_sampling_model_acts_by_its_stored_acting_and_repeats_its_episodes(tmp
     trainer = Trainer(_config(tmp_path, sample_actions=True, temperature=0.5))
     path = trainer.save(tmp_path / "sampling.zip")
     meta, _, _ = read_model(path)
-    assert meta["acting"] == {"deterministic": False, "temperature": 0.5, "collision_free": False}
+    assert meta["acting"] == {"deterministic": False, "temperature": 0.5, "collision_free": True}
     policy = load_policy(path)
     assert not policy.deterministic and policy.temperature == 0.5
     seeds = [VALIDATION_SEED_OFFSET, VALIDATION_SEED_OFFSET + 1]
