@@ -13,8 +13,9 @@ Per map size (``gen:random-S-S-10``, default 16, 32 and 64, 8 robots, spread sta
   the model's whole observation; the time of ``observations()`` per team step is a set's cost;
 * the network forward: the actor on the team's batch of observations (all robots at once, the
   action masks applied, softmax included), per team step; the rest of the learned decision (its
-  mirror core's step, the deadlock breaking); and the collision-free resolution of the team's
-  most likely actions (:mod:`train.collision_free`, the ``acting`` option ``collision_free``).
+  mirror core's step, the deadlock breaking, the collision-free resolution when the model's
+  ``acting`` has it, as the shipped one does); and that resolution of the team's most likely
+  actions alone (:mod:`train.collision_free`).
 
 Every time is the process's CPU time (``time.process_time``: other processes on a shared machine
 slow it less than the wall clock). Each figure is the best of ``--rounds`` rounds (the parts
@@ -73,10 +74,11 @@ def load_average() -> str:
 ALL = "all channels of the model"
 #: Label of the network forward.
 FORWARD = "network forward (all robots batched)"
-#: Label of the collision-free resolution (``acting`` ``collision_free``; not part of the shipped act unless on).
-RESOLVE = "collision-free resolution (acting option collision_free)"
-#: Label of the rest of the learned policy's act: its decision less the whole observation and the forward.
-REST = "rest of act (mirror step, deadlock breaking, formats)"
+#: Label of the collision-free resolution alone (``acting``'s ``collision_free``, part of the rest when on).
+RESOLVE = "of which: collision-free resolution (measured alone)"
+#: Label of the rest of the learned policy's act: its decision less the time its own calls spent in
+#: the observation and the network.
+REST = "rest of act (mirror step, deadlock breaking, collision-free resolution, formats)"
 
 
 def observation_sets(settings: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
@@ -90,7 +92,9 @@ def observation_sets(settings: dict[str, Any]) -> list[tuple[str, dict[str, Any]
 
 class _Recorder:
     """A policy that plays ``policy``, keeps the team's actions of every step and the CPU time of
-    its ``act`` calls."""
+    its ``act`` calls; of a learned policy also the CPU time its ``act`` calls spend in its mirror
+    core's ``observations()`` and in the network (``probabilities``), so the rest of its decision
+    is a difference of times measured in the same calls."""
 
     def __init__(self, policy: Any) -> None:
         self.policy = policy
@@ -98,12 +102,28 @@ class _Recorder:
         self.actions: list[np.ndarray] = []
         self.agents: list[str] = []
         self.seconds = 0.0
+        self.inner = {"observations": 0.0, "forward": 0.0}
+        if hasattr(policy, "probabilities"):
+            policy.probabilities = self._timed("forward", policy.probabilities)
+
+    def _timed(self, part: str, function: Any) -> Any:
+        def timed(*args: Any) -> Any:
+            started = time.process_time()
+            result = function(*args)
+            self.inner[part] += time.process_time() - started
+            return result
+
+        return timed
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         self.policy.reset(env, seed=seed)
+        mirror = getattr(self.policy, "mirror", None)
+        if mirror is not None and "observations" not in vars(mirror):  # the mirror is kept between episodes
+            mirror.observations = self._timed("observations", mirror.observations)
         self.agents = list(env.possible_agents)
         self.actions = []
         self.seconds = 0.0
+        self.inner = {"observations": 0.0, "forward": 0.0}
 
     def act(self, observations: Any, infos: Any) -> Any:
         started = time.process_time()
@@ -175,6 +195,8 @@ def measure(size: int, robots: int, seed: int, max_steps: int, rounds: int) -> d
     for round_index in range(rounds):
         figures = {"greedy: decision": decision_ms(greedy_recorder, size, robots, seed, max_steps)[0]}
         figures[f"{MODEL}: decision (all of act)"], row = decision_ms(recorder, size, robots, seed, max_steps)
+        inner = 1000.0 * (recorder.inner["observations"] + recorder.inner["forward"]) / row["steps"]
+        figures[REST] = figures[f"{MODEL}: decision (all of act)"] - inner
         if round_index == 0:
             actions = list(recorder.actions)
             env = _episode_env(size, robots, max_steps)
@@ -208,7 +230,7 @@ def table(results: dict[int, dict[str, Any]], robots: int) -> str:
         cells = []
         for size in sizes:
             ms = results[size]["ms"]
-            value = ms[label] if label != REST else ms[f"{MODEL}: decision (all of act)"] - ms[ALL] - ms[FORWARD]
+            value = ms[label]
             sets = results[size]["sets"]
             if label.startswith("+ "):  # a group: its increment over the base set
                 value = ms[label] - ms[sets[0]]

@@ -44,7 +44,7 @@ def test_a_tiny_run_writes_the_table_and_keeps_it(tmp_path: Path, capsys: pytest
         "| + region_distance |",
         "| network forward",
         "| rest of act",
-        "| collision-free resolution",
+        "| of which: collision-free resolution",
     ):
         assert part in text
     assert "load average" in text and (tmp_path / "cost.md.manifest.json").is_file()
