@@ -110,7 +110,7 @@ def test_the_model_card_agrees_with_the_model(name: str) -> None:
         stored = json.loads(archive.read("mappo.json"))["observation"]
     blocks = re.findall(r"## Observation settings.*?```json\n(.*?)\n```", card, flags=re.DOTALL)
     assert len(blocks) == 1 and json.loads(blocks[0]) == stored
-    figure = {"learned": "1.18 [1.15, 1.20]", "learned-32": "1.16 [1.14, 1.18]", "learned-rl": "1.85 [1.77, 1.94]"}
+    figure = {"learned": "1.17 [1.15, 1.19]", "learned-32": "1.15 [1.14, 1.17]", "learned-rl": "1.86 [1.77, 1.96]"}
     assert f"| `{name}` | 100 | {figure[name]} |" in card
     curve = folder / "learning_curve.png"
     assert "(learning_curve.png)" in card and curve.stat().st_size < 200_000
