@@ -48,7 +48,13 @@ ROW_KEYS = (
     "coverable_rate",
     "breakdowns",
     "slip",
+    "decision_seconds",
 )
+
+#: The row columns that are wall-clock times (they differ between two runs of one episode):
+#: ``planning_seconds`` (a planner's plan at reset and its replans), ``episode_seconds`` (reset to
+#: the last step, planning included) and ``decision_seconds`` (all the policy's ``act`` calls).
+TIMING_KEYS = ("planning_seconds", "episode_seconds", "decision_seconds")
 
 #: The row figures :func:`summarize` gives as mean and spread (``key`` and ``key_std``).
 SUMMARY_METRICS = ("coverage_rate", "makespan", "min_time", "mean_time", "time_ratio", "turns", "collisions")
@@ -107,8 +113,12 @@ def run_episode(policy: Policy, env: Any, seed: int, label: str = "", map_label:
     policy.reset(env, seed=seed)
     planning_seconds = time.perf_counter() - plan_started
     terminated = truncated = False
+    decision_seconds = 0.0
     while env.agents:
-        observations, _, terms, truncs, infos = env.step(policy.act(observations, infos))
+        decided = time.perf_counter()
+        actions = policy.act(observations, infos)
+        decision_seconds += time.perf_counter() - decided
+        observations, _, terms, truncs, infos = env.step(actions)
         terminated = terminated or any(terms.values())
         truncated = truncated or any(truncs.values())
     episode_seconds = time.perf_counter() - started
@@ -140,6 +150,7 @@ def run_episode(policy: Policy, env: Any, seed: int, label: str = "", map_label:
         "coverable_rate": float(metrics.get("coverable_rate", metrics["coverage_rate"])),
         "breakdowns": fault_label(env.unwrapped.config.breakdowns),
         "slip": float(env.unwrapped.config.slip),
+        "decision_seconds": decision_seconds,
     }
 
 
@@ -273,7 +284,8 @@ def evaluate(
         seeds: Episode seeds (``env.reset(seed=...)``; they fix the starts and generated maps).
         env_kwargs: Extra keyword arguments for ``grid_coverage_v0.parallel_env`` (starts
             default to ``"spread"``).
-        workers: Processes to run episodes in (1 runs them here, in order).
+        workers: Processes to run episodes in (1 runs them here: episode by episode, every
+            policy on an episode before the next one, so the rows' times compare under the same load).
         progress: Called as ``progress(done, total)`` after each episode.
 
     Returns:
@@ -310,7 +322,7 @@ def evaluate_episodes(
         policies: As for :func:`evaluate`.
         episodes: ``(map, robots, seed)`` triples, e.g. :meth:`baselines.suites.Suite.episodes`.
         env_kwargs: As for :func:`evaluate`.
-        workers: Processes (1 runs the episodes here, in order). Worker processes ignore
+        workers: Processes (1 runs the episodes here, in the order of :func:`evaluate`). Worker processes ignore
             Ctrl-C (the caller's ``KeyboardInterrupt`` stops the pool) and die with this process
             (``PR_SET_PDEATHSIG`` on Linux, a watchdog thread elsewhere).
         progress: Called as ``progress(done, total)`` after each episode.
@@ -342,7 +354,7 @@ def evaluate_episodes(
     if workers > 1 and any(not isinstance(job[0], str) for job in jobs):
         raise ValueError("workers > 1 needs policies given by name (policy objects are not shipped)")
     rows: list[dict[str, Any] | None] = [None] * len(jobs)
-    with contextlib.closing(_run_jobs(jobs, workers)) as finished_jobs:  # closing ends the pool
+    with contextlib.closing(_run_jobs(_interleaved(jobs), workers)) as finished_jobs:  # closing ends the pool
         for finished, (index, row) in enumerate(finished_jobs, start=1):
             rows[index] = row
             if on_row:
@@ -352,13 +364,27 @@ def evaluate_episodes(
     return [row for row in rows if row is not None]
 
 
-def _run_jobs(jobs: list[Job], workers: int) -> Generator[tuple[int, dict[str, Any]], None, None]:
-    """``(job index, row)`` as episodes finish (in order with one worker)."""
+def _interleaved(jobs: list[Job]) -> list[tuple[int, Job]]:
+    """``(job index, job)`` in playing order: episode by episode, every policy on an episode before
+    the next episode, so a change of the machine's load over the run hits every policy alike (the
+    times of the rows are compared across policies)."""
+
+    def episode(job: Job) -> tuple[str, int, int]:
+        return _map_kwargs(job[1])[0], job[2], job[3]
+
+    first: dict[tuple[str, int, int], int] = {}
+    for index, job in enumerate(jobs):
+        first.setdefault(episode(job), index)
+    return sorted(enumerate(jobs), key=lambda item: (first[episode(item[1])], item[0]))
+
+
+def _run_jobs(jobs: list[tuple[int, Job]], workers: int) -> Generator[tuple[int, dict[str, Any]], None, None]:
+    """``(job index, row)`` of the indexed ``jobs`` as episodes finish (in the given order with one worker)."""
     if workers <= 1 or len(jobs) <= 1:
-        for index, job in enumerate(jobs):
+        for index, job in jobs:
             yield index, _run_job(job)
         return
-    for spec in dict.fromkeys(job[0] for job in jobs):  # compile once here, not in every worker at once
+    for spec in dict.fromkeys(job[0] for _, job in jobs):  # compile once here, not in every worker at once
         if isinstance(spec, str) and not is_model_spec(spec):
             prepare = getattr(make_policy(spec), "prepare", None)
             if callable(prepare):
@@ -370,7 +396,7 @@ def _run_jobs(jobs: list[Job], workers: int) -> Generator[tuple[int, dict[str, A
                 context.Pool(min(workers, len(jobs)), initializer=_init_worker, initargs=(os.getpid(),))
             )
         # Leaving the block by an error, Ctrl-C or a SIGTERM handler's exception terminates the pool.
-        yield from pool.imap_unordered(_run_indexed_job, list(enumerate(jobs)))
+        yield from pool.imap_unordered(_run_indexed_job, jobs)
 
 
 def _run_indexed_job(item: tuple[int, Job]) -> tuple[int, dict[str, Any]]:
@@ -383,6 +409,13 @@ def _init_worker(parent_pid: int) -> None:
     global _IN_WORKER
     _IN_WORKER = True
     start_pool_worker(parent_pid)
+
+
+def decision_ms_per_step(row: dict[str, Any]) -> float:
+    """A row's decision time per team step, in milliseconds (``decision_seconds / steps``)."""
+    if int(row["steps"]) < 1:
+        raise ValueError(f"row of {row['policy']} on {row['map']} has no steps: no time per step")
+    return 1000.0 * float(row["decision_seconds"]) / int(row["steps"])
 
 
 def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -408,5 +441,7 @@ def summarize(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         entry["unreachable_cells"] = stats([float(r.get("unreachable_cells", 0)) for r in group])[0]
         entry["planning_seconds"] = stats([r["planning_seconds"] for r in group])[0]
         entry["episode_seconds"] = stats([r["episode_seconds"] for r in group])[0]
+        stepped = [decision_ms_per_step(r) for r in group if int(r["steps"]) > 0]
+        entry["decision_ms_per_step"] = stats(stepped)[0] if stepped else math.nan
         summary.append(entry)
     return summary
