@@ -12,6 +12,14 @@ costs about a second on 32 x 32). Under the optimistic assumption a region is
 never closed in the plan before it is known, so a newly sensed free cell never needs a replan:
 only cuts do. Each replan's time counts in ``planning_seconds`` (and ``replan_seconds``, per event).
 
+**Lazy replans** (``horizon``, issue 31): a cut is acted on only when it lies within a robot's next
+``horizon`` cells of its path. A cut further ahead waits: by the time the robot gets near, more of
+the map is known, and several cuts (of this robot's path and of the others') merge into one replan,
+which walks anew every path that crosses a known obstacle. The robot never walks into a known
+obstacle: its next cell is always within the horizon (``horizon >= 1``), and with a sensing radius
+of at least 1 its next cell is known before it moves. ``horizon=None`` replans on every cut, however
+far ahead (the behaviour before the keyword).
+
 It is a central planner: it needs ``shared_map=True`` (the team's one known map) and a
 ``sensing_radius`` of at least 1 (with 0 a robot never learns of an obstacle before it bumps
 into it). On an env without sensing it plans on the true map, as ``expert-replan``.
@@ -27,6 +35,9 @@ from baselines.expert import ExpertPolicy
 from baselines.policy import EnvView
 from coverage_envs.grid_map import Cell, GridMap
 
+#: ``ExpertOnlinePolicy``'s default ``horizon`` (chosen on the validation online suites, docs/online.md).
+DEFAULT_HORIZON: int | None = None
+
 
 class ExpertOnlinePolicy(ExpertPolicy):
     """The expert on the known map (unknown cells free), replanning when a sensed obstacle cuts its plan.
@@ -34,6 +45,8 @@ class ExpertOnlinePolicy(ExpertPolicy):
     Args:
         method: The planner preset (:data:`planners.PRESETS`) of the plan and the replans.
         seed: Seed of the planner's own random perturbations.
+        horizon: Replan on a sensed cut only when it lies within a robot's next ``horizon`` cells
+            (an int >= 1), or on every cut (``None``). Default :data:`DEFAULT_HORIZON`.
         **plan_kwargs: Extra keyword arguments for :func:`planners.plan` and :func:`planners.replan`.
     """
 
@@ -41,9 +54,14 @@ class ExpertOnlinePolicy(ExpertPolicy):
     #: Incremental replans only: a replan per sensed cut must stay fast (issue 31: < 50 ms on 32 x 32).
     full_replans = False
 
-    def __init__(self, method: str = "expert", seed: int = 0, **plan_kwargs: object) -> None:
+    def __init__(
+        self, method: str = "expert", seed: int = 0, horizon: int | None = DEFAULT_HORIZON, **plan_kwargs: object
+    ) -> None:
+        if horizon is not None and (isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1):
+            raise ValueError(f"horizon must be an int >= 1 or None (replan on every cut), got {horizon!r}")
         super().__init__(method, seed=seed, replan=True, **plan_kwargs)
         self.name = "expert-online"
+        self.horizon = horizon
         self.sensed_replans = 0
         self._known_obstacles = -1
 
@@ -74,11 +92,15 @@ class ExpertOnlinePolicy(ExpertPolicy):
         if not view.sensing:
             return
         obstacles = view.believed_obstacles(0)
-        seen = int(np.count_nonzero(obstacles))
-        if seen == self._known_obstacles:
-            return
-        self._known_obstacles = seen
-        cut = any(obstacles[path[int(k) :, 0], path[int(k) :, 1]].any() for path, k in zip(self.paths, self._index))
+        if self.horizon is None:  # every cut, however far ahead: look only when an obstacle was sensed
+            seen = int(np.count_nonzero(obstacles))
+            if seen == self._known_obstacles:
+                return
+            self._known_obstacles = seen
+            ahead = [path[int(k) :] for path, k in zip(self.paths, self._index)]
+        else:  # a cut further ahead may be known since earlier steps: look at the window every step
+            ahead = [path[int(k) + 1 : int(k) + 1 + self.horizon] for path, k in zip(self.paths, self._index)]
+        cut = any(obstacles[cells[:, 0], cells[:, 1]].any() for cells in ahead)
         if cut:
             self.sensed_replans += 1
             self._replan(view, np.asarray(view.env.core.broken, dtype=bool))
