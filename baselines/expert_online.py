@@ -18,7 +18,7 @@ the map is known, and several cuts (of this robot's path and of the others') mer
 which walks anew every path that crosses a known obstacle. The robot never walks into a known
 obstacle: its next cell is always within the horizon (``horizon >= 1``), and with a sensing radius
 of at least 1 its next cell is known before it moves. ``horizon=None`` replans on every cut, however
-far ahead (the behaviour before the keyword).
+far ahead (the behaviour before the keyword); the default is :data:`DEFAULT_HORIZON` (16).
 
 It is a central planner: it needs ``shared_map=True`` (the team's one known map) and a
 ``sensing_radius`` of at least 1 (with 0 a robot never learns of an obstacle before it bumps
@@ -35,8 +35,11 @@ from baselines.expert import ExpertPolicy
 from baselines.policy import EnvView
 from coverage_envs.grid_map import Cell, GridMap
 
-#: ``ExpertOnlinePolicy``'s default ``horizon`` (chosen on the validation online suites, docs/online.md).
-DEFAULT_HORIZON: int | None = None
+#: ``ExpertOnlinePolicy``'s default ``horizon``, chosen on the validation online suites (docs/online.md,
+#: "Planning time"): on validation-online-32 it replans about half as often as ``None`` at radius 2
+#: and a third as often at radius 4, bringing the episode's planning under 5 x the oracle's one plan,
+#: with the mean makespan within 1 % (radius 4: +0.9 %; radius 2: -1.9 %); 8 and less lose more at radius 4.
+DEFAULT_HORIZON: int | None = 16
 
 
 class ExpertOnlinePolicy(ExpertPolicy):
