@@ -24,7 +24,7 @@ tomllib = pytest.importorskip("tomllib")  # Python 3.11+
 ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").is_file())
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 ENTRY_POINTS = PYPROJECT["project"]["entry-points"]
-SHIPPED = ("learned", "learned-32", "learned-rl")
+SHIPPED = ("learned", "learned-32", "learned-rl", "learned-online")
 KINDS = ("ppo", "maskable-ppo", "bc", "mappo", "rllib")
 
 
@@ -110,7 +110,8 @@ def test_the_model_card_agrees_with_the_model(name: str) -> None:
         stored = json.loads(archive.read("mappo.json"))["observation"]
     blocks = re.findall(r"## Observation settings.*?```json\n(.*?)\n```", card, flags=re.DOTALL)
     assert len(blocks) == 1 and json.loads(blocks[0]) == stored
-    figure = {"learned": "1.17 [1.15, 1.19]", "learned-32": "1.15 [1.14, 1.17]", "learned-rl": "1.86 [1.77, 1.96]"}
+    figure = {"learned": "1.18 [1.16, 1.20]", "learned-32": "1.17 [1.15, 1.19]", "learned-rl": "1.89 [1.79, 1.98]",
+              "learned-online": "1.20 [1.17, 1.22]"}  # fmt: skip
     assert f"| `{name}` | 100 | {figure[name]} |" in card
     curve = folder / "learning_curve.png"
     assert "(learning_curve.png)" in card and curve.stat().st_size < 200_000

@@ -1,4 +1,5 @@
-"""The trained models shipped with the package: ``learned``, ``learned-32`` and ``learned-rl``.
+"""The trained models shipped with the package: ``learned``, ``learned-32``, ``learned-rl`` and
+``learned-online``.
 
 Each has a folder of its name here, installed as package data: ``model.zip`` (a MAPPO zip with
 its observation settings), ``MODEL_CARD.md`` (the recipe command, the observation settings, the
@@ -40,4 +41,13 @@ learned_rl = ShippedModel(
     model_path("learned-rl"),
     "MAPPO from scratch, no teacher: work_distance / work_relative / teammates / last_blocked channels, "
     "four 16 x 16 families, 2-4 robots, 30 CPU minutes (coverage-envs train mappo --recipe learned-rl)",
+)
+
+learned_online = ShippedModel(
+    "mappo",
+    model_path("learned-online"),
+    "for maps the robots sense as they go (sensing_radius): BC + 5 DAgger rounds of greedy-sweep on the team's "
+    "known map, the work_distance / work_relative / region_distance / teammates / last_blocked channels on the "
+    "known map and the unknown channel, six 32 x 32 families at sensing radius 2 and 4, 4 robots "
+    "(coverage-envs train dagger --size 32 --sensing-radius 2,4)",
 )
