@@ -62,7 +62,7 @@ MODEL = "learned"
 #: not use are left out.
 GROUPS = tuple(k for k in OBSERVATION_KEYWORDS if k not in ("view_radius", "obs_layout"))
 #: Keyword values that turn a group off.
-_OFF: dict[str, Any] = {"pooled_scales": ()}
+_OFF: dict[str, Any] = {"pooled_scales": (), "sensing_radius": None}
 
 
 def load_average() -> str:

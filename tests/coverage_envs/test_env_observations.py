@@ -189,6 +189,7 @@ def test_observation_kwargs_round_trip_through_json() -> None:
         "last_blocked": True,
         "obs_layout": "channels_last",
         "action_mask_in_obs": False,
+        "sensing_radius": None,
     }
     again = EnvConfig(map="paper-d", **stored)
     assert again.observation_kwargs() == stored
