@@ -83,13 +83,19 @@ def split_sensed(map_spec: str) -> tuple[int | None, str]:
     return int(radius), inner
 
 
+def sensed_entry(map_spec: str, radius: int | None) -> str:
+    """The map entry ``sensed-R:MAP`` of ``map_spec`` sensed with ``radius`` (``map_spec`` itself
+    for ``None``): the inverse of :func:`split_sensed`."""
+    return map_spec if radius is None else f"{SENSED_PREFIX}{radius}:{map_spec}"
+
+
 def _map_kwargs(map_spec: str | GridMap) -> tuple[str, dict[str, Any]]:
     """A label and env kwargs for a map entry: a name/path, ``gen:SPEC``, a GridMap, or one of
     those as ``sensed-R:MAP`` (the label keeps the prefix, the kwargs add ``sensing_radius=R``)."""
     if isinstance(map_spec, str) and map_spec.startswith(SENSED_PREFIX):
         radius, inner = split_sensed(map_spec)
         label, kwargs = _map_kwargs(inner)
-        return f"{SENSED_PREFIX}{radius}:{label}", {**kwargs, "sensing_radius": radius}
+        return sensed_entry(label, radius), {**kwargs, "sensing_radius": radius}
     if isinstance(map_spec, GridMap):
         return (map_spec.name or f"map-{map_spec.rows}x{map_spec.cols}"), {"map": map_spec}
     if map_spec.startswith("gen:"):

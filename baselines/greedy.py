@@ -104,16 +104,21 @@ class GreedyPolicy(ScriptedPolicy):
         states it reaches), so headings, turn costs and routes are the robots' real ones."""
         self._last_actions = np.asarray(view.env.core.headings, dtype=np.int64)
 
+    def _read_env(self, view: EnvView) -> None:
+        """What a step starts from: the robots' executed moves (:meth:`_read_executed_moves`) and,
+        on a sensed map, robot 0's known map (the team's when shared, :meth:`_use_belief`)."""
+        self._read_executed_moves(view)
+        if view.sensing:
+            self._use_belief(view, 0)
+
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """One action per robot, in index order: a stalled robot unsticks, else it steps onto an
         adjacent uncovered cell, else it follows its route to the nearest unclaimed one."""
-        self._read_executed_moves(view)
+        self._read_env(view)
         cols = view.grid_map.cols
         positions = view.positions
         covered = view.covered
         sensing = view.sensing
-        if sensing:
-            self._use_belief(view, 0)
         uncovered = self._reachable & ~covered
         masks = view.action_masks().astype(bool)
         moved = (positions != self._last_positions).any(axis=1)

@@ -117,9 +117,7 @@ class GreedySweepPolicy(GreedyTeamPolicy):
         """As :meth:`GreedyTeamPolicy.robot_actions`, with balanced regions when ``balance``."""
         if not self.balance:
             return super().robot_actions(view)
-        if view.sensing:
-            self._use_belief(view, 0)
-        self._read_executed_moves(view)
+        self._read_env(view)
         positions = view.positions
         cells = positions[:, 0] * view.grid_map.cols + positions[:, 1]
         headings = np.asarray(view.env.core.headings, dtype=np.int64)

@@ -59,9 +59,7 @@ class GreedyTeamPolicy(GreedyPolicy):
 
     def robot_actions(self, view: EnvView) -> np.ndarray:
         """As :meth:`GreedyPolicy.robot_actions`, after recomputing the robots' regions."""
-        if view.sensing:
-            self._use_belief(view, 0)
-        self._read_executed_moves(view)
+        self._read_env(view)
         positions = view.positions
         moved = (positions != self._last_positions).any(axis=1)
         headings = np.where(moved, self._last_actions, self._heading)  # the headings super() will use

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from baselines.evaluation import split_sensed
+from baselines.evaluation import sensed_entry, split_sensed
 from baselines.seeds import (
     HELDOUT_ONLINE_SEEDS,
     HELDOUT_SEEDS,
@@ -161,7 +161,7 @@ def sensed_families(families: tuple[tuple[str, str], ...]) -> tuple[tuple[str, s
     """Each family at each of :data:`ONLINE_SENSING_RADII`: ``(family, sensing radius R)``,
     ``sensed-R:MAP`` (the map entry of :func:`baselines.evaluation.episode_env`)."""
     return tuple(
-        (f"{family}, sensing radius {radius}", f"sensed-{radius}:{spec}")
+        (f"{family}, sensing radius {radius}", sensed_entry(spec, radius))
         for family, spec in families
         for radius in ONLINE_SENSING_RADII
     )

@@ -44,7 +44,7 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 from scipy.sparse import coo_matrix, csr_matrix, vstack
 from scipy.sparse.csgraph import connected_components, maximum_flow
 
-from coverage_envs.lower_bounds import _KINDS, _SLACK, turn_lower_bound, visit_program
+from coverage_envs.lower_bounds import _SLACK, relaxation_program, turn_lower_bound
 from coverage_envs.map_io import bundled_map_names, load_map
 from planners import plan
 from planners.paper.distances import set_distance
@@ -118,31 +118,13 @@ def cut_bound(
 ) -> float:
     """:func:`coverage_envs.lower_bounds.relaxation_lower_bound` with connectivity cuts (module docstring)."""
     n_robots = len(starts)
-    program = visit_program(cells, [sides for sides, _ in _KINDS])
+    relaxation = relaxation_program(cells, starts, t_s, t_t)
+    program, cost, end_weight = relaxation.program, relaxation.cost, relaxation.end_weight
+    base, lower, upper = relaxation.matrix, relaxation.lower, relaxation.upper
     vc, vk = program.var_cell, program.var_kind
-    quarters = np.array([q for _, q in _KINDS], dtype=float)
-    cost = 0.5 * t_s * program.uses.sum(axis=1)[vk] + (t_t - t_s) * quarters[vk]
     n = program.where.size
-    ends_row = program.n_rows
-    end_weight = np.array([{1: 1.0, 0: 2.0}.get(len(sides), 0.0) for sides, _ in _KINDS])[vk]
-    is_end = np.flatnonzero(end_weight > 0)
-    program.rows.append(np.full(is_end.size, ends_row))
-    program.cols.append(is_end)
-    program.vals.append(end_weight[is_end])
     has_start = np.zeros(n, dtype=bool)
-    for j, (r, c) in enumerate(starts):
-        cell = program.position[(r + 1) * program.width + c + 1]
-        has_start[cell] = True
-        mine = is_end[vc[is_end] == cell]
-        program.rows.append(np.full(mine.size, ends_row + 1 + j))
-        program.cols.append(mine)
-        program.vals.append(np.ones(mine.size))
-    n_rows = ends_row + 1 + n_robots
-    base = program.matrix(n_rows)
-    lower, upper = np.zeros(n_rows), np.zeros(n_rows)
-    lower[:n], upper[:n] = 1.0, np.inf
-    upper[ends_row] = 2.0 * n_robots
-    lower[ends_row + 1 :], upper[ends_row + 1 :] = 1.0, np.inf
+    has_start[relaxation.start_cells] = True
     # Every side use: its variable, the neighbour cell it leads to, how often.
     offsets = np.array([-program.width, -1, program.width, 1])
     use_var, use_cell, use_count = [], [], []

@@ -233,6 +233,76 @@ def visit_program(
     return VisitProgram(width, where, position, vc, vk, uses, rows, cols, vals, n + n_right + int(has[:, 2].sum()))
 
 
+@dataclass(frozen=True)
+class RelaxationProgram:
+    """The linear program of :func:`relaxation_lower_bound`: minimise ``cost @ x`` subject to
+    ``lower <= matrix @ x <= upper``, ``x >= 0``.
+
+    Attributes:
+        program: The visit program (its variables: a cell visited in one way, :data:`_KINDS`).
+        cost: ``(variables,)`` time of each way of visiting a cell.
+        matrix, lower, upper: The constraints: every cell visited, the sides used agree across
+            each link, at most ``2 n`` path ends, each start holds a path end.
+        end_weight: ``(variables,)`` path ends of each variable (1 for an end, 2 for a robot that
+            never moves, 0 otherwise).
+        start_cells: ``(n,)`` the program's cell index of each start.
+    """
+
+    program: VisitProgram
+    cost: np.ndarray
+    matrix: csr_matrix
+    lower: np.ndarray
+    upper: np.ndarray
+    end_weight: np.ndarray
+    start_cells: np.ndarray
+
+
+def relaxation_program(
+    cells: np.ndarray, starts: Sequence[Sequence[int]], t_s: float = T_STRAIGHT, t_t: float = T_TURN
+) -> RelaxationProgram:
+    """The linear program of :func:`relaxation_lower_bound` (its docstring), starts checked.
+
+    Raises:
+        ValueError: if a start is not in ``cells`` or there are no starts.
+    """
+    cells = np.asarray(cells, dtype=bool)
+    n_robots = len(starts)
+    if n_robots < 1:
+        raise ValueError("relaxation_lower_bound needs at least one start")
+    rows, cols = cells.shape
+    for r, c in starts:
+        if not (0 <= r < rows and 0 <= c < cols) or not cells[r, c]:
+            raise ValueError(f"start (row={r}, col={c}) is not one of the cells to cover")
+    program = visit_program(cells, [sides for sides, _ in _KINDS])
+    vc, vk = program.var_cell, program.var_kind
+    quarters = np.array([q for _, q in _KINDS], dtype=float)
+    cost = 0.5 * t_s * program.uses.sum(axis=1)[vk] + (t_t - t_s) * quarters[vk]
+    # Rows after the program's: the path ends; one per start (it holds one).
+    n = program.where.size
+    ends_row = program.n_rows
+    end_weight = np.array([{1: 1.0, 0: 2.0}.get(len(sides), 0.0) for sides, _ in _KINDS])[vk]
+    is_end = np.flatnonzero(end_weight > 0)
+    program.rows.append(np.full(is_end.size, ends_row))
+    program.cols.append(is_end)
+    program.vals.append(end_weight[is_end])
+    start_cells = np.array([program.position[(r + 1) * program.width + c + 1] for r, c in starts], dtype=np.int64)
+    for j, cell in enumerate(start_cells.tolist()):
+        mine = is_end[vc[is_end] == cell]
+        program.rows.append(np.full(mine.size, ends_row + 1 + j))
+        program.cols.append(mine)
+        program.vals.append(np.ones(mine.size))
+    n_rows = ends_row + 1 + n_robots
+    matrix = program.matrix(n_rows)
+    lower = np.zeros(n_rows)
+    upper = np.zeros(n_rows)
+    lower[:n] = 1.0
+    upper[:n] = np.inf
+    upper[ends_row] = 2.0 * n_robots
+    lower[ends_row + 1 :] = 1.0
+    upper[ends_row + 1 :] = np.inf
+    return RelaxationProgram(program, cost, matrix, lower, upper, end_weight, start_cells)
+
+
 def relaxation_lower_bound(
     cells: np.ndarray, starts: Sequence[Sequence[int]], t_s: float = T_STRAIGHT, t_t: float = T_TURN
 ) -> float:
@@ -257,38 +327,8 @@ def relaxation_lower_bound(
     """
     cells = np.asarray(cells, dtype=bool)
     n_robots = len(starts)
-    if n_robots < 1:
-        raise ValueError("relaxation_lower_bound needs at least one start")
-    rows, cols = cells.shape
-    for r, c in starts:
-        if not (0 <= r < rows and 0 <= c < cols) or not cells[r, c]:
-            raise ValueError(f"start (row={r}, col={c}) is not one of the cells to cover")
-    program = visit_program(cells, [sides for sides, _ in _KINDS])
-    vc, vk = program.var_cell, program.var_kind
-    quarters = np.array([q for _, q in _KINDS], dtype=float)
-    cost = 0.5 * t_s * program.uses.sum(axis=1)[vk] + (t_t - t_s) * quarters[vk]
-    # Rows after the program's: the path ends; one per start (it holds one).
-    n = program.where.size
-    ends_row = program.n_rows
-    end_weight = np.array([{1: 1.0, 0: 2.0}.get(len(sides), 0.0) for sides, _ in _KINDS])[vk]
-    is_end = np.flatnonzero(end_weight > 0)
-    program.rows.append(np.full(is_end.size, ends_row))
-    program.cols.append(is_end)
-    program.vals.append(end_weight[is_end])
-    for j, (r, c) in enumerate(starts):
-        mine = is_end[vc[is_end] == program.position[(r + 1) * program.width + c + 1]]
-        program.rows.append(np.full(mine.size, ends_row + 1 + j))
-        program.cols.append(mine)
-        program.vals.append(np.ones(mine.size))
-    n_rows = ends_row + 1 + n_robots
-    matrix = program.matrix(n_rows)
-    lower = np.zeros(n_rows)
-    upper = np.zeros(n_rows)
-    lower[:n] = 1.0
-    upper[:n] = np.inf
-    upper[ends_row] = 2.0 * n_robots
-    lower[ends_row + 1 :] = 1.0
-    upper[ends_row + 1 :] = np.inf
+    relaxation = relaxation_program(cells, starts, t_s, t_t)
+    cost, matrix, lower, upper = relaxation.cost, relaxation.matrix, relaxation.lower, relaxation.upper
     result = milp(cost, constraints=LinearConstraint(matrix, lower, upper), bounds=Bounds(0, np.inf))
     if result.status != 0 or result.fun is None:
         raise RuntimeError(f"the relaxation was not solved: {result.message}")

@@ -239,15 +239,25 @@ class _Belief:
             its node numbering (``region_distance`` only).
     """
 
-    def __init__(self, config: EnvConfig, core: CoreState, obstacles: np.ndarray, reachable: np.ndarray) -> None:
+    def __init__(
+        self, config: EnvConfig, core: CoreState, obstacles: np.ndarray, start_mask: np.ndarray,
+        reachable: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        """``reachable``: the ``(rows, cols)`` cells reachable from the starts (``start_mask``,
+        padded flat) through the free cells; ``None``: found here by a BFS on ``obstacles``."""
         r = core.radius
         rows, cols = obstacles.shape
         padded_cols = cols + 2 * r
-        wall = np.pad(obstacles, r, constant_values=True).ravel()
-        self.open_bits = as_bits(~wall)
-        padded = np.zeros((rows + 2 * r, padded_cols), dtype=bool)
-        padded[r : r + rows, r : r + cols] = reachable
-        self.reachable = padded.ravel()
+        open_cells = ~np.pad(obstacles, r, constant_values=True).ravel()
+        self.open_bits = as_bits(open_cells)
+        if reachable is None:
+            deltas = (-padded_cols, -1, padded_cols, 1)
+            self.reachable = bit_distances(self.open_bits, as_bits(start_mask), open_cells.size, deltas) >= 0
+            reachable = self.reachable.reshape(rows + 2 * r, padded_cols)[r : r + rows, r : r + cols]
+        else:
+            padded = np.zeros((rows + 2 * r, padded_cols), dtype=bool)
+            padded[r : r + rows, r : r + cols] = reachable
+            self.reachable = padded.ravel()
         uncovered = reachable & ~core.covered
         self.scales = [_PooledScale(s, r, obstacles, uncovered) for s in config.pooled_scales]
         if config.region_distance:
@@ -311,14 +321,9 @@ class ExtraChannels:
         """The belief of map ``index``: the true map, or the known map ``index``."""
         grid_map = core.grid_map
         if self._known is None:
-            return _Belief(self.config, core, grid_map.obstacles, grid_map.reachable_mask(core.starts))
-        rows, cols = grid_map.shape
-        r = core.radius
-        obstacles = self._known.known_obstacles(index)
-        open_cells = ~np.pad(obstacles, r, constant_values=True).ravel()
-        dist = bit_distances(as_bits(open_cells), as_bits(self._start_mask), open_cells.size, self._deltas)
-        reachable = (dist >= 0).reshape(rows + 2 * r, cols + 2 * r)[r : r + rows, r : r + cols]
-        return _Belief(self.config, core, obstacles, reachable)
+            reachable = grid_map.reachable_mask(core.starts)
+            return _Belief(self.config, core, grid_map.obstacles, self._start_mask, reachable)
+        return _Belief(self.config, core, self._known.known_obstacles(index), self._start_mask)
 
     def _update_beliefs(self, core: CoreState) -> set[int]:
         """Rebuild the beliefs of the known maps that gained an obstacle; their indices."""

@@ -93,11 +93,6 @@ class KnownMap:
             known[window] = True
             unknown[window] = 0.0
 
-    def known_obstacles_padded(self, index: int) -> np.ndarray:
-        """``(rows + 2 pad, cols + 2 pad)`` bool: the known obstacles of map ``index`` on the padded
-        grid (the padding itself is not marked)."""
-        return self.known_padded[index] & self._obstacles_padded
-
     def known_obstacles(self, index: int) -> np.ndarray:
         """``(rows, cols)`` bool: the known obstacles of map ``index`` (all true obstacles); the
         obstacles of the map as believed with unknown cells assumed free."""

@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from baselines.evaluation import split_sensed
+from baselines.evaluation import evaluate_episodes, sensed_entry, split_sensed
 from baselines.seeds import DAGGER_CURVE_SEEDS, DAGGER_SECOND_OFFSET, DAGGER_SEEDS, DAGGER_STRIDE
 from coverage_envs.coverage_core import CoverageCore
 from coverage_envs.env_config import EnvConfig, same_observations
@@ -257,7 +257,7 @@ class DaggerConfig:
         ``first``; with :attr:`sensing_radii` the families are ``sensed-R:FAMILY``, every family
         and robot count at each radius in turn."""
         combos = [
-            (family if radius is None else f"sensed-{radius}:{family}", n)
+            (sensed_entry(family, radius), n)
             for radius in (self.sensing_radii or (None,))
             for family in self.families
             for n in self.robot_counts
@@ -349,10 +349,8 @@ def _subsample(data: Dataset, limit: int, rng: np.random.Generator) -> Dataset:
 def curve_point(config: DaggerConfig, policy: MAPPOPolicy) -> dict[str, float]:
     """The student (most likely actions) and greedy on the learning-curve episodes: the student's
     completion share, mean coverage and mean makespan over greedy's (per episode)."""
-    from baselines.evaluation import evaluate_episodes
-
     episodes = [
-        (f"gen:{family}" if radius is None else f"sensed-{radius}:gen:{family}", n, CURVE_SEEDS + i)
+        (sensed_entry(f"gen:{family}", radius), n, CURVE_SEEDS + i)
         for radius in (config.sensing_radii or (None,))
         for family in config.families
         for n in config.robot_counts
